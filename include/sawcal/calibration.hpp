@@ -1,0 +1,72 @@
+// sawcal — the calibration pipeline over a recorded session: pivot → hand–eye →
+// tooth points → saw frame (method.md, Steps 0–3).
+//
+// This layer picks the data each step needs from a Session, runs the core
+// solvers, and turns a core refusal into an InputError that names the JSON path
+// of the offending section or sample. It does no I/O.
+#ifndef SAWCAL_CALIBRATION_HPP
+#define SAWCAL_CALIBRATION_HPP
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sawcal/hand_eye.hpp"
+#include "sawcal/pivot.hpp"
+#include "sawcal/saw_frame.hpp"
+#include "sawcal/session.hpp"
+#include "sawcal/tooth_point.hpp"
+
+namespace sawcal {
+
+struct CalibrationOptions {
+  HandEyeSolver solver{HandEyeSolver::kParkMartin};
+  ToothMethod tspp{ToothMethod::kElimination};
+};
+
+struct PivotReport {
+  PivotResult result;
+  std::vector<double> residuals_mm;  ///< per sample, |c_i − tracker_p_pivot|
+};
+
+struct HandEyeReport {
+  HandEyeResult result;
+  std::vector<StationResidual> residuals;  ///< per station
+};
+
+struct ToothReport {
+  ToothResult result;
+};
+
+struct CalibrationReport {
+  HandEyeReport hand_eye;
+  std::optional<PivotReport> pivot;  ///< present when the session had pivot samples
+  Vec3 probe_tip{Vec3::Zero()};      ///< the probe_p_tip used for the teeth
+  std::string probe_tip_source;      ///< "pivot", "session" or "unused"
+  std::array<ToothReport, 3> teeth;
+  Pose flange_T_saw{Pose::Identity()};
+};
+
+/// Pivot calibration of session.pivot (required).
+// [impl->req~pipeline.sections~1]
+[[nodiscard]] InputResult<PivotReport> RunPivot(const Session& session);
+
+/// Hand–eye calibration of session.hand_eye (required).
+[[nodiscard]] InputResult<HandEyeReport> RunHandEye(const Session& session,
+                                                    const CalibrationOptions& options);
+
+/// The whole pipeline. Needs hand_eye and teeth; needs pivot or probe_tip when
+/// any tooth sample gives tracker_T_probe. When both are present the explicit
+/// probe_tip is used for the teeth and the pivot result is still reported.
+// [impl->req~pipeline.calibrate~1] [impl->req~pipeline.probe-tip~1]
+[[nodiscard]] InputResult<CalibrationReport> Calibrate(const Session& session,
+                                                       const CalibrationOptions& options);
+
+/// Formats a core refusal for the user: the section path plus "[index]" when the
+/// error names a sample, and the reason with its figure.
+[[nodiscard]] InputError ToInputError(const Error& error, const std::string& section_path);
+
+}  // namespace sawcal
+
+#endif  // SAWCAL_CALIBRATION_HPP

@@ -1,0 +1,34 @@
+// sawcal — the command line, callable in-process (the `sawcal` executable is a
+// thin main around RunCli).
+//
+//   sawcal calibrate SESSION [-o RESULT] [--tspp direct|elimination]
+//   sawcal pivot SESSION [-o RESULT]
+//   sawcal hand-eye SESSION [-o RESULT]
+//   sawcal frame --p1 X,Y,Z --p2 X,Y,Z --p3 X,Y,Z [-o RESULT]
+//   sawcal simulate-session [--seed S] [noise and size options] -o SESSION --truth TRUTH
+//
+// Result JSON goes to stdout, or to RESULT (written atomically) with -o.
+// Exit codes: 0 success; 2 invalid or degenerate input (one line on stderr,
+// "sawcal: error: <json path>: <reason>", nothing on stdout, no file written);
+// 3 a file could not be read or written; 64 command-line usage error.
+#ifndef SAWCAL_CLI_HPP
+#define SAWCAL_CLI_HPP
+
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace sawcal {
+
+constexpr int kExitOk = 0;
+constexpr int kExitInvalidInput = 2;
+constexpr int kExitIoError = 3;
+constexpr int kExitUsage = 64;
+
+/// Runs the command line. `args` excludes the program name.
+// [impl->req~cli.commands~1] [impl->req~cli.exit-codes~1]
+[[nodiscard]] int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+
+}  // namespace sawcal
+
+#endif  // SAWCAL_CLI_HPP

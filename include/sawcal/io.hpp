@@ -1,0 +1,49 @@
+// sawcal — the I/O boundary: session files in, result files out.
+//
+// JSON parser exceptions stop here: every function returns a result value and
+// none throws for any content of its input (allocation failure aside).
+#ifndef SAWCAL_IO_HPP
+#define SAWCAL_IO_HPP
+
+#include <optional>
+#include <string>
+
+#include "sawcal/calibration.hpp"
+#include "sawcal/session.hpp"
+
+namespace sawcal {
+
+/// Parses and validates a session document (every pose and point through
+/// ValidatePose / ValidatePoint). Refuses empty, non-JSON, truncated, too large
+/// or too deeply nested text, a wrong schema or units, mistyped sections and
+/// values, with the JSON path of the first offence.
+// [impl->req~session.parse~1] [impl->req~session.refusals~1]
+[[nodiscard]] InputResult<Session> ParseSession(const std::string& text);
+
+/// Writes a session document (the inverse of ParseSession; full double precision).
+[[nodiscard]] std::string SerializeSession(const Session& session);
+
+/// Reads a whole file. Refuses a missing or unreadable file and files larger
+/// than max_bytes (path "$").
+[[nodiscard]] InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_bytes);
+
+/// Writes text to `path` atomically: a temporary file in the same folder,
+/// flushed, then renamed over `path`. On failure nothing is left at `path`
+/// (an existing file there is untouched) and the reason is returned.
+// [impl->req~cli.atomic-output~1]
+[[nodiscard]] std::optional<std::string> WriteFileAtomically(const std::string& path,
+                                                             const std::string& text);
+
+/// Result documents (schema sawcal.result.v1), pretty-printed JSON with full
+/// double precision. Pinned keys: base_T_tracker, flange_T_marker, probe_tip,
+/// tracker_p_pivot, teeth.p1/p2/p3.flange_p, flange_T_saw.
+// [impl->req~cli.result-keys~1]
+[[nodiscard]] std::string CalibrationReportToJson(const CalibrationReport& report);
+[[nodiscard]] std::string PivotReportToJson(const PivotReport& report);
+[[nodiscard]] std::string HandEyeReportToJson(const HandEyeReport& report);
+[[nodiscard]] std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3,
+                                         const Pose& flange_T_saw);
+
+}  // namespace sawcal
+
+#endif  // SAWCAL_IO_HPP

@@ -1,0 +1,70 @@
+// sawcal — the recorded session (file format sawcal.session.v1).
+//
+// Session file: JSON, millimetres, poses as 4×4 row-major nested arrays.
+//   {
+//     "schema": "sawcal.session.v1", "units": "mm", "setup": "eye-to-hand",
+//     "hand_eye": [ {"base_T_flange": M, "tracker_T_marker": M}, ... ],
+//     "pivot":    [ {"tracker_T_probe": M}, ... ],       optional
+//     "probe_tip": [x, y, z],                             optional
+//     "teeth": { "p1": [ {"base_T_flange": M, "tracker_T_probe": M}  or
+//                        {"base_T_flange": M, "tracker_p_tip": [x,y,z]}, ... ],
+//                "p2": [...], "p3": [...] }
+//   }
+// Every section is optional in the file; each command states which it needs.
+// Keys not listed are ignored (later versions may add keys, never rename these).
+//
+// This header holds the data model only; reading and writing files is in
+// sawcal/io.hpp.
+#ifndef SAWCAL_SESSION_HPP
+#define SAWCAL_SESSION_HPP
+
+#include <array>
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sawcal/geometry.hpp"
+#include "sawcal/hand_eye.hpp"
+
+namespace sawcal {
+
+constexpr const char* kSessionSchema = "sawcal.session.v1";
+constexpr const char* kResultSchema = "sawcal.result.v1";
+constexpr const char* kTruthSchema = "sawcal.truth.v1";
+/// Largest session file accepted, bytes.
+constexpr std::size_t kMaxSessionBytes = 64U * 1024U * 1024U;
+/// Deepest JSON nesting accepted (the format itself needs 5 levels).
+constexpr std::size_t kMaxJsonDepth = 32U;
+
+/// A refusal at the I/O boundary: the JSON path of the offending value
+/// ("hand_eye[3].tracker_T_marker[0][1]", "$" for the whole file) and the reason.
+struct InputError {
+  std::string path;
+  std::string reason;
+};
+
+template <typename T>
+using InputResult = tl::expected<T, InputError>;
+
+enum class Setup : std::uint8_t { kEyeToHand };
+
+/// One tooth station as recorded: the probe pose, or the tip already in tracker
+/// coordinates (exactly one of the two).
+struct RecordedToothSample {
+  Pose base_T_flange{Pose::Identity()};
+  std::optional<Pose> tracker_T_probe;
+  std::optional<Vec3> tracker_p_tip;
+};
+
+struct Session {
+  Setup setup{Setup::kEyeToHand};
+  std::optional<std::vector<HandEyeStation>> hand_eye;
+  std::optional<std::vector<Pose>> pivot;  ///< tracker_T_probe per sample
+  std::optional<Vec3> probe_tip;           ///< probe_p_tip, if known
+  std::optional<std::array<std::vector<RecordedToothSample>, 3>> teeth;
+};
+
+}  // namespace sawcal
+
+#endif  // SAWCAL_SESSION_HPP

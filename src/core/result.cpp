@@ -1,0 +1,64 @@
+#include "sawcal/result.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+namespace sawcal {
+
+const char* ErrorCodeName(ErrorCode code) noexcept {
+  switch (code) {
+    case ErrorCode::kNotFinite:
+      return "not-finite";
+    case ErrorCode::kNotOrthonormal:
+      return "not-orthonormal";
+    case ErrorCode::kReflection:
+      return "reflection";
+    case ErrorCode::kBadLastRow:
+      return "bad-last-row";
+    case ErrorCode::kOutOfRange:
+      return "out-of-range";
+    case ErrorCode::kTooFewSamples:
+      return "too-few-samples";
+    case ErrorCode::kStaticMotion:
+      return "static-motion";
+    case ErrorCode::kDegenerateAxes:
+      return "degenerate-axes";
+    case ErrorCode::kCoincidentPoints:
+      return "coincident-points";
+    case ErrorCode::kCollinearPoints:
+      return "collinear-points";
+    case ErrorCode::kInvalidArgument:
+      return "invalid-argument";
+  }
+  return "unknown";  // unreachable: the switch covers every enumerator
+}
+
+Error MakeError(ErrorCode code, const char* reason, std::size_t index) noexcept {
+  Error e;
+  e.code = code;
+  e.reason = reason;
+  e.index = index;
+  return e;
+}
+
+Error MakeError(ErrorCode code, const char* reason, double figure, double threshold,
+                std::size_t index) noexcept {
+  Error e = MakeError(code, reason, index);
+  e.figure = figure;
+  e.threshold = threshold;
+  e.has_figure = true;
+  return e;
+}
+
+std::string Describe(const Error& error) {
+  std::string text = error.reason;
+  if (error.has_figure) {
+    char buffer[96];
+    (void)std::snprintf(buffer, sizeof(buffer), " (found %.6g, limit %.6g)", error.figure,
+                        error.threshold);
+    text += buffer;
+  }
+  return text;
+}
+
+}  // namespace sawcal

@@ -1,0 +1,47 @@
+#include "sawcal/saw_frame.hpp"
+
+#include <algorithm>
+
+namespace sawcal {
+
+Result<Pose> SawFrameFromPoints(const Vec3& p1, const Vec3& p2, const Vec3& p3) noexcept {
+  const Vec3* points[3] = {&p1, &p2, &p3};
+  for (std::size_t i = 0U; i < 3U; ++i) {
+    const Result<Vec3> valid = ValidatePoint(*points[i]);
+    if (!valid) {
+      Error e = valid.error();
+      e.index = i;
+      return make_unexpected(e);
+    }
+  }
+  // [impl->req~saw-frame.degenerate~1]
+  const double d12 = (p1 - p2).norm();
+  const double d13 = (p1 - p3).norm();
+  const double d23 = (p2 - p3).norm();
+  const double closest = std::min({d12, d13, d23});
+  if (closest < kMinSawPointSeparationMm) {
+    return make_unexpected(MakeError(ErrorCode::kCoincidentPoints,
+                                     "saw points coincide: smallest distance (mm)", closest,
+                                     kMinSawPointSeparationMm));
+  }
+  // [impl->req~saw-frame.construction~1]
+  const Vec3 x = (p2 - p3) / d23;
+  const Vec3 p4 = p3 + ((p1 - p3).dot(x)) * x;
+  const Vec3 height = p1 - p4;
+  const double h = height.norm();
+  if (h < kMinSawTriangleHeightMm) {
+    return make_unexpected(MakeError(ErrorCode::kCollinearPoints,
+                                     "saw points are collinear: distance of p1 from line p2-p3 (mm)",
+                                     h, kMinSawTriangleHeightMm));
+  }
+  const Vec3 z = height / h;
+  const Vec3 y = z.cross(x);
+  Pose flange_T_saw = Pose::Identity();
+  flange_T_saw.linear().col(0) = x;
+  flange_T_saw.linear().col(1) = y;
+  flange_T_saw.linear().col(2) = z;
+  flange_T_saw.translation() = p1;
+  return flange_T_saw;
+}
+
+}  // namespace sawcal

@@ -1,0 +1,189 @@
+#include "json_values.hpp"
+
+#include <cmath>
+#include <cstdio>
+
+namespace sawcal {
+namespace io {
+namespace {
+
+InputError Fail(const std::string& path, std::string reason) {
+  return InputError{path, std::move(reason)};
+}
+
+/// Depth of bracket nesting outside strings, scanned without recursion, so that
+/// pathological nesting is refused before the parser sees it.
+std::size_t MaxNesting(const std::string& text) {
+  std::size_t depth = 0U;
+  std::size_t deepest = 0U;
+  bool in_string = false;
+  bool escaped = false;
+  for (const char ch : text) {
+    if (in_string) {
+      if (escaped) {
+        escaped = false;
+      } else if (ch == '\\') {
+        escaped = true;
+      } else if (ch == '"') {
+        in_string = false;
+      } else {
+        // ordinary character inside a string
+      }
+    } else if (ch == '"') {
+      in_string = true;
+    } else if ((ch == '[') || (ch == '{')) {
+      ++depth;
+      deepest = std::max(deepest, depth);
+    } else if (((ch == ']') || (ch == '}')) && (depth > 0U)) {
+      --depth;
+    } else {
+      // structural or value character outside strings
+    }
+  }
+  return deepest;
+}
+
+}  // namespace
+
+std::string JoinKey(const std::string& path, const char* key) {
+  if (path == "$") {
+    return key;
+  }
+  return path + "." + key;
+}
+
+std::string JoinIndex(const std::string& path, std::size_t index) {
+  return path + "[" + std::to_string(index) + "]";
+}
+
+const char* TypeName(const Json& value) {
+  switch (value.type()) {
+    case Json::value_t::null:
+      return "null";
+    case Json::value_t::object:
+      return "an object";
+    case Json::value_t::array:
+      return "an array";
+    case Json::value_t::string:
+      return "a string";
+    case Json::value_t::boolean:
+      return "a boolean";
+    case Json::value_t::number_integer:
+    case Json::value_t::number_unsigned:
+    case Json::value_t::number_float:
+      return "a number";
+    case Json::value_t::binary:
+    case Json::value_t::discarded:
+      return "an unsupported value";
+  }
+  return "an unsupported value";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator
+}
+
+InputResult<double> ReadNumber(const Json& value, const std::string& path) {
+  if (!value.is_number()) {
+    return tl::make_unexpected(Fail(path, std::string("expected a number, found ") + TypeName(value)));
+  }
+  const double x = value.get<double>();
+  if (!std::isfinite(x)) {
+    return tl::make_unexpected(Fail(path, "number is not finite"));
+  }
+  return x;
+}
+
+InputResult<Vec3> ReadPoint(const Json& value, const std::string& path) {
+  if (!value.is_array() || (value.size() != 3U)) {
+    const std::string found = value.is_array() ? ("an array of " + std::to_string(value.size()))
+                                               : std::string(TypeName(value));
+    return tl::make_unexpected(Fail(path, "expected an array of 3 numbers, found " + found));
+  }
+  Vec3 p;
+  for (std::size_t i = 0U; i < 3U; ++i) {
+    const InputResult<double> x = ReadNumber(value[i], JoinIndex(path, i));
+    if (!x) {
+      return tl::make_unexpected(x.error());
+    }
+    p(static_cast<Eigen::Index>(i)) = *x;
+  }
+  const Result<Vec3> valid = ValidatePoint(p);
+  if (!valid) {
+    return tl::make_unexpected(Fail(path, Describe(valid.error())));
+  }
+  return p;
+}
+
+InputResult<Pose> ReadPose(const Json& value, const std::string& path) {
+  if (!value.is_array() || (value.size() != 4U)) {
+    const std::string found = value.is_array() ? ("an array of " + std::to_string(value.size()) + " rows")
+                                               : std::string(TypeName(value));
+    return tl::make_unexpected(Fail(path, "expected a 4x4 array of numbers, found " + found));
+  }
+  Mat4 m;
+  for (std::size_t i = 0U; i < 4U; ++i) {
+    const Json& row = value[i];
+    const std::string row_path = JoinIndex(path, i);
+    if (!row.is_array() || (row.size() != 4U)) {
+      const std::string found = row.is_array() ? ("an array of " + std::to_string(row.size()))
+                                               : std::string(TypeName(row));
+      return tl::make_unexpected(Fail(row_path, "expected a row of 4 numbers, found " + found));
+    }
+    for (std::size_t j = 0U; j < 4U; ++j) {
+      const InputResult<double> x = ReadNumber(row[j], JoinIndex(row_path, j));
+      if (!x) {
+        return tl::make_unexpected(x.error());
+      }
+      m(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = *x;
+    }
+  }
+  const Result<Pose> valid = ValidatePose(m);
+  if (!valid) {
+    return tl::make_unexpected(Fail(path, Describe(valid.error())));
+  }
+  return *valid;
+}
+
+Json PoseToJson(const Pose& pose) {
+  Json rows = Json::array();
+  const Mat4 m = pose.matrix();
+  for (Eigen::Index i = 0; i < 4; ++i) {
+    Json row = Json::array();
+    for (Eigen::Index j = 0; j < 4; ++j) {
+      row.push_back(m(i, j));
+    }
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+Json PointToJson(const Vec3& p) { return Json::array({p.x(), p.y(), p.z()}); }
+
+InputResult<Json> ParseDocument(const std::string& text) {
+  bool blank = true;
+  for (const char ch : text) {
+    if ((ch != ' ') && (ch != '\n') && (ch != '\r') && (ch != '\t')) {
+      blank = false;
+      break;
+    }
+  }
+  if (blank) {
+    return tl::make_unexpected(Fail("$", "file is empty"));
+  }
+  const std::size_t depth = MaxNesting(text);
+  if (depth > kMaxJsonDepth) {
+    return tl::make_unexpected(Fail("$", "JSON nested " + std::to_string(depth) +
+                                             " levels deep, more than the limit of " +
+                                             std::to_string(kMaxJsonDepth)));
+  }
+  try {
+    return Json::parse(text);
+  } catch (const Json::parse_error& e) {
+    std::string what = e.what();
+    const std::size_t cut = what.find("] ");
+    if (cut != std::string::npos) {
+      what = what.substr(cut + 2U);
+    }
+    return tl::make_unexpected(Fail("$", "not valid JSON: " + what));
+  }
+}
+
+}  // namespace io
+}  // namespace sawcal

@@ -1,0 +1,118 @@
+#include "json_values.hpp"
+#include "sawcal/io.hpp"
+
+namespace sawcal {
+namespace {
+
+using io::Json;
+using io::PointToJson;
+using io::PoseToJson;
+
+Json Header() {
+  Json root = Json::object();
+  root["schema"] = kResultSchema;
+  root["units"] = "mm";
+  root["setup"] = "eye-to-hand";
+  return root;
+}
+
+Json PivotJson(const PivotReport& report) {
+  const PivotResult& r = report.result;
+  Json j = Json::object();
+  j["samples"] = r.samples;
+  j["probe_tip"] = PointToJson(r.probe_p_tip);
+  j["tracker_p_pivot"] = PointToJson(r.tracker_p_pivot);
+  j["mean_error_mm"] = r.mean_error_mm;
+  j["rms_error_mm"] = r.rms_error_mm;
+  j["max_error_mm"] = r.max_error_mm;
+  j["rotation_spread_deg"] = ToDegrees(r.rotation_spread_rad);
+  j["residuals_mm"] = report.residuals_mm;
+  return j;
+}
+
+Json HandEyeJson(const HandEyeReport& report) {
+  const HandEyeResult& r = report.result;
+  Json j = Json::object();
+  j["solver"] = HandEyeSolverName(r.solver);
+  j["refined"] = false;
+  j["stations"] = r.stations;
+  j["base_T_tracker"] = PoseToJson(r.base_T_tracker);
+  j["flange_T_marker"] = PoseToJson(r.flange_T_marker);
+  j["residual_rms_mm"] = r.residual_rms_mm;
+  j["residual_rms_deg"] = ToDegrees(r.residual_rms_rad);
+  j["residual_max_mm"] = r.residual_max_mm;
+  j["residual_max_deg"] = ToDegrees(r.residual_max_rad);
+  j["rotation_spread_deg"] = ToDegrees(r.rotation_spread_rad);
+  j["condition_number"] = r.condition_number;
+  Json per = Json::array();
+  for (const StationResidual& s : report.residuals) {
+    per.push_back({{"translation_mm", s.translation_mm}, {"rotation_deg", ToDegrees(s.rotation_rad)}});
+  }
+  j["station_residuals"] = per;
+  return j;
+}
+
+}  // namespace
+
+std::string PivotReportToJson(const PivotReport& report) {
+  Json root = Header();
+  root["probe_tip"] = PointToJson(report.result.probe_p_tip);
+  root["tracker_p_pivot"] = PointToJson(report.result.tracker_p_pivot);
+  root["pivot"] = PivotJson(report);
+  return root.dump(2) + "\n";
+}
+
+std::string HandEyeReportToJson(const HandEyeReport& report) {
+  Json root = Header();
+  root["base_T_tracker"] = PoseToJson(report.result.base_T_tracker);
+  root["flange_T_marker"] = PoseToJson(report.result.flange_T_marker);
+  root["hand_eye"] = HandEyeJson(report);
+  return root.dump(2) + "\n";
+}
+
+std::string CalibrationReportToJson(const CalibrationReport& report) {
+  // [impl->req~cli.result-keys~1]
+  Json root = Header();
+  root["base_T_tracker"] = PoseToJson(report.hand_eye.result.base_T_tracker);
+  root["flange_T_marker"] = PoseToJson(report.hand_eye.result.flange_T_marker);
+  root["probe_tip"] = PointToJson(report.probe_tip);
+  root["probe_tip_source"] = report.probe_tip_source;
+  root["tracker_p_pivot"] =
+      report.pivot ? PointToJson(report.pivot->result.tracker_p_pivot) : Json(nullptr);
+  root["flange_T_saw"] = PoseToJson(report.flange_T_saw);
+  root["hand_eye"] = HandEyeJson(report.hand_eye);
+  if (report.pivot) {
+    root["pivot"] = PivotJson(*report.pivot);
+  }
+  Json teeth = Json::object();
+  const char* const names[3] = {"p1", "p2", "p3"};
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    const ToothResult& t = report.teeth[k].result;
+    teeth[names[k]] = {{"flange_p", PointToJson(t.flange_p)},
+                       {"method", ToothMethodName(t.method)},
+                       {"stations", t.stations},
+                       {"metric_mm", t.metric_mm},
+                       {"metric_eq17_printed_mm", t.metric_eq17_printed_mm},
+                       {"residual_rms_mm", t.residual_rms_mm},
+                       {"residual_max_mm", t.residual_max_mm},
+                       {"rotation_spread_deg", ToDegrees(t.rotation_spread_rad)}};
+  }
+  root["teeth"] = teeth;
+  root["tspp_method"] = ToothMethodName(report.teeth[0].result.method);
+  root["metric_definition"] =
+      "teeth.*.metric_mm is the paper's eq. 17 summed over station pairs and divided by the "
+      "number of pairs t(t-1)/2; metric_eq17_printed_mm divides by t(t+1)/2 as printed";
+  return root.dump(2) + "\n";
+}
+
+std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose& flange_T_saw) {
+  Json root = Json::object();
+  root["schema"] = kResultSchema;
+  root["units"] = "mm";
+  root["points"] = {{"p1", PointToJson(p1)}, {"p2", PointToJson(p2)}, {"p3", PointToJson(p3)}};
+  root["flange_T_saw"] = PoseToJson(flange_T_saw);
+  root["blade_normal"] = PointToJson(flange_T_saw.linear().col(1));
+  return root.dump(2) + "\n";
+}
+
+}  // namespace sawcal

@@ -1,0 +1,332 @@
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+
+#include <unistd.h>
+
+#include "json_values.hpp"
+#include "sawcal/io.hpp"
+
+namespace sawcal {
+
+namespace {
+
+using io::Json;
+using io::JoinIndex;
+using io::JoinKey;
+
+InputError Fail(const std::string& path, std::string reason) {
+  return InputError{path, std::move(reason)};
+}
+
+/// The member `key` of `object`, or an error naming the missing key.
+InputResult<const Json*> Member(const Json& object, const std::string& path, const char* key) {
+  const auto it = object.find(key);
+  if (it == object.end()) {
+    return tl::make_unexpected(Fail(JoinKey(path, key), "missing"));
+  }
+  return &(*it);
+}
+
+InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member = Member(object, path, key);
+  if (!member) {
+    return member;
+  }
+  if (!(*member)->is_array()) {
+    return tl::make_unexpected(
+        Fail(JoinKey(path, key), std::string("expected an array, found ") + io::TypeName(**member)));
+  }
+  return member;
+}
+
+InputResult<std::string> StringMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member = Member(object, path, key);
+  if (!member) {
+    return tl::make_unexpected(member.error());
+  }
+  if (!(*member)->is_string()) {
+    return tl::make_unexpected(
+        Fail(JoinKey(path, key), std::string("expected a string, found ") + io::TypeName(**member)));
+  }
+  return (*member)->get<std::string>();
+}
+
+InputResult<Pose> PoseMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member = Member(object, path, key);
+  if (!member) {
+    return tl::make_unexpected(member.error());
+  }
+  return io::ReadPose(**member, JoinKey(path, key));
+}
+
+InputError NotAnObject(const Json& value, const std::string& path) {
+  return Fail(path, std::string("expected an object, found ") + io::TypeName(value));
+}
+
+InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const std::string& path) {
+  std::vector<HandEyeStation> out;
+  out.reserve(array.size());
+  for (std::size_t i = 0U; i < array.size(); ++i) {
+    const std::string item = JoinIndex(path, i);
+    if (!array[i].is_object()) {
+      return tl::make_unexpected(NotAnObject(array[i], item));
+    }
+    HandEyeStation s;
+    const InputResult<Pose> flange = PoseMember(array[i], item, "base_T_flange");
+    if (!flange) {
+      return tl::make_unexpected(flange.error());
+    }
+    const InputResult<Pose> marker = PoseMember(array[i], item, "tracker_T_marker");
+    if (!marker) {
+      return tl::make_unexpected(marker.error());
+    }
+    s.base_T_flange = *flange;
+    s.tracker_T_marker = *marker;
+    out.push_back(s);
+  }
+  return out;
+}
+
+InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& path) {
+  std::vector<Pose> out;
+  out.reserve(array.size());
+  for (std::size_t i = 0U; i < array.size(); ++i) {
+    const std::string item = JoinIndex(path, i);
+    if (!array[i].is_object()) {
+      return tl::make_unexpected(NotAnObject(array[i], item));
+    }
+    const InputResult<Pose> probe = PoseMember(array[i], item, "tracker_T_probe");
+    if (!probe) {
+      return tl::make_unexpected(probe.error());
+    }
+    out.push_back(*probe);
+  }
+  return out;
+}
+
+InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const std::string& path) {
+  std::vector<RecordedToothSample> out;
+  out.reserve(array.size());
+  for (std::size_t i = 0U; i < array.size(); ++i) {
+    const std::string item = JoinIndex(path, i);
+    const Json& sample = array[i];
+    if (!sample.is_object()) {
+      return tl::make_unexpected(NotAnObject(sample, item));
+    }
+    RecordedToothSample s;
+    const InputResult<Pose> flange = PoseMember(sample, item, "base_T_flange");
+    if (!flange) {
+      return tl::make_unexpected(flange.error());
+    }
+    s.base_T_flange = *flange;
+    const bool has_pose = sample.contains("tracker_T_probe");
+    const bool has_tip = sample.contains("tracker_p_tip");
+    if (has_pose == has_tip) {
+      return tl::make_unexpected(Fail(item, has_pose ? "give tracker_T_probe or tracker_p_tip, not both"
+                                                     : "missing tracker_T_probe or tracker_p_tip"));
+    }
+    if (has_pose) {
+      const InputResult<Pose> probe = PoseMember(sample, item, "tracker_T_probe");
+      if (!probe) {
+        return tl::make_unexpected(probe.error());
+      }
+      s.tracker_T_probe = *probe;
+    } else {
+      const InputResult<Vec3> tip = io::ReadPoint(sample["tracker_p_tip"], JoinKey(item, "tracker_p_tip"));
+      if (!tip) {
+        return tl::make_unexpected(tip.error());
+      }
+      s.tracker_p_tip = *tip;
+    }
+    out.push_back(s);
+  }
+  return out;
+}
+
+}  // namespace
+
+InputResult<Session> ParseSession(const std::string& text) {
+  // [impl->req~session.parse~1] [impl->req~session.refusals~1]
+  const InputResult<Json> doc = io::ParseDocument(text);
+  if (!doc) {
+    return tl::make_unexpected(doc.error());
+  }
+  const Json& root = *doc;
+  const std::string top = "$";
+  if (!root.is_object()) {
+    return tl::make_unexpected(NotAnObject(root, top));
+  }
+  const InputResult<std::string> schema = StringMember(root, top, "schema");
+  if (!schema) {
+    return tl::make_unexpected(schema.error());
+  }
+  if (*schema != kSessionSchema) {
+    return tl::make_unexpected(Fail("schema", "unsupported schema '" + *schema + "', expected '" +
+                                                  kSessionSchema + "'"));
+  }
+  const InputResult<std::string> units = StringMember(root, top, "units");
+  if (!units) {
+    return tl::make_unexpected(units.error());
+  }
+  if (*units != "mm") {
+    return tl::make_unexpected(Fail("units", "unsupported units '" + *units + "', expected 'mm'"));
+  }
+  Session session;
+  if (root.contains("setup")) {
+    const InputResult<std::string> setup = StringMember(root, top, "setup");
+    if (!setup) {
+      return tl::make_unexpected(setup.error());
+    }
+    if (*setup != "eye-to-hand") {
+      return tl::make_unexpected(
+          Fail("setup", "unsupported setup '" + *setup + "', this version knows 'eye-to-hand'"));
+    }
+  }
+  if (root.contains("hand_eye")) {
+    const InputResult<const Json*> arr = ArrayMember(root, top, "hand_eye");
+    if (!arr) {
+      return tl::make_unexpected(arr.error());
+    }
+    InputResult<std::vector<HandEyeStation>> he = ReadHandEye(**arr, "hand_eye");
+    if (!he) {
+      return tl::make_unexpected(he.error());
+    }
+    session.hand_eye = std::move(*he);
+  }
+  if (root.contains("pivot")) {
+    const InputResult<const Json*> arr = ArrayMember(root, top, "pivot");
+    if (!arr) {
+      return tl::make_unexpected(arr.error());
+    }
+    InputResult<std::vector<Pose>> pivot = ReadPivot(**arr, "pivot");
+    if (!pivot) {
+      return tl::make_unexpected(pivot.error());
+    }
+    session.pivot = std::move(*pivot);
+  }
+  if (root.contains("probe_tip")) {
+    const InputResult<Vec3> tip = io::ReadPoint(root["probe_tip"], "probe_tip");
+    if (!tip) {
+      return tl::make_unexpected(tip.error());
+    }
+    session.probe_tip = *tip;
+  }
+  if (root.contains("teeth")) {
+    const Json& teeth = root["teeth"];
+    if (!teeth.is_object()) {
+      return tl::make_unexpected(NotAnObject(teeth, "teeth"));
+    }
+    std::array<std::vector<RecordedToothSample>, 3> points;
+    const char* const names[3] = {"p1", "p2", "p3"};
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      const InputResult<const Json*> arr = ArrayMember(teeth, "teeth", names[k]);
+      if (!arr) {
+        return tl::make_unexpected(arr.error());
+      }
+      InputResult<std::vector<RecordedToothSample>> samples =
+          ReadTooth(**arr, JoinKey("teeth", names[k]));
+      if (!samples) {
+        return tl::make_unexpected(samples.error());
+      }
+      points[k] = std::move(*samples);
+    }
+    session.teeth = std::move(points);
+  }
+  return session;
+}
+
+std::string SerializeSession(const Session& session) {
+  Json root = Json::object();
+  root["schema"] = kSessionSchema;
+  root["units"] = "mm";
+  root["setup"] = "eye-to-hand";
+  if (session.hand_eye) {
+    Json arr = Json::array();
+    for (const HandEyeStation& s : *session.hand_eye) {
+      arr.push_back({{"base_T_flange", io::PoseToJson(s.base_T_flange)},
+                     {"tracker_T_marker", io::PoseToJson(s.tracker_T_marker)}});
+    }
+    root["hand_eye"] = arr;
+  }
+  if (session.pivot) {
+    Json arr = Json::array();
+    for (const Pose& p : *session.pivot) {
+      arr.push_back({{"tracker_T_probe", io::PoseToJson(p)}});
+    }
+    root["pivot"] = arr;
+  }
+  if (session.probe_tip) {
+    root["probe_tip"] = io::PointToJson(*session.probe_tip);
+  }
+  if (session.teeth) {
+    Json teeth = Json::object();
+    const char* const names[3] = {"p1", "p2", "p3"};
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      Json arr = Json::array();
+      for (const RecordedToothSample& s : (*session.teeth)[k]) {
+        Json item = {{"base_T_flange", io::PoseToJson(s.base_T_flange)}};
+        if (s.tracker_T_probe) {
+          item["tracker_T_probe"] = io::PoseToJson(*s.tracker_T_probe);
+        }
+        if (s.tracker_p_tip) {
+          item["tracker_p_tip"] = io::PointToJson(*s.tracker_p_tip);
+        }
+        arr.push_back(item);
+      }
+      teeth[names[k]] = arr;
+    }
+    root["teeth"] = teeth;
+  }
+  return root.dump(1) + "\n";
+}
+
+InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_bytes) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    return tl::make_unexpected(Fail("$", "cannot open '" + path + "': " + std::strerror(errno)));
+  }
+  std::string text;
+  char buffer[65536];
+  while (in) {
+    in.read(buffer, sizeof(buffer));
+    const std::streamsize got = in.gcount();
+    if (got > 0) {
+      text.append(buffer, static_cast<std::size_t>(got));
+    }
+    if (text.size() > max_bytes) {
+      return tl::make_unexpected(Fail("$", "file larger than the limit of " +
+                                               std::to_string(max_bytes) + " bytes"));
+    }
+  }
+  if (in.bad()) {
+    return tl::make_unexpected(Fail("$", "cannot read '" + path + "'"));  // LCOV_EXCL_LINE hardware read failure, not reproducible in a test
+  }
+  return text;
+}
+
+std::optional<std::string> WriteFileAtomically(const std::string& path, const std::string& text) {
+  // [impl->req~cli.atomic-output~1]
+  const std::string temp = path + ".tmp." + std::to_string(static_cast<long>(::getpid()));
+  std::FILE* f = std::fopen(temp.c_str(), "wb");
+  if (f == nullptr) {
+    return "cannot create '" + temp + "': " + std::strerror(errno);
+  }
+  const std::size_t written = std::fwrite(text.data(), 1U, text.size(), f);
+  const bool flushed = (std::fflush(f) == 0) && (::fsync(::fileno(f)) == 0);
+  const bool closed = (std::fclose(f) == 0);
+  if ((written != text.size()) || !flushed || !closed) {
+    (void)std::remove(temp.c_str());
+    return "cannot write '" + temp + "'";
+  }
+  if (std::rename(temp.c_str(), path.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    (void)std::remove(temp.c_str());
+    return "cannot rename '" + temp + "' to '" + path + "': " + why;
+  }
+  return std::nullopt;
+}
+
+}  // namespace sawcal

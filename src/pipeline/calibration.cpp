@@ -1,0 +1,120 @@
+#include "sawcal/calibration.hpp"
+
+namespace sawcal {
+
+InputError ToInputError(const Error& error, const std::string& section_path) {
+  std::string path = section_path;
+  if (error.index != kNoIndex) {
+    path += "[" + std::to_string(error.index) + "]";
+  }
+  return InputError{path, Describe(error)};
+}
+
+InputResult<PivotReport> RunPivot(const Session& session) {
+  // [impl->req~pipeline.sections~1]
+  if (!session.pivot) {
+    return tl::make_unexpected(InputError{"pivot", "missing: pivot samples are required"});
+  }
+  const std::vector<Pose>& samples = *session.pivot;
+  const Result<PivotResult> r = CalibratePivot(samples);
+  if (!r) {
+    return tl::make_unexpected(ToInputError(r.error(), "pivot"));
+  }
+  PivotReport report;
+  report.result = *r;
+  report.residuals_mm.reserve(samples.size());
+  for (const Pose& p : samples) {
+    report.residuals_mm.push_back(PivotResidual(p, *r));
+  }
+  return report;
+}
+
+InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationOptions& options) {
+  if (!session.hand_eye) {
+    return tl::make_unexpected(InputError{"hand_eye", "missing: hand-eye stations are required"});
+  }
+  const std::vector<HandEyeStation>& stations = *session.hand_eye;
+  const Result<HandEyeResult> r = SolveHandEye(stations, options.solver);
+  if (!r) {
+    return tl::make_unexpected(ToInputError(r.error(), "hand_eye"));
+  }
+  HandEyeReport report;
+  report.result = *r;
+  report.residuals.reserve(stations.size());
+  for (const HandEyeStation& s : stations) {
+    report.residuals.push_back(HandEyeResidual(s, *r));
+  }
+  return report;
+}
+
+InputResult<CalibrationReport> Calibrate(const Session& session, const CalibrationOptions& options) {
+  // [impl->req~pipeline.calibrate~1]
+  if (!session.teeth) {
+    return tl::make_unexpected(InputError{"teeth", "missing: tooth-point samples are required"});
+  }
+  CalibrationReport report;
+  InputResult<HandEyeReport> he = RunHandEye(session, options);
+  if (!he) {
+    return tl::make_unexpected(he.error());
+  }
+  report.hand_eye = std::move(*he);
+
+  // [impl->req~pipeline.probe-tip~1]
+  bool needs_tip = false;
+  for (const std::vector<RecordedToothSample>& point : *session.teeth) {
+    for (const RecordedToothSample& s : point) {
+      needs_tip = needs_tip || s.tracker_T_probe.has_value();
+    }
+  }
+  if (session.pivot) {
+    InputResult<PivotReport> pivot = RunPivot(session);
+    if (!pivot) {
+      return tl::make_unexpected(pivot.error());
+    }
+    report.pivot = std::move(*pivot);
+  }
+  if (session.probe_tip) {
+    report.probe_tip = *session.probe_tip;
+    report.probe_tip_source = "session";
+  } else if (report.pivot) {
+    report.probe_tip = report.pivot->result.probe_p_tip;
+    report.probe_tip_source = "pivot";
+  } else if (needs_tip) {
+    return tl::make_unexpected(InputError{
+        "probe_tip", "no way to get the probe tip: tooth samples give tracker_T_probe, so the "
+                     "session needs 'pivot' samples or 'probe_tip'"});
+  } else {
+    report.probe_tip_source = "unused";
+  }
+
+  const char* const names[3] = {"teeth.p1", "teeth.p2", "teeth.p3"};
+  std::array<Vec3, 3> flange_p;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    const std::vector<RecordedToothSample>& recorded = (*session.teeth)[k];
+    std::vector<ToothSample> samples;
+    samples.reserve(recorded.size());
+    for (const RecordedToothSample& r : recorded) {
+      ToothSample s;
+      s.base_T_flange = r.base_T_flange;
+      s.tracker_p_tip = r.tracker_T_probe ? Vec3(*r.tracker_T_probe * report.probe_tip) : *r.tracker_p_tip;
+      samples.push_back(s);
+    }
+    const Result<ToothResult> t =
+        CalibrateToothPoint(samples, report.hand_eye.result.base_T_tracker, options.tspp);
+    if (!t) {
+      return tl::make_unexpected(ToInputError(t.error(), names[k]));
+    }
+    report.teeth[k].result = *t;
+    flange_p[k] = t->flange_p;
+  }
+  const Result<Pose> frame = SawFrameFromPoints(flange_p[0], flange_p[1], flange_p[2]);
+  if (!frame) {
+    Error e = frame.error();
+    e.index = kNoIndex;  // the offence is the set of points, not one sample
+    return tl::make_unexpected(ToInputError(e, "teeth"));
+  }
+  report.flange_T_saw = *frame;
+  return report;
+}
+
+}  // namespace sawcal

@@ -1,0 +1,172 @@
+#include "sawcal/sim/session_generator.hpp"
+
+#include <cmath>
+
+#include <nlohmann/json.hpp>
+
+namespace sawcal {
+namespace sim {
+namespace {
+
+constexpr double kTwoPi = 2.0 * 3.14159265358979323846;
+
+Pose MakePose(const Mat3& r, const Vec3& t) {
+  Pose p = Pose::Identity();
+  p.linear() = r;
+  p.translation() = t;
+  return p;
+}
+
+nlohmann::json PoseJson(const Pose& pose) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < 4; ++i) {
+    rows.push_back({pose.matrix()(i, 0), pose.matrix()(i, 1), pose.matrix()(i, 2), pose.matrix()(i, 3)});
+  }
+  return rows;
+}
+
+nlohmann::json PointJson(const Vec3& p) { return {p.x(), p.y(), p.z()}; }
+
+}  // namespace
+
+double Random::Unit() {
+  // 53 random bits → [0, 1).
+  return static_cast<double>(engine_() >> 11U) * (1.0 / 9007199254740992.0);
+}
+
+double Random::Uniform(double lo, double hi) { return lo + (hi - lo) * Unit(); }
+
+double Random::Normal() {
+  if (has_spare_) {
+    has_spare_ = false;
+    return spare_;
+  }
+  double u1 = Unit();
+  while (u1 <= 0.0) {
+    u1 = Unit();
+  }
+  const double u2 = Unit();
+  const double radius = std::sqrt(-2.0 * std::log(u1));
+  spare_ = radius * std::sin(kTwoPi * u2);
+  has_spare_ = true;
+  return radius * std::cos(kTwoPi * u2);
+}
+
+Mat3 Random::RandomRotation() {
+  Eigen::Quaterniond q(Normal(), Normal(), Normal(), Normal());
+  q.normalize();
+  return q.toRotationMatrix();
+}
+
+Mat3 Random::RandomTilt(double max_angle) {
+  Vec3 axis(Normal(), Normal(), Normal());
+  axis.normalize();
+  return RotationExp(axis * Uniform(0.0, max_angle));
+}
+
+Vec3 Random::NormalVec(double sigma) { return Vec3(Normal(), Normal(), Normal()) * sigma; }
+
+Pose Perturb(const Pose& pose, double sigma_rad, double sigma_mm, Random& rng) {
+  const Vec3 omega = rng.NormalVec(sigma_rad);
+  const Vec3 eps = rng.NormalVec(sigma_mm);
+  return pose * MakePose(RotationExp(omega), eps);
+}
+
+GeneratedSession GenerateSession(const GeneratorOptions& options) {
+  // [impl->req~sim.session-generator~1]
+  Random rng(options.seed);
+  const NoiseModel& noise = options.noise;
+  WorldTruth truth;
+  // Tracker 1.6–2.2 m from the base, above the workspace.
+  const Vec3 tracker_dir = Vec3(rng.Uniform(0.6, 1.0), rng.Uniform(-0.5, 0.5), rng.Uniform(0.2, 0.6)).normalized();
+  truth.base_T_tracker = MakePose(rng.RandomRotation(), tracker_dir * rng.Uniform(1600.0, 2200.0));
+  truth.flange_T_marker = MakePose(rng.RandomRotation(), Vec3(rng.Uniform(-40.0, 40.0), rng.Uniform(-40.0, 40.0), rng.Uniform(60.0, 100.0)));
+  truth.probe_p_tip = Vec3(rng.Uniform(-5.0, 5.0), rng.Uniform(-5.0, 5.0), rng.Uniform(120.0, 180.0));
+  const double a = rng.Uniform(2.0, 5.0);
+  const double b = rng.Uniform(2.0, 5.0);
+  const double h = rng.Uniform(1.0, 3.0);
+  truth.flange_T_saw = MakePose(rng.RandomRotation(), Vec3(rng.Uniform(-30.0, 30.0), rng.Uniform(-30.0, 30.0), rng.Uniform(150.0, 250.0)));
+  truth.flange_p[0] = truth.flange_T_saw * Vec3(0.0, 0.0, 0.0);
+  truth.flange_p[1] = truth.flange_T_saw * Vec3(a, 0.0, -h);
+  truth.flange_p[2] = truth.flange_T_saw * Vec3(-b, 0.0, -h);
+
+  const Pose tracker_T_base = truth.base_T_tracker.inverse(Eigen::Isometry);
+  // Tool pointing down (flange z along −base z), then tilted.
+  const Mat3 nominal = Eigen::AngleAxisd(3.14159265358979323846, Vec3::UnitX()).toRotationMatrix();
+  const auto station = [&]() {
+    const Vec3 centre(500.0, 0.0, 400.0);
+    const Vec3 offset(rng.Uniform(-150.0, 150.0), rng.Uniform(-150.0, 150.0), rng.Uniform(-150.0, 150.0));
+    return MakePose(nominal * rng.RandomTilt(options.station_tilt_rad), centre + offset);
+  };
+
+  GeneratedSession out;
+  std::vector<HandEyeStation> hand_eye;
+  for (std::size_t i = 0U; i < options.hand_eye_stations; ++i) {
+    const Pose base_T_flange = station();
+    HandEyeStation s;
+    s.tracker_T_marker = Perturb(tracker_T_base * base_T_flange * truth.flange_T_marker,
+                                 noise.tracker_sigma_rad, noise.tracker_sigma_mm, rng);
+    s.base_T_flange = Perturb(base_T_flange, noise.robot_sigma_rad, noise.robot_sigma_mm, rng);
+    hand_eye.push_back(s);
+  }
+  out.session.hand_eye = hand_eye;
+
+  truth.tracker_p_pivot = Vec3(rng.Uniform(-200.0, 200.0), rng.Uniform(-200.0, 200.0), rng.Uniform(-1600.0, -1200.0));
+  const Mat3 probe_nominal = rng.RandomRotation();
+  if (options.include_pivot) {
+    std::vector<Pose> pivot;
+    for (std::size_t i = 0U; i < options.pivot_samples; ++i) {
+      const Mat3 r = probe_nominal * rng.RandomTilt(options.pivot_tilt_rad);
+      const Pose tracker_T_probe = MakePose(r, truth.tracker_p_pivot - r * truth.probe_p_tip);
+      pivot.push_back(Perturb(tracker_T_probe, noise.tracker_sigma_rad, noise.tracker_sigma_mm, rng));
+    }
+    out.session.pivot = pivot;
+  } else {
+    out.session.probe_tip = truth.probe_p_tip;
+  }
+
+  std::array<std::vector<RecordedToothSample>, 3> teeth;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    for (std::size_t n = 0U; n < options.tooth_stations; ++n) {
+      const Pose base_T_flange = station();
+      const Vec3 tracker_p = tracker_T_base * (base_T_flange * truth.flange_p[k]);
+      const Mat3 r = probe_nominal * rng.RandomTilt(options.pivot_tilt_rad);
+      const Pose tracker_T_probe = Perturb(MakePose(r, tracker_p - r * truth.probe_p_tip),
+                                           noise.tracker_sigma_rad, noise.tracker_sigma_mm, rng);
+      RecordedToothSample s;
+      s.base_T_flange = Perturb(base_T_flange, noise.robot_sigma_rad, noise.robot_sigma_mm, rng);
+      if (options.tooth_tip_in_tracker) {
+        s.tracker_p_tip = tracker_T_probe * truth.probe_p_tip;
+      } else {
+        s.tracker_T_probe = tracker_T_probe;
+      }
+      teeth[k].push_back(s);
+    }
+  }
+  out.session.teeth = teeth;
+  out.truth = truth;
+  return out;
+}
+
+std::string TruthToJson(const WorldTruth& truth, const GeneratorOptions& options) {
+  nlohmann::json root = nlohmann::json::object();
+  root["schema"] = kTruthSchema;
+  root["units"] = "mm";
+  root["seed"] = options.seed;
+  root["noise"] = {{"tracker_sigma_deg", ToDegrees(options.noise.tracker_sigma_rad)},
+                   {"tracker_sigma_mm", options.noise.tracker_sigma_mm},
+                   {"robot_sigma_deg", ToDegrees(options.noise.robot_sigma_rad)},
+                   {"robot_sigma_mm", options.noise.robot_sigma_mm}};
+  root["base_T_tracker"] = PoseJson(truth.base_T_tracker);
+  root["flange_T_marker"] = PoseJson(truth.flange_T_marker);
+  root["probe_tip"] = PointJson(truth.probe_p_tip);
+  root["tracker_p_pivot"] = PointJson(truth.tracker_p_pivot);
+  root["teeth"] = {{"p1", {{"flange_p", PointJson(truth.flange_p[0])}}},
+                   {"p2", {{"flange_p", PointJson(truth.flange_p[1])}}},
+                   {"p3", {{"flange_p", PointJson(truth.flange_p[2])}}}};
+  root["flange_T_saw"] = PoseJson(truth.flange_T_saw);
+  return root.dump(2) + "\n";
+}
+
+}  // namespace sim
+}  // namespace sawcal

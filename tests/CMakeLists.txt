@@ -1,0 +1,20 @@
+
+include(GoogleTest)
+
+add_library(sawcal_test_support STATIC support/test_support.cpp)
+target_include_directories(sawcal_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(sawcal_test_support PUBLIC sawcal_cli GTest::gtest sawcal_warnings sawcal_instrumentation)
+
+add_executable(sawcal_unit_tests
+  core/geometry_test.cpp core/pivot_test.cpp core/hand_eye_test.cpp core/tooth_point_test.cpp
+  core/saw_frame_test.cpp io/session_test.cpp pipeline/calibration_test.cpp cli/cli_test.cpp
+  sim/session_generator_test.cpp external/external_data_test.cpp)
+target_link_libraries(sawcal_unit_tests PRIVATE sawcal_test_support GTest::gtest_main
+  nlohmann_json::nlohmann_json sawcal_warnings sawcal_instrumentation)
+target_compile_definitions(sawcal_unit_tests PRIVATE
+  SAWCAL_EXTERNAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/external-data"
+  SAWCAL_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+# One ctest entry per executable, so that each run writes one complete JUnit XML
+# file for tools/trace.py (per-test ctest entries would overwrite it).
+add_test(NAME sawcal_unit_tests
+  COMMAND sawcal_unit_tests --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_unit_tests.xml)

@@ -1,0 +1,164 @@
+// Unit tests of hand–eye calibration, eye-to-hand, Park–Martin (method.md, Step 1).
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "sawcal/hand_eye.hpp"
+#include "support/test_support.hpp"
+
+namespace sawcal {
+namespace {
+
+using test::MakePose;
+using test::PosesNear;
+using test::RotationFromTenthsOfDegree;
+using test::Trace;
+
+const Pose kBaseTTracker = MakePose(RotationFromTenthsOfDegree(-300, 1500, 450), Vec3(1800.0, 250.0, 600.0));
+const Pose kFlangeTMarker = MakePose(RotationFromTenthsOfDegree(800, -200, 1700), Vec3(30.0, -20.0, 85.0));
+
+HandEyeStation StationFor(const Pose& base_T_flange) {
+  HandEyeStation s;
+  s.base_T_flange = base_T_flange;
+  s.tracker_T_marker = kBaseTTracker.inverse(Eigen::Isometry) * base_T_flange * kFlangeTMarker;
+  return s;
+}
+
+std::vector<HandEyeStation> Stations(std::size_t n, std::uint64_t seed) {
+  sim::Random rng(seed);
+  std::vector<HandEyeStation> out;
+  for (std::size_t i = 0; i < n; ++i) {
+    out.push_back(StationFor(MakePose(rng.RandomTilt(0.8), Vec3(rng.Uniform(300, 700), rng.Uniform(-200, 200), rng.Uniform(200, 600)))));
+  }
+  return out;
+}
+
+// [utest->req~hand-eye.park-martin~1]
+TEST(HandEyeTest, GivenNoiseFreeStations_WhenSolvingPark_ThenTruthRecovered) {
+  Trace("req~hand-eye.park-martin~1");
+  for (const std::size_t n : {3U, 5U, 20U, 60U}) {
+    const std::vector<HandEyeStation> stations = Stations(n, 11U + n);
+    const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+    ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-7, 1e-9)) << n;
+    EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-7, 1e-9)) << n;
+    EXPECT_LT(sut->residual_rms_mm, 1e-7);
+    EXPECT_LT(sut->residual_rms_rad, 1e-9);
+    EXPECT_EQ(sut->stations, n);
+    EXPECT_STREQ(HandEyeSolverName(sut->solver), "park");
+    EXPECT_GE(sut->condition_number, 1.0);
+  }
+}
+
+// [utest->req~hand-eye.park-martin~1]
+TEST(HandEyeTest, GivenRelativeMotionsNearHalfTurn_WhenSolving_ThenTruthRecovered) {
+  Trace("req~hand-eye.park-martin~1");
+  // Stations rotated 0°, 179.5°, 179.9° and 180° about different axes relative to the first.
+  std::vector<HandEyeStation> stations;
+  const Vec3 t(500.0, 0.0, 400.0);
+  stations.push_back(StationFor(MakePose(Mat3::Identity(), t)));
+  stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(ToRadians(179.5), Vec3::UnitX()).toRotationMatrix(), t + Vec3(50, 0, 0))));
+  stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(ToRadians(179.9), Vec3(0, 1, 1).normalized()).toRotationMatrix(), t + Vec3(0, 60, 0))));
+  stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(3.14159265358979323846, Vec3::UnitZ()).toRotationMatrix(), t + Vec3(0, 0, 70))));
+  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+  ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+  EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-8));
+  EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8));
+}
+
+// [utest->req~hand-eye.order-invariance~1]
+TEST(HandEyeTest, GivenNoisyStationsInAnotherOrder_WhenSolving_ThenSameResult) {
+  Trace("req~hand-eye.order-invariance~1");
+  sim::Random rng(5U);
+  std::vector<HandEyeStation> stations = Stations(25U, 99U);
+  for (HandEyeStation& s : stations) {
+    s.tracker_T_marker = sim::Perturb(s.tracker_T_marker, ToRadians(0.1), 0.1, rng);
+  }
+  const Result<HandEyeResult> first = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+  std::reverse(stations.begin(), stations.end());
+  std::rotate(stations.begin(), stations.begin() + 7, stations.end());
+  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+  ASSERT_TRUE(first.has_value());
+  ASSERT_TRUE(sut.has_value());
+  EXPECT_TRUE(PosesNear(first->base_T_tracker, sut->base_T_tracker, 1e-9, 1e-12));
+  EXPECT_TRUE(PosesNear(first->flange_T_marker, sut->flange_T_marker, 1e-9, 1e-12));
+}
+
+// [utest->req~hand-eye.residuals~1]
+TEST(HandEyeTest, GivenNoisyStations_WhenSolving_ThenResidualsMatchTheNoise) {
+  Trace("req~hand-eye.residuals~1");
+  sim::Random rng(21U);
+  std::vector<HandEyeStation> stations = Stations(40U, 3U);
+  for (HandEyeStation& s : stations) {
+    s.tracker_T_marker = sim::Perturb(s.tracker_T_marker, ToRadians(0.1), 0.1, rng);
+  }
+  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+  ASSERT_TRUE(sut.has_value());
+  // Per-axis σ 0.1 mm / 0.1° → |error| RMS ≈ 0.17 mm / 0.17° plus the fitted result's own error
+  // propagated to the marker; bounded well below 1 mm / 1°.
+  EXPECT_GT(sut->residual_rms_mm, 0.1);
+  EXPECT_LT(sut->residual_rms_mm, 1.0);
+  EXPECT_GT(ToDegrees(sut->residual_rms_rad), 0.1);
+  EXPECT_LT(ToDegrees(sut->residual_rms_rad), 0.4);
+  double sum = 0.0;
+  double worst = 0.0;
+  for (const HandEyeStation& s : stations) {
+    const StationResidual r = HandEyeResidual(s, *sut);
+    sum += r.translation_mm * r.translation_mm;
+    worst = std::max(worst, r.translation_mm);
+  }
+  EXPECT_NEAR(std::sqrt(sum / 40.0), sut->residual_rms_mm, 1e-12);
+  EXPECT_DOUBLE_EQ(worst, sut->residual_max_mm);
+  // The result itself: well within 1 mm / 0.1° of the truth.
+  EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1.5, ToRadians(0.1)));
+}
+
+// [utest->req~hand-eye.observability~1]
+TEST(HandEyeTest, GivenTwoStations_WhenSolving_ThenTooFewSamples) {
+  Trace("req~hand-eye.observability~1");
+  const Result<HandEyeResult> sut = SolveHandEye(Stations(2U, 1U), HandEyeSolver::kParkMartin);
+  ASSERT_FALSE(sut.has_value());
+  EXPECT_EQ(sut.error().code, ErrorCode::kTooFewSamples);
+  EXPECT_DOUBLE_EQ(sut.error().figure, 2.0);
+}
+
+// [utest->req~hand-eye.observability~1]
+TEST(HandEyeTest, GivenTranslationOnlyMotion_WhenSolving_ThenStaticMotion) {
+  Trace("req~hand-eye.observability~1");
+  std::vector<HandEyeStation> stations;
+  for (int i = 0; i < 8; ++i) {
+    stations.push_back(StationFor(MakePose(RotationFromTenthsOfDegree(100, 0, 0), Vec3(400.0 + 20 * i, 10.0 * i, 300.0))));
+  }
+  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+  ASSERT_FALSE(sut.has_value());
+  EXPECT_EQ(sut.error().code, ErrorCode::kStaticMotion);
+  EXPECT_LT(sut.error().figure, 1e-6);
+}
+
+// [utest->req~hand-eye.observability~1]
+TEST(HandEyeTest, GivenRotationsAboutParallelAxes_WhenSolving_ThenDegenerateAxes) {
+  Trace("req~hand-eye.observability~1");
+  std::vector<HandEyeStation> stations;
+  for (int i = 0; i < 8; ++i) {
+    stations.push_back(StationFor(MakePose(RotationFromTenthsOfDegree(0, 0, 150 * i), Vec3(400.0 + 20 * i, 10.0 * i, 300.0 - 5 * i))));
+  }
+  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+  ASSERT_FALSE(sut.has_value());
+  EXPECT_EQ(sut.error().code, ErrorCode::kDegenerateAxes);
+  EXPECT_LT(sut.error().figure, 1e-6);
+  EXPECT_NEAR(sut.error().threshold, 1.0, 1e-12);
+}
+
+// [utest->req~hand-eye.observability~1]
+TEST(HandEyeTest, GivenInvalidPose_WhenSolving_ThenValidationErrorWithStationIndex) {
+  Trace("req~hand-eye.observability~1");
+  std::vector<HandEyeStation> stations = Stations(6U, 4U);
+  stations[4].tracker_T_marker.matrix()(3, 3) = 2.0;
+  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+  ASSERT_FALSE(sut.has_value());
+  EXPECT_EQ(sut.error().code, ErrorCode::kBadLastRow);
+  EXPECT_EQ(sut.error().index, 4U);
+}
+
+}  // namespace
+}  // namespace sawcal
