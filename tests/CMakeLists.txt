@@ -18,3 +18,19 @@ target_compile_definitions(sawcal_unit_tests PRIVATE
 # file for tools/trace.py (per-test ctest entries would overwrite it).
 add_test(NAME sawcal_unit_tests
   COMMAND sawcal_unit_tests --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_unit_tests.xml)
+
+# The bundled example is the generator's output for its documented command line:
+# regenerating it must give the same bytes (so it can always be rebuilt and is
+# known to come from our own generator), and calibrating it must land within
+# 1.5 mm of its truth.
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME example_regenerates
+  COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DEXAMPLES=${PROJECT_SOURCE_DIR}/examples
+          -DOUT=${PROJECT_BINARY_DIR}/example-check -P ${PROJECT_SOURCE_DIR}/tests/example_regenerates.cmake)
+add_test(NAME example_calibrates
+  COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DPYTHON=${Python3_EXECUTABLE}
+          -DSOURCE=${PROJECT_SOURCE_DIR} -DOUT=${PROJECT_BINARY_DIR}/example-check
+          -P ${PROJECT_SOURCE_DIR}/tests/example_calibrates.cmake)
+# The traceability tool's own gates (each can fail).
+add_test(NAME trace_tool_selftest
+  COMMAND ${Python3_EXECUTABLE} -m unittest discover -s ${PROJECT_SOURCE_DIR}/tools/tests -v)

@@ -59,7 +59,7 @@ struct CalibrationReport {
 /// The whole pipeline. Needs hand_eye and teeth; needs pivot or probe_tip when
 /// any tooth sample gives tracker_T_probe. When both are present the explicit
 /// probe_tip is used for the teeth and the pivot result is still reported.
-// [impl->req~pipeline.calibrate~1] [impl->req~pipeline.probe-tip~1]
+// [impl->req~pipeline.calibrate~1] [impl->req~pipeline.probe-tip~1] [impl->req~pipeline.accuracy~1]
 [[nodiscard]] InputResult<CalibrationReport> Calibrate(const Session& session,
                                                        const CalibrationOptions& options);
 

@@ -23,8 +23,6 @@ using Pose = Eigen::Isometry3d;
 /// Largest |(RᵀR − I)_ij| accepted for a rotation block. Files written with six
 /// significant digits still pass; anything beyond is not a rotation.
 constexpr double kRotationOrthonormalityTol = 1.0e-5;
-/// Largest |det R − 1| accepted (det R ≈ −1 is reported as a reflection).
-constexpr double kRotationDeterminantTol = 1.0e-5;
 /// Largest deviation of the homogeneous last row from 0 0 0 1.
 constexpr double kLastRowTol = 1.0e-9;
 /// Physical range of any translation or point coordinate, mm: the tracker,
@@ -46,6 +44,7 @@ constexpr double kMaxCoordinateMm = 1.0e4;
 /// Computed through the unit quaternion (Shepperd's method in Eigen) with the
 /// scalar part made non-negative, θ = 2·atan2(|v|, w): well conditioned for
 /// θ → 0 (no division by a vanishing sin θ) and for θ → π (no 1/sin θ blow-up).
+// [impl->req~geometry.so3~1]
 [[nodiscard]] Vec3 RotationLog(const Mat3& r) noexcept;
 
 /// Exponential of so(3): Rodrigues' formula via Eigen's AngleAxis, with the

@@ -56,7 +56,8 @@ struct Error {
 [[nodiscard]] Error MakeError(ErrorCode code, const char* reason, double figure,
                               double threshold, std::size_t index = kNoIndex) noexcept;
 
-/// Human-readable text: "<reason> (<figure> vs limit <threshold>)".
+/// Human-readable text: "<reason> (found <figure>, limit <threshold>)".
+// [impl->req~geometry.error-text~1]
 [[nodiscard]] std::string Describe(const Error& error);
 
 template <typename T>

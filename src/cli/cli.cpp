@@ -102,6 +102,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
                "sawcal"};
   app.require_subcommand(1);
   app.set_version_flag("--version", "sawcal 0.1.0");
+  app.set_help_all_flag("--help-all", "Print the help of every subcommand and exit");
 
   std::string session_path;
   std::string result_path;

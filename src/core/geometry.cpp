@@ -22,18 +22,18 @@ Result<Pose> ValidatePose(const Mat4& m) noexcept {
                                      kLastRowTol));
   }
   const Mat3 r = m.topLeftCorner<3, 3>();
-  const double det = r.determinant();
-  if (det < 0.0) {
-    return make_unexpected(
-        MakeError(ErrorCode::kReflection, "rotation is a reflection: determinant", det, 1.0));
-  }
   const double ortho_dev = (r.transpose() * r - Mat3::Identity()).cwiseAbs().maxCoeff();
   if (ortho_dev > kRotationOrthonormalityTol) {
     return make_unexpected(MakeError(ErrorCode::kNotOrthonormal,
                                      "rotation is not orthonormal: largest |R^T R - I| element",
                                      ortho_dev, kRotationOrthonormalityTol));
   }
-  // Orthonormal within tolerance implies |det| ≈ 1; det > 0 was checked above.
+  // Orthonormal within tolerance implies det ≈ ±1: the sign tells a reflection.
+  const double det = r.determinant();
+  if (det < 0.0) {
+    return make_unexpected(
+        MakeError(ErrorCode::kReflection, "rotation is a reflection: determinant", det, 1.0));
+  }
   const double max_t = m.topRightCorner<3, 1>().cwiseAbs().maxCoeff();
   if (max_t > kMaxCoordinateMm) {
     return make_unexpected(MakeError(ErrorCode::kOutOfRange,

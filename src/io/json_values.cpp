@@ -175,7 +175,7 @@ InputResult<Json> ParseDocument(const std::string& text) {
   }
   try {
     return Json::parse(text);
-  } catch (const Json::parse_error& e) {
+  } catch (const Json::exception& e) {  // parse_error, and out_of_range for 1e999
     std::string what = e.what();
     const std::size_t cut = what.find("] ");
     if (cut != std::string::npos) {

@@ -53,18 +53,36 @@ double Random::Normal() {
 }
 
 Mat3 Random::RandomRotation() {
-  Eigen::Quaterniond q(Normal(), Normal(), Normal(), Normal());
+  // Each draw in its own statement: the order of evaluation of function
+  // arguments is unspecified (GCC and Clang differ), and the stream must not be.
+  const double w = Normal();
+  const double x = Normal();
+  const double y = Normal();
+  const double z = Normal();
+  Eigen::Quaterniond q(w, x, y, z);
   q.normalize();
   return q.toRotationMatrix();
 }
 
 Mat3 Random::RandomTilt(double max_angle) {
-  Vec3 axis(Normal(), Normal(), Normal());
-  axis.normalize();
-  return RotationExp(axis * Uniform(0.0, max_angle));
+  const Vec3 axis = NormalVec(1.0).normalized();
+  const double angle = Uniform(0.0, max_angle);
+  return RotationExp(axis * angle);
 }
 
-Vec3 Random::NormalVec(double sigma) { return Vec3(Normal(), Normal(), Normal()) * sigma; }
+Vec3 Random::NormalVec(double sigma) {
+  const double x = Normal();
+  const double y = Normal();
+  const double z = Normal();
+  return Vec3(x, y, z) * sigma;
+}
+
+Vec3 Random::UniformVec(const Vec3& lo, const Vec3& hi) {
+  const double x = Uniform(lo.x(), hi.x());
+  const double y = Uniform(lo.y(), hi.y());
+  const double z = Uniform(lo.z(), hi.z());
+  return Vec3(x, y, z);
+}
 
 Pose Perturb(const Pose& pose, double sigma_rad, double sigma_mm, Random& rng) {
   const Vec3 omega = rng.NormalVec(sigma_rad);
@@ -78,14 +96,19 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
   const NoiseModel& noise = options.noise;
   WorldTruth truth;
   // Tracker 1.6–2.2 m from the base, above the workspace.
-  const Vec3 tracker_dir = Vec3(rng.Uniform(0.6, 1.0), rng.Uniform(-0.5, 0.5), rng.Uniform(0.2, 0.6)).normalized();
-  truth.base_T_tracker = MakePose(rng.RandomRotation(), tracker_dir * rng.Uniform(1600.0, 2200.0));
-  truth.flange_T_marker = MakePose(rng.RandomRotation(), Vec3(rng.Uniform(-40.0, 40.0), rng.Uniform(-40.0, 40.0), rng.Uniform(60.0, 100.0)));
-  truth.probe_p_tip = Vec3(rng.Uniform(-5.0, 5.0), rng.Uniform(-5.0, 5.0), rng.Uniform(120.0, 180.0));
+  // One draw per statement (see Random::RandomRotation).
+  const Vec3 tracker_dir = rng.UniformVec(Vec3(0.6, -0.5, 0.2), Vec3(1.0, 0.5, 0.6)).normalized();
+  const double tracker_distance = rng.Uniform(1600.0, 2200.0);
+  const Mat3 tracker_rotation = rng.RandomRotation();
+  truth.base_T_tracker = MakePose(tracker_rotation, tracker_dir * tracker_distance);
+  const Mat3 marker_rotation = rng.RandomRotation();
+  truth.flange_T_marker = MakePose(marker_rotation, rng.UniformVec(Vec3(-40.0, -40.0, 60.0), Vec3(40.0, 40.0, 100.0)));
+  truth.probe_p_tip = rng.UniformVec(Vec3(-5.0, -5.0, 120.0), Vec3(5.0, 5.0, 180.0));
   const double a = rng.Uniform(2.0, 5.0);
   const double b = rng.Uniform(2.0, 5.0);
-  const double h = rng.Uniform(1.0, 3.0);
-  truth.flange_T_saw = MakePose(rng.RandomRotation(), Vec3(rng.Uniform(-30.0, 30.0), rng.Uniform(-30.0, 30.0), rng.Uniform(150.0, 250.0)));
+  const double h = rng.Uniform(2.0, 4.0);
+  const Mat3 saw_rotation = rng.RandomRotation();
+  truth.flange_T_saw = MakePose(saw_rotation, rng.UniformVec(Vec3(-30.0, -30.0, 150.0), Vec3(30.0, 30.0, 250.0)));
   truth.flange_p[0] = truth.flange_T_saw * Vec3(0.0, 0.0, 0.0);
   truth.flange_p[1] = truth.flange_T_saw * Vec3(a, 0.0, -h);
   truth.flange_p[2] = truth.flange_T_saw * Vec3(-b, 0.0, -h);
@@ -95,8 +118,9 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
   const Mat3 nominal = Eigen::AngleAxisd(3.14159265358979323846, Vec3::UnitX()).toRotationMatrix();
   const auto station = [&]() {
     const Vec3 centre(500.0, 0.0, 400.0);
-    const Vec3 offset(rng.Uniform(-150.0, 150.0), rng.Uniform(-150.0, 150.0), rng.Uniform(-150.0, 150.0));
-    return MakePose(nominal * rng.RandomTilt(options.station_tilt_rad), centre + offset);
+    const Vec3 offset = rng.UniformVec(Vec3::Constant(-150.0), Vec3::Constant(150.0));
+    const Mat3 tilt = rng.RandomTilt(options.station_tilt_rad);
+    return MakePose(nominal * tilt, centre + offset);
   };
 
   GeneratedSession out;
@@ -111,7 +135,7 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
   }
   out.session.hand_eye = hand_eye;
 
-  truth.tracker_p_pivot = Vec3(rng.Uniform(-200.0, 200.0), rng.Uniform(-200.0, 200.0), rng.Uniform(-1600.0, -1200.0));
+  truth.tracker_p_pivot = rng.UniformVec(Vec3(-200.0, -200.0, -1600.0), Vec3(200.0, 200.0, -1200.0));
   const Mat3 probe_nominal = rng.RandomRotation();
   if (options.include_pivot) {
     std::vector<Pose> pivot;

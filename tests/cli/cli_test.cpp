@@ -1,1 +1,265 @@
+// Tests of the `sawcal` command line, run in-process through RunCli.
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sawcal/cli.hpp"
+#include "support/session_fixture.hpp"
 #include "support/test_support.hpp"
+
+namespace sawcal {
+namespace {
+
+using nlohmann::json;
+using test::CliRun;
+using test::RunSawcal;
+using test::ScratchDir;
+using test::Trace;
+
+/// Asserts the refusal contract: exit 2, one line "sawcal: error: <path>: <reason>",
+/// nothing on stdout, and no file besides the input in the folder.
+::testing::AssertionResult Refused(const CliRun& run, const ScratchDir& dir, std::size_t files_before,
+                                   const std::string& path, const std::string& reason_part) {
+  const std::string prefix = "sawcal: error: " + path + ": ";
+  if (run.exit_code != kExitInvalidInput) {
+    return ::testing::AssertionFailure() << "exit " << run.exit_code << ", stderr: " << run.err;
+  }
+  if (!run.out.empty()) {
+    return ::testing::AssertionFailure() << "stdout not empty: " << run.out.substr(0, 200);
+  }
+  if ((run.err.rfind(prefix, 0) != 0U) || (run.err.find(reason_part) == std::string::npos)) {
+    return ::testing::AssertionFailure() << "stderr '" << run.err << "' lacks '" << prefix << "…" << reason_part << "'";
+  }
+  if ((run.err.find('\n') != run.err.size() - 1U)) {
+    return ::testing::AssertionFailure() << "stderr is not exactly one line: " << run.err;
+  }
+  if (dir.Files().size() != files_before) {
+    return ::testing::AssertionFailure() << "a file was written";
+  }
+  return ::testing::AssertionSuccess();
+}
+
+// [utest->req~cli.exit-codes~1] [utest->req~session.refusals~1]
+TEST(CliTest, GivenEachMalformedSession_WhenCalibrating_ThenExit2OneLineNoOutput) {
+  Trace("req~cli.exit-codes~1,req~session.refusals~1");
+  const ScratchDir dir;
+  for (const test::BadCase& bad : test::ParserBadCases()) {
+    SCOPED_TRACE(bad.name);
+    const std::string session = dir.Write("session.json", bad.text);
+    const CliRun run = RunSawcal({"calibrate", session, "-o", dir.Path("result.json")});
+    EXPECT_TRUE(Refused(run, dir, 1U, bad.path, bad.reason_part));
+  }
+}
+
+// [utest->req~cli.exit-codes~1] [utest->req~pipeline.calibrate~1] [utest->req~hand-eye.observability~1]
+// [utest->req~pivot.rank-check~1] [utest->req~tooth.observability~1] [utest->req~saw-frame.degenerate~1]
+// [utest->req~pipeline.probe-tip~1]
+TEST(CliTest, GivenEachDegenerateSession_WhenCalibrating_ThenExit2WithFigureNoOutput) {
+  Trace("req~cli.exit-codes~1,req~pipeline.calibrate~1,req~hand-eye.observability~1,req~pivot.rank-check~1,"
+        "req~tooth.observability~1,req~saw-frame.degenerate~1,req~pipeline.probe-tip~1");
+  const ScratchDir dir;
+  for (const test::BadCase& bad : test::PipelineBadCases()) {
+    SCOPED_TRACE(bad.name);
+    const std::string session = dir.Write("session.json", bad.text);
+    for (const char* tspp : {"direct", "elimination"}) {
+      const CliRun run = RunSawcal({"calibrate", session, "--tspp", tspp, "-o", dir.Path("result.json")});
+      EXPECT_TRUE(Refused(run, dir, 1U, bad.path, bad.reason_part)) << tspp;
+    }
+    // Stdout variant: nothing printed either.
+    EXPECT_TRUE(Refused(RunSawcal({"calibrate", session}), dir, 1U, bad.path, bad.reason_part));
+  }
+}
+
+// [utest->req~cli.commands~1] [utest->req~cli.result-keys~1]
+TEST(CliTest, GivenValidSession_WhenCalibratingToStdoutAndToFile_ThenSameDocumentWithPinnedKeys) {
+  Trace("req~cli.commands~1,req~cli.result-keys~1");
+  const ScratchDir dir;
+  const std::string session = dir.Write("session.json", test::SmallSessionJson().dump());
+  const CliRun to_stdout = RunSawcal({"calibrate", session});
+  ASSERT_EQ(to_stdout.exit_code, kExitOk) << to_stdout.err;
+  EXPECT_TRUE(to_stdout.err.empty());
+  const CliRun to_file = RunSawcal({"calibrate", session, "-o", dir.Path("result.json")});
+  ASSERT_EQ(to_file.exit_code, kExitOk) << to_file.err;
+  EXPECT_TRUE(to_file.out.empty());
+  EXPECT_EQ(test::ReadFile(dir.Path("result.json")), to_stdout.out);
+  const json r = json::parse(to_stdout.out);
+  for (const char* key : {"base_T_tracker", "flange_T_marker", "probe_tip", "tracker_p_pivot", "flange_T_saw"}) {
+    EXPECT_TRUE(r.contains(key)) << key;
+  }
+  for (const char* p : {"p1", "p2", "p3"}) {
+    EXPECT_EQ(r["teeth"][p]["flange_p"].size(), 3U);
+    EXPECT_TRUE(r["teeth"][p].contains("metric_mm"));
+    EXPECT_EQ(r["teeth"][p]["method"], "elimination");
+  }
+  EXPECT_EQ(r["schema"], "sawcal.result.v1");
+  EXPECT_EQ(r["hand_eye"]["solver"], "park");
+  EXPECT_EQ(r["hand_eye"]["station_residuals"].size(), 8U);
+  EXPECT_EQ(r["pivot"]["residuals_mm"].size(), 8U);
+  for (const char* key : {"residual_rms_mm", "residual_rms_deg", "condition_number"}) {
+    EXPECT_TRUE(r["hand_eye"][key].is_number()) << key;
+  }
+  for (const char* key : {"mean_error_mm", "rms_error_mm"}) {
+    EXPECT_TRUE(r["pivot"][key].is_number()) << key;
+  }
+  const CliRun direct = RunSawcal({"calibrate", session, "--tspp", "direct"});
+  ASSERT_EQ(direct.exit_code, kExitOk);
+  EXPECT_EQ(json::parse(direct.out)["tspp_method"], "direct");
+}
+
+// [utest->req~cli.commands~1]
+TEST(CliTest, GivenValidSession_WhenRunningPivotAndHandEyeSteps_ThenEachStepsKeys) {
+  Trace("req~cli.commands~1");
+  const ScratchDir dir;
+  const sim::GeneratedSession g = test::SmallSession();
+  const std::string session = dir.Write("session.json", SerializeSession(g.session));
+  const CliRun pivot = RunSawcal({"pivot", session});
+  ASSERT_EQ(pivot.exit_code, kExitOk) << pivot.err;
+  const json p = json::parse(pivot.out);
+  EXPECT_NEAR(p["probe_tip"][2].get<double>(), g.truth.probe_p_tip.z(), 1e-6);
+  EXPECT_NEAR(p["tracker_p_pivot"][0].get<double>(), g.truth.tracker_p_pivot.x(), 1e-6);
+  const CliRun he = RunSawcal({"hand-eye", session, "-o", dir.Path("he.json")});
+  ASSERT_EQ(he.exit_code, kExitOk) << he.err;
+  const json h = json::parse(test::ReadFile(dir.Path("he.json")));
+  EXPECT_NEAR(h["base_T_tracker"][0][3].get<double>(), g.truth.base_T_tracker.translation().x(), 1e-6);
+  EXPECT_NEAR(h["flange_T_marker"][2][3].get<double>(), g.truth.flange_T_marker.translation().z(), 1e-6);
+  // Each step refuses a session without its section.
+  json no_pivot = json::parse(SerializeSession(g.session));
+  no_pivot.erase("pivot");
+  no_pivot.erase("hand_eye");
+  const std::string bare = dir.Write("bare.json", no_pivot.dump());
+  const std::size_t files = dir.Files().size();
+  EXPECT_TRUE(Refused(RunSawcal({"pivot", bare, "-o", dir.Path("x.json")}), dir, files, "pivot", "missing"));
+  EXPECT_TRUE(Refused(RunSawcal({"hand-eye", bare, "-o", dir.Path("x.json")}), dir, files, "hand_eye", "missing"));
+  json three = json::parse(SerializeSession(g.session));
+  three["pivot"] = {three["pivot"][0], three["pivot"][1], three["pivot"][2]};
+  three["hand_eye"] = {three["hand_eye"][0], three["hand_eye"][1]};
+  const std::string few = dir.Write("few.json", three.dump());
+  EXPECT_TRUE(Refused(RunSawcal({"pivot", few}), dir, files + 1U, "pivot", "too few pivot samples"));
+  EXPECT_TRUE(Refused(RunSawcal({"hand-eye", few}), dir, files + 1U, "hand_eye", "too few hand-eye stations"));
+}
+
+// [utest->req~cli.commands~1] [utest->req~saw-frame.construction~1] [utest->req~saw-frame.degenerate~1]
+TEST(CliTest, GivenPointArguments_WhenBuildingFrame_ThenFrameOrRefusal) {
+  Trace("req~cli.commands~1,req~saw-frame.construction~1,req~saw-frame.degenerate~1");
+  const CliRun ok = RunSawcal({"frame", "--p1", "1,3,0", "--p2", "5,0,0", "--p3", "-2,0,0"});
+  ASSERT_EQ(ok.exit_code, kExitOk) << ok.err;
+  const json f = json::parse(ok.out);
+  EXPECT_DOUBLE_EQ(f["flange_T_saw"][0][0].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(f["flange_T_saw"][1][2].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(f["flange_T_saw"][1][3].get<double>(), 3.0);
+  EXPECT_DOUBLE_EQ(f["blade_normal"][2].get<double>(), -1.0);
+  const ScratchDir dir;
+  struct Case {
+    std::vector<std::string> args;
+    const char* path;
+    const char* reason;
+  };
+  const std::vector<Case> cases = {
+      {{"--p1", "1,2", "--p2", "5,0,0", "--p3", "-2,0,0"}, "--p1", "three comma-separated numbers"},
+      {{"--p1", "1,2,3,4", "--p2", "5,0,0", "--p3", "-2,0,0"}, "--p1", "three comma-separated numbers"},
+      {{"--p1", "1,2,3", "--p2", "5,x,0", "--p3", "-2,0,0"}, "--p2", "'x' is not a number"},
+      {{"--p1", "1,2,3", "--p2", "5,,0", "--p3", "-2,0,0"}, "--p2", "'' is not a number"},
+      {{"--p1", "1,2,3", "--p2", "5,0,0", "--p3", "-2,0,1e999"}, "--p3", "is not a number"},
+      {{"--p1", "1,2,3", "--p2", "5,0,0", "--p3", "-2,0,nan"}, "--p3", "not finite"},
+      {{"--p1", "1,2,3", "--p2", "5,0,0", "--p3", "-2,0,20000"}, "--p3", "outside the physical range"},
+      {{"--p1", "1,2,3", "--p2", "1,2,3.1", "--p3", "-2,0,0"}, "--p1/--p2/--p3", "saw points coincide"},
+      {{"--p1", "1,0.1,0", "--p2", "5,0,0", "--p3", "-2,0,0"}, "--p1/--p2/--p3", "collinear"},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> args = {"frame"};
+    args.insert(args.end(), c.args.begin(), c.args.end());
+    args.push_back("-o");
+    args.push_back(dir.Path("frame.json"));
+    EXPECT_TRUE(Refused(RunSawcal(args), dir, 0U, c.path, c.reason)) << c.args[1] << " " << c.args[3] << " " << c.args[5];
+  }
+}
+
+// [utest->req~cli.commands~1]
+TEST(CliTest, GivenHelpFlag_WhenRunningAnySubcommand_ThenUsageOnStdoutAndExit0) {
+  Trace("req~cli.commands~1");
+  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+           {"--help"}, {"calibrate", "--help"}, {"pivot", "--help"}, {"hand-eye", "--help"},
+           {"frame", "--help"}, {"simulate-session", "--help"}, {"-h"}}) {
+    const CliRun run = RunSawcal(args);
+    EXPECT_EQ(run.exit_code, kExitOk) << args[0];
+    EXPECT_NE(run.out.find("sawcal"), std::string::npos);
+    EXPECT_NE(run.out.find("--help"), std::string::npos);
+    EXPECT_TRUE(run.err.empty());
+  }
+  const CliRun calibrate_help = RunSawcal({"calibrate", "--help"});
+  EXPECT_NE(calibrate_help.out.find("--tspp"), std::string::npos);
+  const CliRun version = RunSawcal({"--version"});
+  EXPECT_EQ(version.exit_code, kExitOk);
+  EXPECT_NE(version.out.find("0.1.0"), std::string::npos);
+  const CliRun all = RunSawcal({"--help-all"});
+  EXPECT_EQ(all.exit_code, kExitOk);
+  for (const char* sub : {"calibrate", "pivot", "hand-eye", "frame", "simulate-session", "--tspp", "--p1", "--truth"}) {
+    EXPECT_NE(all.out.find(sub), std::string::npos) << sub;
+  }
+}
+
+// [utest->req~cli.exit-codes~1]
+TEST(CliTest, GivenUsageMistakes_WhenRunning_ThenExit64AndNothingOnStdout) {
+  Trace("req~cli.exit-codes~1");
+  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+           {}, {"bake"}, {"calibrate"}, {"calibrate", "a.json", "--tspp", "magic"}, {"calibrate", "a.json", "--bogus"},
+           {"frame", "--p1", "1,2,3"}, {"simulate-session", "-o", "x.json"}}) {
+    const CliRun run = RunSawcal(args);
+    EXPECT_EQ(run.exit_code, kExitUsage) << (args.empty() ? "<none>" : args[0]);
+    EXPECT_TRUE(run.out.empty());
+    EXPECT_EQ(run.err.rfind("sawcal: error: ", 0), 0U) << run.err;
+  }
+}
+
+// [utest->req~cli.exit-codes~1] [utest->req~cli.atomic-output~1]
+TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
+  Trace("req~cli.exit-codes~1,req~cli.atomic-output~1");
+  const ScratchDir dir;
+  const CliRun missing = RunSawcal({"calibrate", dir.Path("absent.json")});
+  EXPECT_EQ(missing.exit_code, kExitIoError);
+  EXPECT_NE(missing.err.find("cannot open"), std::string::npos);
+  EXPECT_TRUE(missing.out.empty());
+  const std::string session = dir.Write("session.json", test::SmallSessionJson().dump());
+  const CliRun unwritable = RunSawcal({"calibrate", session, "-o", dir.Path("no/such/dir/result.json")});
+  EXPECT_EQ(unwritable.exit_code, kExitIoError);
+  EXPECT_TRUE(unwritable.out.empty());
+  EXPECT_EQ(dir.Files().size(), 1U);
+  const CliRun sim = RunSawcal({"simulate-session", "-o", dir.Path("none/s.json"), "--truth", dir.Path("t.json")});
+  EXPECT_EQ(sim.exit_code, kExitIoError);
+  const CliRun sim_truth = RunSawcal({"simulate-session", "-o", dir.Path("s.json"), "--truth", dir.Path("none/t.json")});
+  EXPECT_EQ(sim_truth.exit_code, kExitIoError);
+}
+
+// [utest->req~cli.commands~1] [utest->req~sim.session-generator~1]
+TEST(CliTest, GivenSeed_WhenSimulatingSession_ThenDeterministicSessionThatCalibrates) {
+  Trace("req~cli.commands~1,req~sim.session-generator~1");
+  const ScratchDir dir;
+  const std::vector<std::string> base = {"simulate-session", "--seed", "42", "--hand-eye-stations", "12",
+                                         "--tooth-stations", "8", "--pivot-samples", "20",
+                                         "--tracker-sigma-mm", "0.05", "--tracker-sigma-deg", "0.05"};
+  std::vector<std::string> first = base;
+  first.insert(first.end(), {"-o", dir.Path("a.json"), "--truth", dir.Path("ta.json")});
+  std::vector<std::string> second = base;
+  second.insert(second.end(), {"-o", dir.Path("b.json"), "--truth", dir.Path("tb.json"), "--tip-in-tracker"});
+  ASSERT_EQ(RunSawcal(first).exit_code, kExitOk);
+  ASSERT_EQ(RunSawcal(second).exit_code, kExitOk);
+  EXPECT_EQ(test::ReadFile(dir.Path("ta.json")), test::ReadFile(dir.Path("tb.json")));
+  const json a = json::parse(test::ReadFile(dir.Path("a.json")));
+  const json b = json::parse(test::ReadFile(dir.Path("b.json")));
+  EXPECT_EQ(a["hand_eye"], b["hand_eye"]);
+  EXPECT_TRUE(a["teeth"]["p1"][0].contains("tracker_T_probe"));
+  EXPECT_TRUE(b["teeth"]["p1"][0].contains("tracker_p_tip"));
+  EXPECT_EQ(a["hand_eye"].size(), 12U);
+  EXPECT_EQ(a["teeth"]["p3"].size(), 8U);
+  const CliRun cal = RunSawcal({"calibrate", dir.Path("a.json")});
+  ASSERT_EQ(cal.exit_code, kExitOk) << cal.err;
+  const json truth = json::parse(test::ReadFile(dir.Path("ta.json")));
+  const json r = json::parse(cal.out);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_NEAR(r["teeth"]["p1"]["flange_p"][i].get<double>(), truth["teeth"]["p1"]["flange_p"][i].get<double>(), 1.0);
+  }
+}
+
+}  // namespace
+}  // namespace sawcal

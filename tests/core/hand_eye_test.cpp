@@ -28,7 +28,8 @@ std::vector<HandEyeStation> Stations(std::size_t n, std::uint64_t seed) {
   sim::Random rng(seed);
   std::vector<HandEyeStation> out;
   for (std::size_t i = 0; i < n; ++i) {
-    out.push_back(StationFor(MakePose(rng.RandomTilt(0.8), Vec3(rng.Uniform(300, 700), rng.Uniform(-200, 200), rng.Uniform(200, 600)))));
+    const Mat3 r = rng.RandomTilt(0.8);  // one draw per statement: argument order is unspecified
+    out.push_back(StationFor(MakePose(r, rng.UniformVec(Vec3(300, -200, 200), Vec3(700, 200, 600)))));
   }
   return out;
 }

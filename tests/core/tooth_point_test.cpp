@@ -22,7 +22,8 @@ std::vector<ToothSample> Samples(std::size_t n, std::uint64_t seed, double sigma
   const Pose tracker_T_base = kBaseTTracker.inverse(Eigen::Isometry);
   for (std::size_t i = 0; i < n; ++i) {
     ToothSample s;
-    s.base_T_flange = MakePose(rng.RandomTilt(0.6), Vec3(rng.Uniform(300, 700), rng.Uniform(-200, 200), rng.Uniform(200, 600)));
+    const Mat3 r = rng.RandomTilt(0.6);  // one draw per statement: argument order is unspecified
+    s.base_T_flange = MakePose(r, rng.UniformVec(Vec3(300, -200, 200), Vec3(700, 200, 600)));
     s.tracker_p_tip = tracker_T_base * (s.base_T_flange * kFlangeP) + rng.NormalVec(sigma_mm);
     out.push_back(s);
   }

@@ -7,7 +7,7 @@
 //   * probe_p_tip: 120–180 mm along the probe's z axis with a few mm offset.
 //   * flange_T_saw: random orientation, origin 150–250 mm from the flange; the
 //     three tooth points in the saw frame are p1 = 0, p2 = (a, 0, −h),
-//     p3 = (−b, 0, −h) with a, b ∈ [2, 5] and h ∈ [1, 3], so that the method's
+//     p3 = (−b, 0, −h) with a, b ∈ [2, 5] and h ∈ [2, 4], so that the method's
 //     frame construction returns flange_T_saw itself.
 //   * robot stations: flange positions uniform in a 300 mm cube centred 500 mm
 //     in front of the base, orientations a nominal "tool down" rotation followed
@@ -21,8 +21,9 @@
 // mapped through the true probe_p_tip.
 //
 // Random numbers: std::mt19937_64 (bit-exact across standard libraries) and a
-// Box–Muller transform written here, so one seed gives the same session on every
-// platform and build.
+// Box–Muller transform written here, each draw sequenced in its own statement
+// (never two draws as arguments of one call, whose order GCC and Clang evaluate
+// differently), so one seed gives the same session with every compiler.
 #ifndef SAWCAL_SIM_SESSION_GENERATOR_HPP
 #define SAWCAL_SIM_SESSION_GENERATOR_HPP
 
@@ -82,8 +83,10 @@ class Random {
   Mat3 RandomRotation();
   /// A rotation of angle uniform in [0, max_angle] about a uniform axis.
   Mat3 RandomTilt(double max_angle);
-  /// Gaussian vector with per-axis σ.
+  /// Gaussian vector with per-axis σ (x, y, z drawn in that order).
   Vec3 NormalVec(double sigma);
+  /// Uniform vector in the box [lo, hi) (x, y, z drawn in that order).
+  Vec3 UniformVec(const Vec3& lo, const Vec3& hi);
 
  private:
   double Unit();
@@ -93,6 +96,7 @@ class Random {
 };
 
 /// Applies the on-manifold noise model to a pose.
+// [impl->req~sim.noise-model~1]
 [[nodiscard]] Pose Perturb(const Pose& pose, double sigma_rad, double sigma_mm, Random& rng);
 
 /// Generates a session and its truth.

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Main job: install, build, and calibrate the bundled example session
+# (examples/session.json, simulated with 0.1 mm / 0.1° tracker noise; its truth
+# is examples/truth.json). Prints the saw pose, the error figures, and the
+# comparison with the truth.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash tools/install-deps.sh
+cmake --preset release >/dev/null
+cmake --build build/release --target sawcal -j"$(nproc)"
+mkdir -p build/example
+./build/release/sawcal calibrate examples/session.json -o build/example/result.json
+python3 - build/example/result.json <<'PY'
+import json, math, sys
+r = json.load(open(sys.argv[1]))
+print("flange_T_saw (saw pose in the flange frame, mm):")
+for row in r["flange_T_saw"]:
+    print("  " + "  ".join(f"{v:11.5f}" for v in row))
+for p in ("p1", "p2", "p3"):
+    t = r["teeth"][p]
+    print(f"tooth {p}: flange_p = {', '.join(f'{v:.4f}' for v in t['flange_p'])} mm, "
+          f"eq.17 metric {t['metric_mm']:.4f} mm ({t['method']})")
+he = r["hand_eye"]
+print(f"hand-eye ({he['solver']}, {he['stations']} stations): residual RMS {he['residual_rms_mm']:.4f} mm, "
+      f"{he['residual_rms_deg']:.4f} deg")
+pv = r["pivot"]
+print(f"pivot ({pv['samples']} samples): mean error {pv['mean_error_mm']:.4f} mm, RMS {pv['rms_error_mm']:.4f} mm")
+PY
+echo "against the simulated truth (examples/truth.json):"
+python3 tools/compare_truth.py build/example/result.json examples/truth.json --max-mm 1.5
+echo "full result: build/example/result.json"

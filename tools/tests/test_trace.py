@@ -1,0 +1,123 @@
+"""Self-test of tools/trace.py: every gate of the traceability check can fail."""
+
+import contextlib
+import io
+import os
+import sys
+import tempfile
+import unittest
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+import trace as tracetool  # noqa: E402  (tools/trace.py, not the standard library's trace)
+
+REQS = """# Requirements
+
+### Alpha
+`req~alpha~2`
+
+Text.
+
+Needs: impl, utest
+
+### Beta
+`req~beta~1`
+
+Needs: impl, utest
+"""
+
+SOURCE = "// [impl->req~alpha~2]\n// [impl->req~beta~1]\n"
+
+
+def case(name, reqs=None, failure=False, skipped=False):
+    props = ""
+    if reqs is not None:
+        props = f'<properties><property name="requirements" value="{reqs}"/></properties>'
+    body = props
+    if failure:
+        body += '<failure message="expected 1, got 2">details</failure>'
+    if skipped:
+        body += "<skipped/>"
+    return f'<testcase classname="Suite" name="{name}" status="run">{body}</testcase>'
+
+
+class TraceGates(unittest.TestCase):
+    def run_tool(self, cases, reqs=REQS, source=SOURCE):
+        root = tempfile.mkdtemp()
+        os.makedirs(os.path.join(root, "requirements"))
+        os.makedirs(os.path.join(root, "src"))
+        with open(os.path.join(root, "requirements", "r.md"), "w", encoding="utf-8") as f:
+            f.write(reqs)
+        with open(os.path.join(root, "src", "a.cpp"), "w", encoding="utf-8") as f:
+            f.write(source)
+        xml = os.path.join(root, "results.xml")
+        with open(xml, "w", encoding="utf-8") as f:
+            f.write("<testsuites><testsuite>" + "".join(cases) + "</testsuite></testsuites>")
+        err = io.StringIO()
+        out = io.StringIO()
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+            rc = tracetool.main(["--root", root, "--results", xml, "--out", os.path.join(root, "traceability")])
+        with open(os.path.join(root, "traceability", "matrix.md"), encoding="utf-8") as f:
+            matrix = f.read()
+        return rc, err.getvalue(), matrix
+
+    def test_all_traced_and_passing_passes(self):
+        rc, err, matrix = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1,req~alpha~2")])
+        self.assertEqual(rc, 0, err)
+        self.assertIn("| `req~alpha~2` | Alpha | covered |", matrix)
+        self.assertIn("src/a.cpp:1", matrix)
+
+    def test_failed_test_fails(self):
+        rc, err, matrix = self.run_tool([case("A", "req~alpha~2", failure=True), case("B", "req~beta~1")])
+        self.assertEqual(rc, 1)
+        self.assertIn("test Suite.A failed: expected 1, got 2", err)
+        self.assertIn("requirement req~alpha~2 has no passing test", err)
+        self.assertIn("FAILING", matrix)
+
+    def test_skipped_test_fails(self):
+        rc, err, _ = self.run_tool([case("A", "req~alpha~2", skipped=True), case("B", "req~beta~1")])
+        self.assertEqual(rc, 1)
+        self.assertIn("was skipped", err)
+
+    def test_test_without_requirement_fails(self):
+        rc, err, _ = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1"), case("C")])
+        self.assertEqual(rc, 1)
+        self.assertIn("test Suite.C carries no requirement", err)
+
+    def test_unknown_requirement_fails(self):
+        rc, err, _ = self.run_tool([case("A", "req~alpha~2,req~gamma~1"), case("B", "req~beta~1")])
+        self.assertEqual(rc, 1)
+        self.assertIn("names unknown requirement req~gamma~1", err)
+
+    def test_outdated_revision_fails(self):
+        rc, err, _ = self.run_tool([case("A", "req~alpha~1"), case("B", "req~beta~1,req~alpha~2")])
+        self.assertEqual(rc, 1)
+        self.assertIn("names outdated requirement req~alpha~1 (current revision req~alpha~2)", err)
+
+    def test_requirement_without_test_fails(self):
+        rc, err, matrix = self.run_tool([case("A", "req~alpha~2")])
+        self.assertEqual(rc, 1)
+        self.assertIn("requirement req~beta~1 has no passing test", err)
+        self.assertIn("NOT COVERED", matrix)
+
+    def test_requirement_without_impl_tag_fails(self):
+        rc, err, _ = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1")],
+                                   source="// [impl->req~alpha~2]\n")
+        self.assertEqual(rc, 1)
+        self.assertIn("requirement req~beta~1 has no [impl->req~beta~1] tag", err)
+
+    def test_source_tag_to_unknown_requirement_fails(self):
+        rc, err, _ = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1")],
+                                   source=SOURCE + "// [utest->req~delta~3]\n")
+        self.assertEqual(rc, 1)
+        self.assertIn("src/a.cpp:3 [utest]: names unknown requirement req~delta~3", err)
+
+    def test_deleted_requirement_is_not_listed_and_links_to_it_fail(self):
+        reqs = REQS + "\n### Old\n`req~old~1`\n\nStatus: deleted\n"
+        rc, err, matrix = self.run_tool([case("A", "req~alpha~2,req~old~1"), case("B", "req~beta~1")], reqs=reqs)
+        self.assertEqual(rc, 1)
+        self.assertIn("names deleted requirement req~old~1", err)
+        self.assertNotIn("`req~old~1`", matrix)
+
+
+if __name__ == "__main__":
+    unittest.main()

@@ -1,0 +1,252 @@
+#!/usr/bin/env python3
+"""Requirement traceability from test results.
+
+Reads the requirement items in requirements/*.md (OpenFastTrace syntax: a line
+`req~name~revision` in back-ticks under a ### heading, with "Needs: impl, utest"),
+the `[impl->req~…]` and `[utest->req~…]` tags in the sources, and the JUnit XML
+files GoogleTest writes (each test case carrying a "requirements" property), and
+writes the matrix requirement → tests → verdict → source locations as Markdown and
+HTML. The output holds no times or absolute paths, so it is reproducible.
+
+Exit status 1 (with the reasons on stderr) when a requirement has no passing test,
+a test names an unknown or outdated requirement, a test carries no requirement, a
+test failed or was skipped, a source tag names an unknown requirement, or a
+requirement that needs an implementation has no [impl->…] tag. Standard library only.
+"""
+
+import argparse
+import html
+import os
+import re
+import sys
+import xml.etree.ElementTree as ET
+
+REQ_LINE = re.compile(r"^`(req~[A-Za-z0-9._-]+~(\d+))`\s*$")
+TAG = re.compile(r"\[(impl|utest)->(req~[A-Za-z0-9._-]+~\d+)\]")
+ID_PARTS = re.compile(r"^(req~[A-Za-z0-9._-]+)~(\d+)$")
+SOURCE_DIRS = ("src", "include", "tests", "property_tests", "fuzz", "tools")
+SOURCE_EXT = (".cpp", ".hpp", ".h", ".cc", ".py", ".sh")
+
+
+def read_requirements(folder):
+    """Returns {id: {title, needs, file, line, deleted}} in document order."""
+    reqs = {}
+    for name in sorted(os.listdir(folder)):
+        if not name.endswith(".md"):
+            continue
+        path = os.path.join(folder, name)
+        title = ""
+        current = None
+        with open(path, encoding="utf-8") as f:
+            for number, raw in enumerate(f, start=1):
+                line = raw.rstrip("\n")
+                if line.startswith("### "):
+                    title = line[4:].strip()
+                    current = None
+                    continue
+                m = REQ_LINE.match(line)
+                if m:
+                    current = m.group(1)
+                    if current in reqs:
+                        raise SystemExit(f"trace: {path}:{number}: duplicate requirement {current}")
+                    reqs[current] = {"title": title, "needs": [], "file": f"{folder}/{name}",
+                                     "line": number, "deleted": False}
+                    continue
+                if current and line.startswith("Needs:"):
+                    reqs[current]["needs"] = [n.strip() for n in line[6:].split(",") if n.strip()]
+                if current and line.strip().lower() == "status: deleted":
+                    reqs[current]["deleted"] = True
+    return reqs
+
+
+def scan_tags(root):
+    """Returns list of (kind, id, 'path:line') for every tag in the sources."""
+    tags = []
+    for top in SOURCE_DIRS:
+        base = os.path.join(root, top)
+        if not os.path.isdir(base):
+            continue
+        for folder, dirs, files in os.walk(base):
+            dirs[:] = sorted(d for d in dirs if d not in ("corpus", "__pycache__"))
+            for name in sorted(files):
+                if not name.endswith(SOURCE_EXT):
+                    continue
+                path = os.path.join(folder, name)
+                rel = os.path.relpath(path, root)
+                if rel == os.path.join("tools", "trace.py") or rel.startswith(os.path.join("tools", "tests")):
+                    continue  # the tool's own examples are not project tags
+                with open(path, encoding="utf-8", errors="replace") as f:
+                    for number, line in enumerate(f, start=1):
+                        for m in TAG.finditer(line):
+                            tags.append((m.group(1), m.group(2), f"{rel}:{number}"))
+    return tags
+
+
+def read_results(paths):
+    """Returns list of dicts {name, verdict, requirements, message} from JUnit XML files."""
+    tests = []
+    for path in paths:
+        try:
+            tree = ET.parse(path)
+        except (ET.ParseError, OSError) as e:
+            raise SystemExit(f"trace: cannot read test results {path}: {e}")
+        for case in tree.iter("testcase"):
+            name = f"{case.get('classname', '')}.{case.get('name', '')}"
+            verdict = "passed"
+            message = ""
+            failure = case.find("failure")
+            error = case.find("error")
+            skipped = case.find("skipped")
+            if failure is not None or error is not None:
+                verdict = "failed"
+                node = failure if failure is not None else error
+                message = (node.get("message") or "").splitlines()[0] if node.get("message") else ""
+            elif skipped is not None or case.get("status") == "notrun" or case.get("result") == "skipped":
+                verdict = "skipped"
+            reqs = []
+            for prop in case.iter("property"):
+                if prop.get("name") == "requirements":
+                    reqs.extend(r.strip() for r in (prop.get("value") or "").split(",") if r.strip())
+            tests.append({"name": name, "verdict": verdict, "requirements": sorted(set(reqs)),
+                          "message": message, "file": os.path.basename(path)})
+    return sorted(tests, key=lambda t: t["name"])
+
+
+def latest_revisions(reqs):
+    latest = {}
+    for rid in reqs:
+        base, rev = ID_PARTS.match(rid).groups()
+        latest[base] = max(latest.get(base, 0), int(rev))
+    return latest
+
+
+def analyse(reqs, tags, tests):
+    problems = []
+    latest = latest_revisions(reqs)
+
+    def check_id(rid, where):
+        if rid in reqs:
+            if reqs[rid]["deleted"]:
+                problems.append(f"{where}: names deleted requirement {rid}")
+            return
+        m = ID_PARTS.match(rid)
+        if m and m.group(1) in latest:
+            problems.append(f"{where}: names outdated requirement {rid} (current revision "
+                            f"{m.group(1)}~{latest[m.group(1)]})")
+        else:
+            problems.append(f"{where}: names unknown requirement {rid}")
+
+    for kind, rid, where in tags:
+        check_id(rid, f"{where} [{kind}]")
+    for t in tests:
+        if not t["requirements"]:
+            problems.append(f"test {t['name']} carries no requirement")
+        for rid in t["requirements"]:
+            check_id(rid, f"test {t['name']}")
+        if t["verdict"] == "failed":
+            problems.append(f"test {t['name']} failed: {t['message']}")
+        if t["verdict"] == "skipped":
+            problems.append(f"test {t['name']} was skipped")
+    rows = []
+    for rid, info in reqs.items():
+        if info["deleted"]:
+            continue
+        verifying = [t for t in tests if rid in t["requirements"]]
+        passing = [t for t in verifying if t["verdict"] == "passed"]
+        impl = [w for k, r, w in tags if k == "impl" and r == rid]
+        utest = [w for k, r, w in tags if k == "utest" and r == rid]
+        verdict = "covered" if passing and len(passing) == len(verifying) else "NOT COVERED"
+        if "utest" in info["needs"] and not passing:
+            problems.append(f"requirement {rid} has no passing test")
+        if verifying and len(passing) != len(verifying):
+            verdict = "FAILING"
+        if "impl" in info["needs"] and not impl:
+            problems.append(f"requirement {rid} has no [impl->{rid}] tag in the sources")
+            verdict = "NOT IMPLEMENTED" if verdict == "covered" else verdict
+        rows.append({"id": rid, "title": info["title"], "tests": verifying, "impl": impl,
+                     "utest": utest, "verdict": verdict})
+    return rows, problems
+
+
+def write_markdown(path, rows, tests, problems, extra):
+    passed = sum(1 for t in tests if t["verdict"] == "passed")
+    lines = ["# Traceability matrix", "",
+             "Generated by `tools/trace.py` from the JUnit XML of the test run; do not edit.", "",
+             f"- requirements: {len(rows)}, covered by passing tests: "
+             f"{sum(1 for r in rows if r['verdict'] == 'covered')}",
+             f"- test cases: {len(tests)}, passed: {passed}, failed or skipped: {len(tests) - passed}",
+             f"- problems: {len(problems)}"]
+    for key, value in extra:
+        lines.append(f"- {key}: {value}")
+    lines += ["", "| requirement | title | verdict | tests | implemented at |", "|---|---|---|---|---|"]
+    for r in rows:
+        tests_cell = "<br>".join(f"{t['name']} ({t['verdict']})" for t in r["tests"]) or "none"
+        impl_cell = "<br>".join(r["impl"]) or "none"
+        lines.append(f"| `{r['id']}` | {r['title']} | {r['verdict']} | {tests_cell} | {impl_cell} |")
+    if problems:
+        lines += ["", "## Problems", ""] + [f"- {p}" for p in problems]
+    lines.append("")
+    with open(path, "w", encoding="utf-8") as f:
+        f.write("\n".join(lines))
+
+
+def write_html(path, rows, tests, problems, extra, links):
+    e = html.escape
+    out = ["<!DOCTYPE html>", "<html><head><meta charset='utf-8'><title>sawcal traceability</title>",
+           "<style>body{font-family:sans-serif}table{border-collapse:collapse}td,th{border:1px solid #999;"
+           "padding:4px;vertical-align:top}.bad{background:#fcc}.ok{background:#cfc}</style></head><body>",
+           "<h1>sawcal traceability matrix</h1>",
+           "<p>Generated by <code>tools/trace.py</code> from the JUnit XML of the test run.</p><ul>"]
+    passed = sum(1 for t in tests if t["verdict"] == "passed")
+    out.append(f"<li>requirements: {len(rows)}</li><li>test cases: {len(tests)}, passed: {passed}</li>")
+    out.append(f"<li>problems: {len(problems)}</li>")
+    for key, value in extra:
+        out.append(f"<li>{e(key)}: {e(str(value))}</li>")
+    for text, href in links:
+        out.append(f"<li><a href='{e(href)}'>{e(text)}</a></li>")
+    out.append("</ul><table><tr><th>requirement</th><th>title</th><th>verdict</th><th>tests</th>"
+               "<th>implemented at</th></tr>")
+    for r in rows:
+        cls = "ok" if r["verdict"] == "covered" else "bad"
+        tests_cell = "<br>".join(e(f"{t['name']} ({t['verdict']})") for t in r["tests"]) or "none"
+        impl_cell = "<br>".join(e(w) for w in r["impl"]) or "none"
+        out.append(f"<tr class='{cls}'><td><code>{e(r['id'])}</code></td><td>{e(r['title'])}</td>"
+                   f"<td>{e(r['verdict'])}</td><td>{tests_cell}</td><td>{impl_cell}</td></tr>")
+    out.append("</table>")
+    if problems:
+        out.append("<h2>Problems</h2><ul>" + "".join(f"<li>{e(p)}</li>" for p in problems) + "</ul>")
+    out.append("</body></html>\n")
+    with open(path, "w", encoding="utf-8") as f:
+        f.write("\n".join(out))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--root", default=".", help="project root")
+    parser.add_argument("--requirements", default="requirements")
+    parser.add_argument("--results", nargs="+", required=True, help="JUnit XML files")
+    parser.add_argument("--out", default="traceability", help="output folder")
+    parser.add_argument("--extra", action="append", default=[], metavar="KEY=VALUE",
+                        help="a summary figure to print in the report (repeatable)")
+    parser.add_argument("--link", action="append", default=[], metavar="TEXT=HREF",
+                        help="a link to put in the HTML report (repeatable)")
+    args = parser.parse_args(argv)
+    reqs = read_requirements(os.path.join(args.root, args.requirements))
+    tags = scan_tags(args.root)
+    tests = read_results(args.results)
+    rows, problems = analyse(reqs, tags, tests)
+    extra = [tuple(x.split("=", 1)) for x in args.extra]
+    links = [tuple(x.split("=", 1)) for x in args.link]
+    os.makedirs(args.out, exist_ok=True)
+    write_markdown(os.path.join(args.out, "matrix.md"), rows, tests, problems, extra)
+    write_html(os.path.join(args.out, "matrix.html"), rows, tests, problems, extra, links)
+    covered = sum(1 for r in rows if r["verdict"] == "covered")
+    print(f"trace: {len(rows)} requirements, {covered} covered by passing tests; "
+          f"{len(tests)} test cases; {len(problems)} problems")
+    for p in problems:
+        print(f"trace: problem: {p}", file=sys.stderr)
+    return 1 if problems else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
