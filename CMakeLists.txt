@@ -14,6 +14,7 @@ option(SAWCAL_BUILD_TESTS "Build the unit and property tests" ON)
 option(SAWCAL_COVERAGE "Instrument for gcov/lcov coverage (GCC)" OFF)
 option(SAWCAL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SAWCAL_WERROR "Treat warnings as errors" ON)
+option(SAWCAL_FUZZ "Build the fuzz targets with libFuzzer (Clang); otherwise with a corpus-replay main" OFF)
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -36,6 +37,10 @@ add_library(sawcal_instrumentation INTERFACE)
 if(SAWCAL_COVERAGE)
   target_compile_options(sawcal_instrumentation INTERFACE --coverage -O0 -fno-inline)
   target_link_options(sawcal_instrumentation INTERFACE --coverage)
+endif()
+if(SAWCAL_FUZZ)
+  # Coverage feedback for libFuzzer from every project library, not only the targets.
+  target_compile_options(sawcal_instrumentation INTERFACE -fsanitize=fuzzer-no-link)
 endif()
 if(SAWCAL_SANITIZE)
   target_compile_options(sawcal_instrumentation INTERFACE
@@ -85,6 +90,7 @@ if(SAWCAL_BUILD_TESTS)
   include(GoogleTest)
   add_subdirectory(tests)
   add_subdirectory(property_tests)
+  add_subdirectory(fuzz)
 endif()
 
 # Installation and the CMake package (find_package(sawcal)).

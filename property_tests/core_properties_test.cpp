@@ -1,6 +1,9 @@
 // RapidCheck properties of the core math. Rotations come from integer-scaled
 // angles (tenths of a degree), never from Eigen::Random.
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <utility>
 #include <vector>
 
 #include "support/test_support.hpp"  // GoogleTest first: rapidcheck/gtest.h needs it
@@ -8,6 +11,8 @@
 #include <rapidcheck.h>
 #include <rapidcheck/gtest.h>
 
+#include "sawcal/hand_eye.hpp"
+#include "sawcal/pivot.hpp"
 #include "sawcal/saw_frame.hpp"
 #include "sawcal/tooth_point.hpp"
 
@@ -82,6 +87,202 @@ RC_GTEST_PROP(ToothPointProperty, EliminationDoesNotDependOnTheHandEyeTranslatio
   RC_ASSERT(sut.has_value());
   RC_ASSERT((sut->flange_p - reference->flange_p).norm() < 1e-6);
   RC_ASSERT(std::abs(sut->metric_mm - reference->metric_mm) < 1e-6);
+}
+
+}  // namespace
+}  // namespace sawcal
+
+namespace sawcal {
+namespace {
+
+Pose GenPose(double max_translation_mm) {
+  const Mat3 r = GenRotation();
+  const int scale = static_cast<int>(max_translation_mm * 100.0);
+  const int x = *rc::gen::inRange(-scale, scale + 1);
+  const int y = *rc::gen::inRange(-scale, scale + 1);
+  const int z = *rc::gen::inRange(-scale, scale + 1);
+  return MakePose(r, 0.01 * Vec3(x, y, z));
+}
+
+/// A station whose flange orientation is spread well (tilts up to ±60° about x and y).
+Pose GenStation() {
+  const int rx = *rc::gen::inRange(-600, 601);
+  const int ry = *rc::gen::inRange(-600, 601);
+  const int rz = *rc::gen::inRange(-1800, 1801);
+  const int x = *rc::gen::inRange(200, 801);
+  const int y = *rc::gen::inRange(-300, 301);
+  const int z = *rc::gen::inRange(100, 701);
+  return MakePose(RotationFromTenthsOfDegree(rx, ry, rz), Vec3(x, y, z));
+}
+
+/// A permutation of 0..n−1 drawn from the generator.
+std::vector<std::size_t> GenPermutation(std::size_t n) {
+  std::vector<std::size_t> order(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    order[i] = i;
+  }
+  for (std::size_t i = n; i > 1U; --i) {
+    const std::size_t j = static_cast<std::size_t>(*rc::gen::inRange<int>(0, static_cast<int>(i)));
+    std::swap(order[i - 1U], order[j]);
+  }
+  return order;
+}
+
+struct HandEyeWorld {
+  Pose base_T_tracker;
+  Pose flange_T_marker;
+  std::vector<HandEyeStation> stations;
+};
+
+HandEyeWorld GenHandEyeWorld() {
+  HandEyeWorld w;
+  w.base_T_tracker = GenPose(2000.0);
+  w.flange_T_marker = GenPose(150.0);
+  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(4, 16));
+  const Pose tracker_T_base = w.base_T_tracker.inverse(Eigen::Isometry);
+  for (std::size_t i = 0; i < n; ++i) {
+    HandEyeStation s;
+    s.base_T_flange = GenStation();
+    s.tracker_T_marker = tracker_T_base * s.base_T_flange * w.flange_T_marker;
+    w.stations.push_back(s);
+  }
+  return w;
+}
+
+bool Near(const Pose& a, const Pose& b, double tol_mm, double tol_rad) {
+  return ((a.translation() - b.translation()).norm() <= tol_mm) &&
+         (RotationAngle(a.linear().transpose() * b.linear()) <= tol_rad);
+}
+
+// [utest->req~hand-eye.park-martin~1]
+RC_GTEST_PROP(HandEyeProperty, ParkRecoversAnyGeneratedTruthExactly, ()) {
+  ::testing::Test::RecordProperty("requirements", "req~hand-eye.park-martin~1");
+  const HandEyeWorld w = GenHandEyeWorld();
+  const Result<HandEyeResult> sut = SolveHandEye(w.stations, HandEyeSolver::kParkMartin);
+  RC_PRE(sut.has_value());  // a draw whose motions do not span is refused, rightly
+  RC_ASSERT(Near(w.base_T_tracker, sut->base_T_tracker, 1e-6, 1e-9));
+  RC_ASSERT(Near(w.flange_T_marker, sut->flange_T_marker, 1e-6, 1e-9));
+  RC_ASSERT(sut->residual_rms_mm < 1e-6);
+}
+
+// [utest->req~hand-eye.park-martin~1] [utest->req~hand-eye.order-invariance~1]
+RC_GTEST_PROP(HandEyeProperty, ResultFollowsAChangeOfBaseOrTrackerFrameAndIgnoresOrder, ()) {
+  ::testing::Test::RecordProperty("requirements", "req~hand-eye.park-martin~1,req~hand-eye.order-invariance~1");
+  const HandEyeWorld w = GenHandEyeWorld();
+  const Result<HandEyeResult> ref = SolveHandEye(w.stations, HandEyeSolver::kParkMartin);
+  RC_PRE(ref.has_value());
+  const Pose new_base_T_base = GenPose(500.0);
+  const Pose new_tracker_T_tracker = GenPose(500.0);
+  const std::vector<std::size_t> order = GenPermutation(w.stations.size());
+  std::vector<HandEyeStation> moved;
+  for (const std::size_t i : order) {
+    HandEyeStation s;
+    s.base_T_flange = new_base_T_base * w.stations[i].base_T_flange;
+    s.tracker_T_marker = new_tracker_T_tracker * w.stations[i].tracker_T_marker;
+    moved.push_back(s);
+  }
+  const Result<HandEyeResult> sut = SolveHandEye(moved, HandEyeSolver::kParkMartin);
+  RC_ASSERT(sut.has_value());
+  const Pose expected = new_base_T_base * ref->base_T_tracker * new_tracker_T_tracker.inverse(Eigen::Isometry);
+  RC_ASSERT(Near(expected, sut->base_T_tracker, 1e-6, 1e-9));
+  RC_ASSERT(Near(ref->flange_T_marker, sut->flange_T_marker, 1e-6, 1e-9));
+}
+
+// [utest->req~pivot.solve~1] [utest->req~pivot.residuals~1]
+RC_GTEST_PROP(PivotProperty, RecoversTruthWithZeroResidualAndFollowsTheTrackerFrame, ()) {
+  ::testing::Test::RecordProperty("requirements", "req~pivot.solve~1,req~pivot.residuals~1");
+  const Vec3 tip = *GenPoint() + Vec3(0.0, 0.0, 150.0);
+  const Vec3 pivot = *GenPoint() * 10.0;
+  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(4, 30));
+  std::vector<Pose> samples;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Mat3 r = GenStation().linear();
+    samples.push_back(MakePose(r, pivot - r * tip));
+  }
+  const Result<PivotResult> sut = CalibratePivot(samples);
+  RC_PRE(sut.has_value());
+  RC_ASSERT((sut->probe_p_tip - tip).norm() < 1e-6);
+  RC_ASSERT((sut->tracker_p_pivot - pivot).norm() < 1e-6);
+  RC_ASSERT(sut->rms_error_mm < 1e-6);
+  // Another tracker frame and another order: same tip, pivot moved with the frame.
+  const Pose new_T_tracker = GenPose(1000.0);
+  std::vector<Pose> moved;
+  for (const std::size_t i : GenPermutation(n)) {
+    moved.push_back(new_T_tracker * samples[i]);
+  }
+  const Result<PivotResult> again = CalibratePivot(moved);
+  RC_ASSERT(again.has_value());
+  RC_ASSERT((again->probe_p_tip - sut->probe_p_tip).norm() < 1e-6);
+  RC_ASSERT((again->tracker_p_pivot - new_T_tracker * sut->tracker_p_pivot).norm() < 1e-6);
+}
+
+// [utest->req~tooth.direct~1] [utest->req~tooth.elimination~1] [utest->req~tooth.metric~1]
+RC_GTEST_PROP(ToothPointProperty, BothMethodsRecoverTruthIgnoreOrderAndFollowABaseChange, ()) {
+  ::testing::Test::RecordProperty("requirements", "req~tooth.direct~1,req~tooth.elimination~1,req~tooth.metric~1");
+  const Pose base_T_tracker = GenPose(2000.0);
+  const Vec3 flange_p = *GenPoint() + Vec3(0.0, 0.0, 200.0);
+  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(3, 20));
+  const Pose tracker_T_base = base_T_tracker.inverse(Eigen::Isometry);
+  std::vector<ToothSample> samples;
+  for (std::size_t i = 0; i < n; ++i) {
+    ToothSample s;
+    s.base_T_flange = GenStation();
+    s.tracker_p_tip = tracker_T_base * (s.base_T_flange * flange_p);
+    samples.push_back(s);
+  }
+  const Pose new_base_T_base = GenPose(500.0);
+  std::vector<ToothSample> moved;
+  for (const std::size_t i : GenPermutation(n)) {
+    ToothSample s = samples[i];
+    s.base_T_flange = new_base_T_base * s.base_T_flange;
+    moved.push_back(s);
+  }
+  for (const ToothMethod m : {ToothMethod::kDirect, ToothMethod::kElimination}) {
+    const Result<ToothResult> sut = CalibrateToothPoint(samples, base_T_tracker, m);
+    RC_PRE(sut.has_value());
+    RC_ASSERT((sut->flange_p - flange_p).norm() < 1e-6);
+    RC_ASSERT(sut->metric_mm < 1e-6);
+    RC_ASSERT(sut->residual_rms_mm < 1e-6);
+    const Result<ToothResult> again = CalibrateToothPoint(moved, new_base_T_base * base_T_tracker, m);
+    RC_ASSERT(again.has_value());
+    RC_ASSERT((again->flange_p - sut->flange_p).norm() < 1e-6);
+  }
+}
+
+// [utest->req~geometry.pose-validation~1]
+RC_GTEST_PROP(GeometryProperty, ValidationAcceptsEveryRigidPoseAndRefusesEveryCorruption, ()) {
+  ::testing::Test::RecordProperty("requirements", "req~geometry.pose-validation~1");
+  const Pose pose = GenPose(9999.0);
+  RC_ASSERT(ValidatePose(pose.matrix()).has_value());
+  Mat4 bad = pose.matrix();
+  const int kind = *rc::gen::inRange(0, 5);
+  const Eigen::Index i = *rc::gen::inRange<Eigen::Index>(0, 3);
+  const Eigen::Index j = *rc::gen::inRange<Eigen::Index>(0, 3);
+  ErrorCode expected = ErrorCode::kNotFinite;
+  switch (kind) {
+    case 0:
+      bad(i, j) = std::numeric_limits<double>::quiet_NaN();
+      break;
+    case 1:
+      bad(i, j) += 0.001 * (1 + *rc::gen::inRange(0, 1000));
+      expected = ErrorCode::kNotOrthonormal;
+      break;
+    case 2:
+      bad.col(j).head<3>() *= -1.0;
+      expected = ErrorCode::kReflection;
+      break;
+    case 3:
+      bad(3, j) = 0.001 * (1 + *rc::gen::inRange(0, 1000));
+      expected = ErrorCode::kBadLastRow;
+      break;
+    default:
+      bad(i, 3) = (i == 0 ? -1.0 : 1.0) * (kMaxCoordinateMm + 0.01 * (1 + *rc::gen::inRange(0, 100000)));
+      expected = ErrorCode::kOutOfRange;
+      break;
+  }
+  const Result<Pose> sut = ValidatePose(bad);
+  RC_ASSERT(!sut.has_value());
+  RC_ASSERT(sut.error().code == expected);
 }
 
 }  // namespace

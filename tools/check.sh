@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
 # Every check: install, build with GCC and Clang (warnings are errors), run the
-# unit, property and tool tests, rebuild the traceability matrix from the test
-# results, and print a summary. Exits non-zero on the first failing gate.
+# unit, property and tool tests, the coverage gates, the suite under ASan+UBSan,
+# the fuzzers, clang-tidy and cppcheck, rebuild the traceability matrix from the
+# test results, and print a summary. Exits non-zero on the first failing gate.
+# SAWCAL_QUICK=1 (developers only; CI ignores it) runs just what the committed
+# matrix depends on (GCC tests, coverage, trace), to regenerate it quickly.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -21,16 +24,43 @@ build_and_test() {  # preset
 }
 
 build_and_test gcc
-summary+=("gcc: build (-Werror) and ctest passed")
+summary+=("gcc 12: build (-Werror) and ctest passed")
+quick=${SAWCAL_QUICK:-0}
+[ "${CI:-}" = "true" ] && quick=0
+if [ "$quick" != "1" ]; then
 build_and_test clang
-summary+=("clang: build (-Werror) and ctest passed")
+summary+=("clang 14: build (-Werror) and ctest passed")
+fi
+
+echo "== coverage"
+bash tools/coverage.sh
+cov=$(python3 -c "import json; d = json.load(open('build/coverage-report/summary.json')); print('functions %s%%, lines %s%%, branches %s%% (%s exclusion markers)' % (d['functions']['percent'], d['lines']['percent'], d['branches']['percent'], d['exclusion_markers']))")
+summary+=("coverage (gates 100/100/90): $cov")
+
+if [ "$quick" != "1" ]; then
+echo "== sanitizers"
+build_and_test sanitize
+summary+=("ASan+UBSan: every ctest passed with no finding")
+
+echo "== fuzzing"
+bash tools/fuzz.sh
+summary+=("fuzzing (${SAWCAL_FUZZ_SECONDS:-60} s per target, ASan+UBSan): $(tail -1 build/fuzz/fuzz-summary.txt), no finding")
+
+echo "== static analysis"
+bash tools/static-analysis.sh
+summary+=("static analysis: clang-tidy 0 findings, cppcheck 0 findings")
+else
+summary+=("QUICK MODE: clang, sanitizers, fuzzing and static analysis skipped")
+fi
 
 echo "== traceability"
 python3 tools/trace.py --results build/gcc/test-results/*.xml --out traceability \
-  --link "test results (JUnit XML) are in build/gcc/test-results=../build/gcc/test-results"
+  --extra "coverage=$cov" \
+  --extra "deviations=$(grep -cE '^\| DEV-[0-9]+' requirements/coding-standard.md) (requirements/coding-standard.md)" \
+  --link "coverage report (lcov/genhtml, after tools/check.sh)=../build/coverage-report/html/index.html"
 if [ "${CI:-}" = "true" ] && ! git diff --quiet -- traceability; then
   echo "check: traceability/ differs from the committed matrix; regenerate it with tools/check.sh and commit it" >&2
-  git --no-pager diff --stat -- traceability >&2
+  git --no-pager diff -- traceability | head -40 >&2
   exit 1
 fi
 if ! git diff --quiet -- traceability 2>/dev/null; then
@@ -52,6 +82,8 @@ end=$(date +%s)
 echo
 echo "== summary"
 for s in "${summary[@]}"; do echo "- $s"; done
-echo "- requirements traced: $reqs (matrix: traceability/matrix.md, traceability/matrix.html)"
+echo "- requirements traced: $reqs, all covered by passing tests (traceability/matrix.md, traceability/matrix.html)"
+echo "- property tests: $(grep -c '<testcase' build/gcc/test-results/sawcal_property_tests.xml) properties x 200 cases (RC_PARAMS seed=20261212)"
+echo "- deviations: $(grep -cE '^\| DEV-[0-9]+' requirements/coding-standard.md) records in requirements/coding-standard.md"
 echo "- time: $((end - start)) s"
 echo "gtest: $tests"

@@ -75,14 +75,14 @@ class Span {
   template <typename Container,
             typename = std::enable_if_t<!std::is_same_v<std::remove_cv_t<Container>, Span>>>
   // NOLINTNEXTLINE(google-explicit-constructor) DEV-001: implicit view of a container, like std::span; safe because the view is read-only in every API.
-  constexpr Span(Container& c) noexcept : data_(c.data()), size_(c.size()) {}
+  constexpr Span(Container& c) noexcept : data_(c.data()), size_(c.size()) {}  // cppcheck-suppress noExplicitConstructor ; DEV-001
   /// A read-only view may also name a const or temporary container (as a
   /// function argument, the temporary outlives the call).
   template <typename Container, typename U = T,
             typename = std::enable_if_t<std::is_const_v<U> &&
                                         !std::is_same_v<std::remove_cv_t<Container>, Span>>>
   // NOLINTNEXTLINE(google-explicit-constructor) DEV-001: implicit view of a container, like std::span.
-  constexpr Span(const Container& c) noexcept : data_(c.data()), size_(c.size()) {}
+  constexpr Span(const Container& c) noexcept : data_(c.data()), size_(c.size()) {}  // cppcheck-suppress noExplicitConstructor ; DEV-001
 
   [[nodiscard]] constexpr T* data() const noexcept { return data_; }
   [[nodiscard]] constexpr std::size_t size() const noexcept { return size_; }

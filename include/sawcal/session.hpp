@@ -33,7 +33,7 @@ constexpr const char* kSessionSchema = "sawcal.session.v1";
 constexpr const char* kResultSchema = "sawcal.result.v1";
 constexpr const char* kTruthSchema = "sawcal.truth.v1";
 /// Largest session file accepted, bytes.
-constexpr std::size_t kMaxSessionBytes = 64U * 1024U * 1024U;
+constexpr std::size_t kMaxSessionBytes = std::size_t{64U} * 1024U * 1024U;
 /// Deepest JSON nesting accepted (the format itself needs 5 levels).
 constexpr std::size_t kMaxJsonDepth = 32U;
 

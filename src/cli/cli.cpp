@@ -1,5 +1,7 @@
 #include "sawcal/cli.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cstdlib>
 #include <functional>
@@ -182,10 +184,11 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
     const InputResult<Vec3> p1 = ParsePointArgument(p1_text, "--p1");
     const InputResult<Vec3> p2 = ParsePointArgument(p2_text, "--p2");
     const InputResult<Vec3> p3 = ParsePointArgument(p3_text, "--p3");
-    for (const InputResult<Vec3>* p : {&p1, &p2, &p3}) {
-      if (!*p) {
-        return output.InputFailure(p->error());
-      }
+    const std::array<const InputResult<Vec3>*, 3> points = {&p1, &p2, &p3};
+    const auto bad = std::find_if(points.begin(), points.end(),
+                                  [](const InputResult<Vec3>* p) { return !p->has_value(); });
+    if (bad != points.end()) {
+      return output.InputFailure((*bad)->error());
     }
     const Result<Pose> saw = SawFrameFromPoints(*p1, *p2, *p3);
     if (!saw) {

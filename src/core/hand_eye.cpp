@@ -72,7 +72,7 @@ const char* HandEyeSolverName(HandEyeSolver solver) noexcept {
     case HandEyeSolver::kParkMartin:
       return "park";
   }
-  return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator
+  return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }
 
 Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,

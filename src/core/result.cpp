@@ -30,7 +30,7 @@ const char* ErrorCodeName(ErrorCode code) noexcept {
     case ErrorCode::kInvalidArgument:
       return "invalid-argument";
   }
-  return "unknown";  // unreachable: the switch covers every enumerator
+  return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }
 
 Error MakeError(ErrorCode code, const char* reason, std::size_t index) noexcept {

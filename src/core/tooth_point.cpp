@@ -14,7 +14,7 @@ const char* ToothMethodName(ToothMethod method) noexcept {
     case ToothMethod::kElimination:
       return "elimination";
   }
-  return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator
+  return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }
 
 double ToothMetric(Span<const ToothSample> samples, const Mat3& base_R_tracker,

@@ -1,5 +1,6 @@
 #include "json_values.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -72,11 +73,11 @@ const char* TypeName(const Json& value) {
     case Json::value_t::number_unsigned:
     case Json::value_t::number_float:
       return "a number";
-    case Json::value_t::binary:
-    case Json::value_t::discarded:
-      return "an unsupported value";
+    case Json::value_t::binary:     // LCOV_EXCL_LINE only binary formats (CBOR, …) make these; we parse text
+    case Json::value_t::discarded:  // LCOV_EXCL_LINE only parser callbacks make these; we install none
+      return "an unsupported value";  // LCOV_EXCL_LINE see the two cases above
   }
-  return "an unsupported value";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator
+  return "an unsupported value";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }
 
 InputResult<double> ReadNumber(const Json& value, const std::string& path) {
@@ -143,7 +144,7 @@ InputResult<Pose> ReadPose(const Json& value, const std::string& path) {
 
 Json PoseToJson(const Pose& pose) {
   Json rows = Json::array();
-  const Mat4 m = pose.matrix();
+  const Mat4& m = pose.matrix();
   for (Eigen::Index i = 0; i < 4; ++i) {
     Json row = Json::array();
     for (Eigen::Index j = 0; j < 4; ++j) {
@@ -157,13 +158,9 @@ Json PoseToJson(const Pose& pose) {
 Json PointToJson(const Vec3& p) { return Json::array({p.x(), p.y(), p.z()}); }
 
 InputResult<Json> ParseDocument(const std::string& text) {
-  bool blank = true;
-  for (const char ch : text) {
-    if ((ch != ' ') && (ch != '\n') && (ch != '\r') && (ch != '\t')) {
-      blank = false;
-      break;
-    }
-  }
+  const bool blank = std::all_of(text.begin(), text.end(), [](char ch) {
+    return (ch == ' ') || (ch == '\n') || (ch == '\r') || (ch == '\t');
+  });
   if (blank) {
     return tl::make_unexpected(Fail("$", "file is empty"));
   }

@@ -88,14 +88,16 @@ std::string CalibrationReportToJson(const CalibrationReport& report) {
   const char* const names[3] = {"p1", "p2", "p3"};
   for (std::size_t k = 0U; k < 3U; ++k) {
     const ToothResult& t = report.teeth[k].result;
-    teeth[names[k]] = {{"flange_p", PointToJson(t.flange_p)},
-                       {"method", ToothMethodName(t.method)},
-                       {"stations", t.stations},
-                       {"metric_mm", t.metric_mm},
-                       {"metric_eq17_printed_mm", t.metric_eq17_printed_mm},
-                       {"residual_rms_mm", t.residual_rms_mm},
-                       {"residual_max_mm", t.residual_max_mm},
-                       {"rotation_spread_deg", ToDegrees(t.rotation_spread_rad)}};
+    Json tooth = Json::object();
+    tooth["flange_p"] = PointToJson(t.flange_p);
+    tooth["method"] = ToothMethodName(t.method);
+    tooth["stations"] = t.stations;
+    tooth["metric_mm"] = t.metric_mm;
+    tooth["metric_eq17_printed_mm"] = t.metric_eq17_printed_mm;
+    tooth["residual_rms_mm"] = t.residual_rms_mm;
+    tooth["residual_max_mm"] = t.residual_max_mm;
+    tooth["rotation_spread_deg"] = ToDegrees(t.rotation_spread_rad);
+    teeth[names[k]] = tooth;
   }
   root["teeth"] = teeth;
   root["tspp_method"] = ToothMethodName(report.teeth[0].result.method);

@@ -4,6 +4,7 @@
 #include <fstream>
 #include <sstream>
 
+#include <fcntl.h>
 #include <unistd.h>
 
 #include "json_values.hpp"
@@ -31,11 +32,8 @@ InputResult<const Json*> Member(const Json& object, const std::string& path, con
 }
 
 InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key) {
-  const InputResult<const Json*> member = Member(object, path, key);
-  if (!member) {
-    return member;
-  }
-  if (!(*member)->is_array()) {
+  InputResult<const Json*> member = Member(object, path, key);
+  if (member && !(*member)->is_array()) {
     return tl::make_unexpected(
         Fail(JoinKey(path, key), std::string("expected an array, found ") + io::TypeName(**member)));
   }
@@ -309,21 +307,32 @@ InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_b
 
 std::optional<std::string> WriteFileAtomically(const std::string& path, const std::string& text) {
   // [impl->req~cli.atomic-output~1]
-  const std::string temp = path + ".tmp." + std::to_string(static_cast<long>(::getpid()));
-  std::FILE* f = std::fopen(temp.c_str(), "wb");
-  if (f == nullptr) {
+  const std::string temp = path + ".tmp." + std::to_string(::getpid());
+  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
     return "cannot create '" + temp + "': " + std::strerror(errno);
   }
-  const std::size_t written = std::fwrite(text.data(), 1U, text.size(), f);
-  const bool flushed = (std::fflush(f) == 0) && (::fsync(::fileno(f)) == 0);
-  const bool closed = (std::fclose(f) == 0);
-  if ((written != text.size()) || !flushed || !closed) {
-    (void)std::remove(temp.c_str());
+  std::size_t done = 0U;
+  bool ok = true;
+  while (ok && (done < text.size())) {
+    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
+    if (n > 0) {
+      done += static_cast<std::size_t>(n);
+    } else if ((n < 0) && (errno == EINTR)) {
+      // interrupted before writing anything: try again
+    } else {
+      ok = false;
+    }
+  }
+  ok = ok && (::fsync(fd) == 0);
+  const bool closed = (::close(fd) == 0);
+  if (!ok || !closed) {
+    (void)::unlink(temp.c_str());
     return "cannot write '" + temp + "'";
   }
   if (std::rename(temp.c_str(), path.c_str()) != 0) {
     const std::string why = std::strerror(errno);
-    (void)std::remove(temp.c_str());
+    (void)::unlink(temp.c_str());
     return "cannot rename '" + temp + "' to '" + path + "': " + why;
   }
   return std::nullopt;

@@ -96,7 +96,11 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
     for (const RecordedToothSample& r : recorded) {
       ToothSample s;
       s.base_T_flange = r.base_T_flange;
-      s.tracker_p_tip = r.tracker_T_probe ? Vec3(*r.tracker_T_probe * report.probe_tip) : *r.tracker_p_tip;
+      if (r.tracker_T_probe) {
+        s.tracker_p_tip = *r.tracker_T_probe * report.probe_tip;
+      } else {
+        s.tracker_p_tip = *r.tracker_p_tip;
+      }
       samples.push_back(s);
     }
     const Result<ToothResult> t =

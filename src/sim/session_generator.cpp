@@ -41,10 +41,7 @@ double Random::Normal() {
     has_spare_ = false;
     return spare_;
   }
-  double u1 = Unit();
-  while (u1 <= 0.0) {
-    u1 = Unit();
-  }
+  const double u1 = 1.0 - Unit();  // in (0, 1]: log(u1) is finite
   const double u2 = Unit();
   const double radius = std::sqrt(-2.0 * std::log(u1));
   spare_ = radius * std::sin(kTwoPi * u2);
@@ -177,10 +174,12 @@ std::string TruthToJson(const WorldTruth& truth, const GeneratorOptions& options
   root["schema"] = kTruthSchema;
   root["units"] = "mm";
   root["seed"] = options.seed;
-  root["noise"] = {{"tracker_sigma_deg", ToDegrees(options.noise.tracker_sigma_rad)},
-                   {"tracker_sigma_mm", options.noise.tracker_sigma_mm},
-                   {"robot_sigma_deg", ToDegrees(options.noise.robot_sigma_rad)},
-                   {"robot_sigma_mm", options.noise.robot_sigma_mm}};
+  nlohmann::json noise = nlohmann::json::object();
+  noise["tracker_sigma_deg"] = ToDegrees(options.noise.tracker_sigma_rad);
+  noise["tracker_sigma_mm"] = options.noise.tracker_sigma_mm;
+  noise["robot_sigma_deg"] = ToDegrees(options.noise.robot_sigma_rad);
+  noise["robot_sigma_mm"] = options.noise.robot_sigma_mm;
+  root["noise"] = noise;
   root["base_T_tracker"] = PoseJson(truth.base_T_tracker);
   root["flange_T_marker"] = PoseJson(truth.flange_T_marker);
   root["probe_tip"] = PointJson(truth.probe_p_tip);

@@ -1,4 +1,5 @@
 // Tests of the `sawcal` command line, run in-process through RunCli.
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -105,6 +106,22 @@ TEST(CliTest, GivenValidSession_WhenCalibratingToStdoutAndToFile_ThenSameDocumen
   const CliRun direct = RunSawcal({"calibrate", session, "--tspp", "direct"});
   ASSERT_EQ(direct.exit_code, kExitOk);
   EXPECT_EQ(json::parse(direct.out)["tspp_method"], "direct");
+}
+
+// [utest->req~cli.result-keys~1] [utest->req~pipeline.probe-tip~1]
+TEST(CliTest, GivenSessionWithoutPivot_WhenCalibrating_ThenPivotKeysNullOrAbsent) {
+  Trace("req~cli.result-keys~1,req~pipeline.probe-tip~1");
+  const ScratchDir dir;
+  sim::GeneratorOptions o;
+  o.seed = 8U;
+  o.include_pivot = false;
+  const std::string session = dir.Write("session.json", SerializeSession(sim::GenerateSession(o).session));
+  const CliRun run = RunSawcal({"calibrate", session});
+  ASSERT_EQ(run.exit_code, kExitOk) << run.err;
+  const json r = json::parse(run.out);
+  EXPECT_TRUE(r["tracker_p_pivot"].is_null());
+  EXPECT_FALSE(r.contains("pivot"));
+  EXPECT_EQ(r["probe_tip_source"], "session");
 }
 
 // [utest->req~cli.commands~1]
@@ -220,6 +237,11 @@ TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
   EXPECT_EQ(missing.exit_code, kExitIoError);
   EXPECT_NE(missing.err.find("cannot open"), std::string::npos);
   EXPECT_TRUE(missing.out.empty());
+  // A session larger than the 64 MiB limit (sparse, so it costs no disk) is invalid input.
+  const std::string huge = dir.Write("huge.json", "");
+  std::filesystem::resize_file(huge, kMaxSessionBytes + 1U);
+  EXPECT_TRUE(Refused(RunSawcal({"calibrate", huge}), dir, 1U, "$", "file larger than the limit of 67108864 bytes"));
+  std::filesystem::remove(huge);
   const std::string session = dir.Write("session.json", test::SmallSessionJson().dump());
   const CliRun unwritable = RunSawcal({"calibrate", session, "-o", dir.Path("no/such/dir/result.json")});
   EXPECT_EQ(unwritable.exit_code, kExitIoError);

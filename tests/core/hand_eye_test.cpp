@@ -67,6 +67,22 @@ TEST(HandEyeTest, GivenRelativeMotionsNearHalfTurn_WhenSolving_ThenTruthRecovere
   EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8));
 }
 
+// [utest->req~hand-eye.park-martin~1]
+TEST(HandEyeTest, GivenOnlyNearHalfTurnPairs_WhenSolving_ThenTruthRecovered) {
+  Trace("req~hand-eye.park-martin~1");
+  // 175° about x and about y: every pair, including the third (≈179.8° about z),
+  // is above the half-turn threshold, so the first pass has to take raw signs.
+  const Vec3 t(500.0, 0.0, 400.0);
+  const std::vector<HandEyeStation> stations = {
+      StationFor(MakePose(Mat3::Identity(), t)),
+      StationFor(MakePose(Eigen::AngleAxisd(ToRadians(175.0), Vec3::UnitX()).toRotationMatrix(), t + Vec3(40, 0, 0))),
+      StationFor(MakePose(Eigen::AngleAxisd(ToRadians(175.0), Vec3::UnitY()).toRotationMatrix(), t + Vec3(0, 40, 20)))};
+  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
+  ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+  EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-8));
+  EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8));
+}
+
 // [utest->req~hand-eye.order-invariance~1]
 TEST(HandEyeTest, GivenNoisyStationsInAnotherOrder_WhenSolving_ThenSameResult) {
   Trace("req~hand-eye.order-invariance~1");

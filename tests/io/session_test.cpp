@@ -1,8 +1,13 @@
 // Unit tests of the session reader: every refusal names the JSON path and the reason.
+#include <csignal>
 #include <filesystem>
+#include <limits>
+
+#include <sys/resource.h>
 #include <string>
 #include <vector>
 
+#include "io/json_values.hpp"
 #include "sawcal/io.hpp"
 #include "support/session_fixture.hpp"
 #include "support/test_support.hpp"
@@ -71,6 +76,62 @@ TEST(SessionTest, GivenEachKindOfBadInput_WhenParsing_ThenPathAndReasonNamed) {
   }
 }
 
+// [utest->req~session.parse~1] [utest->req~session.refusals~1]
+TEST(SessionTest, GivenBracketsAndEscapesInsideStrings_WhenCheckingNesting_ThenOnlyStructureCounts) {
+  Trace("req~session.parse~1,req~session.refusals~1");
+  json j = SmallSessionJson();
+  j["operator"] = std::string(200, '[') + "\\\"{{" + std::string(200, '{');
+  const InputResult<Session> sut = ParseSession(j.dump());
+  ASSERT_TRUE(sut.has_value()) << sut.error().reason;
+  // 33 levels is one too many; 32 is allowed.
+  const std::string deep = std::string(33, '[') + std::string(33, ']');
+  EXPECT_NE(ParseError(deep).reason.find("nested 33 levels deep"), std::string::npos);
+  const std::string ok_depth = "{\"schema\":" + std::string(31, '[') + std::string(31, ']') + "}";
+  EXPECT_EQ(ParseError(ok_depth).path, "schema");  // reaches the schema check, past the depth check
+}
+
+// [utest->req~session.refusals~1]
+TEST(SessionTest, GivenNonFiniteNumberValue_WhenReading_ThenRefusedWithPath) {
+  Trace("req~session.refusals~1");
+  // The text parser cannot produce one (it refuses 1e999); a document built in
+  // memory can, and the reader must still refuse it.
+  const InputResult<double> sut = io::ReadNumber(json(std::numeric_limits<double>::infinity()), "probe_tip[0]");
+  ASSERT_FALSE(sut.has_value());
+  EXPECT_EQ(sut.error().path, "probe_tip[0]");
+  EXPECT_EQ(sut.error().reason, "number is not finite");
+  EXPECT_EQ(io::TypeName(json::binary({1, 2})), std::string("an unsupported value"));
+}
+
+// [utest->req~session.parse~1]
+TEST(SessionTest, GivenSessionWithProbeTipAndTipSamples_WhenSerializingAndParsing_ThenRoundTrip) {
+  Trace("req~session.parse~1");
+  sim::GeneratorOptions o;
+  o.include_pivot = false;
+  o.tooth_tip_in_tracker = true;
+  o.hand_eye_stations = 4U;
+  o.tooth_stations = 3U;
+  const sim::GeneratedSession g = sim::GenerateSession(o);
+  ASSERT_FALSE(g.session.pivot.has_value());
+  ASSERT_TRUE(g.session.probe_tip.has_value());
+  const InputResult<Session> sut = ParseSession(SerializeSession(g.session));
+  ASSERT_TRUE(sut.has_value()) << sut.error().reason;
+  EXPECT_TRUE(test::PointsNear(*g.session.probe_tip, *sut->probe_tip, 0.0));
+  EXPECT_TRUE(test::PointsNear(*(*g.session.teeth)[2][1].tracker_p_tip, *(*sut->teeth)[2][1].tracker_p_tip, 0.0));
+}
+
+// [utest->req~session.parse~1]
+TEST(SessionTest, GivenEmptySession_WhenSerializingAndParsing_ThenOnlyTheHeader) {
+  Trace("req~session.parse~1");
+  const std::string text = SerializeSession(Session{});
+  const json j = json::parse(text);
+  EXPECT_EQ(j.size(), 3U);  // schema, units, setup
+  const InputResult<Session> sut = ParseSession(text);
+  ASSERT_TRUE(sut.has_value());
+  EXPECT_FALSE(sut->hand_eye.has_value());
+  EXPECT_FALSE(sut->teeth.has_value());
+  EXPECT_FALSE(sut->pivot.has_value());
+}
+
 // [utest->req~session.refusals~1]
 TEST(SessionTest, GivenMissingOrOversizedFile_WhenReading_ThenRefused) {
   Trace("req~session.refusals~1");
@@ -110,6 +171,26 @@ TEST(SessionTest, GivenUnwritableTarget_WhenWritingAtomically_ThenReasonAndNoFil
   ASSERT_TRUE(rename.has_value());
   EXPECT_NE(rename->find("cannot rename"), std::string::npos);
   EXPECT_EQ(dir.Files().size(), 2U);
+}
+
+// [utest->req~cli.atomic-output~1]
+TEST(SessionTest, GivenDiskFullDuringWrite_WhenWritingAtomically_ThenReasonAndNothingLeft) {
+  Trace("req~cli.atomic-output~1");
+  const test::ScratchDir dir;
+  // A file-size limit of 16 bytes stands in for a full disk: the write fails
+  // with EFBIG (SIGXFSZ ignored) after the temporary file was created.
+  struct rlimit saved {};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &saved), 0);
+  const auto old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  struct rlimit small = saved;
+  small.rlim_cur = 16U;
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  const std::optional<std::string> failure = WriteFileAtomically(dir.Path("out.json"), std::string(100000, 'x'));
+  (void)::setrlimit(RLIMIT_FSIZE, &saved);
+  (void)std::signal(SIGXFSZ, old_handler);
+  ASSERT_TRUE(failure.has_value());
+  EXPECT_NE(failure->find("cannot write"), std::string::npos);
+  EXPECT_TRUE(dir.Files().empty());
 }
 
 }  // namespace

@@ -1,0 +1,30 @@
+# Fuzz targets fuzz_<what>. With SAWCAL_FUZZ=ON (Clang) they link libFuzzer;
+# otherwise they link replay_main.cpp. Either way ctest replays the committed
+# corpus fuzz/corpus/<target>/ once per build.
+file(GLOB _fdp_candidates /usr/lib/llvm-*/lib/clang/*/include/fuzzer/FuzzedDataProvider.h)
+list(GET _fdp_candidates 0 _fdp_header)
+if(NOT _fdp_header)
+  message(FATAL_ERROR "FuzzedDataProvider.h not found (Debian package libclang-common-14-dev)")
+endif()
+get_filename_component(_fdp_dir ${_fdp_header} DIRECTORY)
+# Expose only <fuzzer/FuzzedDataProvider.h>, not Clang's other builtin headers.
+set(_fdp_include ${CMAKE_CURRENT_BINARY_DIR}/include)
+file(MAKE_DIRECTORY ${_fdp_include})
+file(CREATE_LINK ${_fdp_dir} ${_fdp_include}/fuzzer SYMBOLIC)
+
+foreach(target fuzz_session fuzz_core fuzz_cli)
+  if(SAWCAL_FUZZ)
+    add_executable(${target} ${target}.cpp)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
+    target_link_options(${target} PRIVATE -fsanitize=fuzzer)
+  else()
+    add_executable(${target} ${target}.cpp replay_main.cpp)
+  endif()
+  target_include_directories(${target} SYSTEM PRIVATE ${_fdp_include})
+  target_link_libraries(${target} PRIVATE sawcal_cli sawcal_warnings sawcal_instrumentation)
+  if(SAWCAL_FUZZ)
+    add_test(NAME ${target}_corpus COMMAND ${target} -runs=0 ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target})
+  else()
+    add_test(NAME ${target}_corpus COMMAND ${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target})
+  endif()
+endforeach()

@@ -1,0 +1,59 @@
+// Fuzz target: the session reader and validator, then every pipeline step on
+// whatever parses. Invariant: no crash, no hang, no sanitizer finding; a refusal
+// always names a path and a reason; a success only holds finite numbers.
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <string>
+
+#include "sawcal/calibration.hpp"
+#include "sawcal/io.hpp"
+
+namespace {
+
+void Require(bool condition) {
+  if (!condition) {
+    std::abort();
+  }
+}
+
+void CheckRefusal(const sawcal::InputError& e) { Require(!e.path.empty() && !e.reason.empty()); }
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string text(reinterpret_cast<const char*>(data), size);
+  const sawcal::InputResult<sawcal::Session> session = sawcal::ParseSession(text);
+  if (!session) {
+    CheckRefusal(session.error());
+    return 0;
+  }
+  for (const sawcal::ToothMethod m : {sawcal::ToothMethod::kDirect, sawcal::ToothMethod::kElimination}) {
+    sawcal::CalibrationOptions options;
+    options.tspp = m;
+    const sawcal::InputResult<sawcal::CalibrationReport> r = sawcal::Calibrate(*session, options);
+    if (r) {
+      Require(r->flange_T_saw.matrix().allFinite());
+      Require(r->hand_eye.result.base_T_tracker.matrix().allFinite());
+      Require(!sawcal::CalibrationReportToJson(*r).empty());
+    } else {
+      CheckRefusal(r.error());
+    }
+  }
+  const sawcal::InputResult<sawcal::PivotReport> p = sawcal::RunPivot(*session);
+  if (p) {
+    Require(p->result.probe_p_tip.allFinite() && std::isfinite(p->result.rms_error_mm));
+  } else {
+    CheckRefusal(p.error());
+  }
+  const sawcal::InputResult<sawcal::HandEyeReport> h = sawcal::RunHandEye(*session, sawcal::CalibrationOptions{});
+  if (h) {
+    Require(h->result.flange_T_marker.matrix().allFinite());
+  } else {
+    CheckRefusal(h.error());
+  }
+  // Whatever parsed serialises and parses again.
+  Require(sawcal::ParseSession(sawcal::SerializeSession(*session)).has_value());
+  return 0;
+}
