@@ -24,6 +24,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(tl-expected REQUIRED)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(Ceres 2.1 REQUIRED)
 
 # Project-wide warning set; applied to our own targets only.
 add_library(sawcal_warnings INTERFACE)
@@ -64,9 +65,14 @@ sawcal_library(sawcal_core
   src/core/tooth_point.cpp src/core/saw_frame.cpp)
 target_link_libraries(sawcal_core PUBLIC Eigen3::Eigen tl::expected)
 
+# The one boundary to Ceres: nonlinear refinement (allocates, may CHECK-abort on
+# programmer error; its inputs are validated by the core first).
+sawcal_library(sawcal_refine src/refine/hand_eye_refine.cpp)
+target_link_libraries(sawcal_refine PUBLIC sawcal_core PRIVATE Ceres::ceres)
+
 # Pipeline over a Session (no I/O).
 sawcal_library(sawcal_pipeline src/pipeline/calibration.cpp)
-target_link_libraries(sawcal_pipeline PUBLIC sawcal_core)
+target_link_libraries(sawcal_pipeline PUBLIC sawcal_core sawcal_refine)
 
 # I/O boundary: JSON exceptions stop here.
 sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/report_json.cpp)
@@ -94,7 +100,7 @@ if(SAWCAL_BUILD_TESTS)
 endif()
 
 # Installation and the CMake package (find_package(sawcal)).
-install(TARGETS sawcal_core sawcal_pipeline sawcal_io sawcal_sim sawcal_cli
+install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim sawcal_cli
         EXPORT sawcalTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -14,6 +14,7 @@
 
 #include "sawcal/hand_eye.hpp"
 #include "sawcal/pivot.hpp"
+#include "sawcal/refine.hpp"
 #include "sawcal/saw_frame.hpp"
 #include "sawcal/session.hpp"
 #include "sawcal/tooth_point.hpp"
@@ -22,6 +23,8 @@ namespace sawcal {
 
 struct CalibrationOptions {
   HandEyeSolver solver{HandEyeSolver::kParkMartin};
+  bool refine{true};  ///< refine the closed form over all stations (refine.hpp)
+  RefineOptions refine_options;
   ToothMethod tspp{ToothMethod::kElimination};
 };
 
@@ -31,8 +34,10 @@ struct PivotReport {
 };
 
 struct HandEyeReport {
-  HandEyeResult result;
-  std::vector<StationResidual> residuals;  ///< per station
+  HandEyeResult result;                    ///< the result used downstream (refined unless disabled)
+  HandEyeResult closed_form;               ///< the closed-form initial value
+  std::optional<RefineSummary> refinement; ///< present when refined
+  std::vector<StationResidual> residuals;  ///< per station, of `result`
 };
 
 struct ToothReport {
@@ -52,7 +57,9 @@ struct CalibrationReport {
 // [impl->req~pipeline.sections~1]
 [[nodiscard]] InputResult<PivotReport> RunPivot(const Session& session);
 
-/// Hand–eye calibration of session.hand_eye (required).
+/// Hand–eye calibration of session.hand_eye (required): the closed form, then,
+/// unless options.refine is false, the refinement over all stations.
+// [impl->req~refine.pipeline~1]
 [[nodiscard]] InputResult<HandEyeReport> RunHandEye(const Session& session,
                                                     const CalibrationOptions& options);
 

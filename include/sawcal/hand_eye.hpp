@@ -51,6 +51,7 @@ struct HandEyeResult {
   Pose base_T_tracker{Pose::Identity()};
   Pose flange_T_marker{Pose::Identity()};
   HandEyeSolver solver{HandEyeSolver::kParkMartin};
+  bool refined{false};  ///< true when RefineHandEye produced it
   std::size_t stations{0U};
   double residual_rms_mm{0.0};   ///< RMS over stations of the predicted-vs-measured marker position
   double residual_rms_rad{0.0};  ///< RMS over stations of the predicted-vs-measured marker rotation
@@ -87,6 +88,9 @@ struct StationResidual {
 // [impl->req~hand-eye.residuals~1]
 [[nodiscard]] StationResidual HandEyeResidual(const HandEyeStation& station,
                                               const HandEyeResult& result) noexcept;
+
+/// Fills result.residual_rms_* and residual_max_* from the stations.
+void SummariseResiduals(Span<const HandEyeStation> stations, HandEyeResult& result) noexcept;
 
 }  // namespace sawcal
 

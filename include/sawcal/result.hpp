@@ -30,6 +30,7 @@ enum class ErrorCode : std::uint8_t {
   kCoincidentPoints,   ///< two saw points closer than the separation threshold
   kCollinearPoints,    ///< saw points on one line within the threshold
   kInvalidArgument,    ///< an argument outside its documented domain
+  kNotConverged,       ///< an iterative solver stopped without converging
 };
 
 /// A short, stable, lower-case name for an error code (used in reports).

@@ -109,6 +109,25 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   std::string session_path;
   std::string result_path;
   std::string tspp = "elimination";
+  std::string solver = "park";
+  bool no_refine = false;
+  bool robust = false;
+  double sigma_mm = RefineOptions{}.tracker_sigma_mm;
+  double sigma_deg = ToDegrees(RefineOptions{}.tracker_sigma_rad);
+  // Hand–eye options shared by `calibrate` and `hand-eye`.
+  const auto add_hand_eye_options = [&](CLI::App* sub) {
+    sub->add_option("--solver", solver, "Closed-form hand-eye solver")
+        ->check(CLI::IsMember({"park"}))
+        ->capture_default_str();
+    sub->add_flag("--no-refine", no_refine, "Skip the nonlinear refinement over all stations");
+    sub->add_option("--tracker-sigma-mm", sigma_mm, "Refinement noise model: tracker translation sigma, mm")
+        ->check(CLI::Range(1e-6, 100.0))
+        ->capture_default_str();
+    sub->add_option("--tracker-sigma-deg", sigma_deg, "Refinement noise model: tracker rotation sigma, degrees")
+        ->check(CLI::Range(1e-6, 10.0))
+        ->capture_default_str();
+    sub->add_flag("--robust", robust, "Huber loss (at 3 sigma) in the refinement");
+  };
 
   CLI::App* calibrate = app.add_subcommand("calibrate", "Whole pipeline: hand-eye, pivot, tooth points, saw frame");
   calibrate->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
@@ -116,6 +135,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   calibrate->add_option("--tspp", tspp, "Tooth-point method")
       ->check(CLI::IsMember({"direct", "elimination"}))
       ->capture_default_str();
+  add_hand_eye_options(calibrate);
 
   CLI::App* pivot = app.add_subcommand("pivot", "Pivot calibration of the probe");
   pivot->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
@@ -124,6 +144,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   CLI::App* hand_eye = app.add_subcommand("hand-eye", "Hand-eye calibration: base_T_tracker and flange_T_marker");
   hand_eye->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
   hand_eye->add_option("-o,--output", result_path, "Write the result here (atomically) instead of stdout");
+  add_hand_eye_options(hand_eye);
 
   std::string p1_text;
   std::string p2_text;
@@ -179,6 +200,11 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
 
   CalibrationOptions options;
   options.tspp = (tspp == "direct") ? ToothMethod::kDirect : ToothMethod::kElimination;
+  options.solver = HandEyeSolver::kParkMartin;  // the only value --solver accepts so far
+  options.refine = !no_refine;
+  options.refine_options.tracker_sigma_mm = sigma_mm;
+  options.refine_options.tracker_sigma_rad = ToRadians(sigma_deg);
+  options.refine_options.robust = robust;
 
   if (frame->parsed()) {
     const InputResult<Vec3> p1 = ParsePointArgument(p1_text, "--p1");

@@ -168,19 +168,26 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
   out.rotation_spread_rad = detail::SpreadToRad(tn.eigenvalues()(0));
   out.condition_number = tn.eigenvalues()(2) / tn.eigenvalues()(0);
 
+  SummariseResiduals(stations, out);
+  return out;
+}
+
+void SummariseResiduals(Span<const HandEyeStation> stations, HandEyeResult& result) noexcept {
   // [impl->req~hand-eye.residuals~1]
   double sum_t = 0.0;
   double sum_r = 0.0;
-  for (std::size_t i = 0U; i < n; ++i) {
-    const StationResidual res = HandEyeResidual(stations[i], out);
+  result.residual_max_mm = 0.0;
+  result.residual_max_rad = 0.0;
+  for (const HandEyeStation& s : stations) {
+    const StationResidual res = HandEyeResidual(s, result);
     sum_t += res.translation_mm * res.translation_mm;
     sum_r += res.rotation_rad * res.rotation_rad;
-    out.residual_max_mm = std::max(out.residual_max_mm, res.translation_mm);
-    out.residual_max_rad = std::max(out.residual_max_rad, res.rotation_rad);
+    result.residual_max_mm = std::max(result.residual_max_mm, res.translation_mm);
+    result.residual_max_rad = std::max(result.residual_max_rad, res.rotation_rad);
   }
-  out.residual_rms_mm = std::sqrt(sum_t / static_cast<double>(n));
-  out.residual_rms_rad = std::sqrt(sum_r / static_cast<double>(n));
-  return out;
+  const double n = static_cast<double>(stations.size());
+  result.residual_rms_mm = std::sqrt(sum_t / n);
+  result.residual_rms_rad = std::sqrt(sum_r / n);
 }
 
 StationResidual HandEyeResidual(const HandEyeStation& station, const HandEyeResult& result) noexcept {

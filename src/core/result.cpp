@@ -29,6 +29,8 @@ const char* ErrorCodeName(ErrorCode code) noexcept {
       return "collinear-points";
     case ErrorCode::kInvalidArgument:
       return "invalid-argument";
+    case ErrorCode::kNotConverged:
+      return "not-converged";
   }
   return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }

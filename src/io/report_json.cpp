@@ -34,7 +34,7 @@ Json HandEyeJson(const HandEyeReport& report) {
   const HandEyeResult& r = report.result;
   Json j = Json::object();
   j["solver"] = HandEyeSolverName(r.solver);
-  j["refined"] = false;
+  j["refined"] = r.refined;
   j["stations"] = r.stations;
   j["base_T_tracker"] = PoseToJson(r.base_T_tracker);
   j["flange_T_marker"] = PoseToJson(r.flange_T_marker);
@@ -49,6 +49,24 @@ Json HandEyeJson(const HandEyeReport& report) {
     per.push_back({{"translation_mm", s.translation_mm}, {"rotation_deg", ToDegrees(s.rotation_rad)}});
   }
   j["station_residuals"] = per;
+  const HandEyeResult& c = report.closed_form;
+  Json closed = Json::object();
+  closed["base_T_tracker"] = PoseToJson(c.base_T_tracker);
+  closed["flange_T_marker"] = PoseToJson(c.flange_T_marker);
+  closed["residual_rms_mm"] = c.residual_rms_mm;
+  closed["residual_rms_deg"] = ToDegrees(c.residual_rms_rad);
+  j["closed_form"] = closed;
+  if (report.refinement) {
+    Json refinement = Json::object();
+    refinement["initial_cost"] = report.refinement->initial_cost;
+    refinement["final_cost"] = report.refinement->final_cost;
+    refinement["iterations"] = report.refinement->iterations;
+    const RefineOptions& o = report.refinement->options;
+    refinement["tracker_sigma_mm"] = o.tracker_sigma_mm;
+    refinement["tracker_sigma_deg"] = ToDegrees(o.tracker_sigma_rad);
+    refinement["robust"] = o.robust;
+    j["refinement"] = refinement;
+  }
   return j;
 }
 

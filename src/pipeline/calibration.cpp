@@ -39,10 +39,21 @@ InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationO
     return tl::make_unexpected(ToInputError(r.error(), "hand_eye"));
   }
   HandEyeReport report;
+  report.closed_form = *r;
   report.result = *r;
+  if (options.refine) {
+    // [impl->req~refine.pipeline~1]
+    RefineSummary summary;
+    const Result<HandEyeResult> refined = RefineHandEye(stations, *r, options.refine_options, &summary);
+    if (!refined) {
+      return tl::make_unexpected(ToInputError(refined.error(), "hand_eye"));
+    }
+    report.result = *refined;
+    report.refinement = summary;
+  }
   report.residuals.reserve(stations.size());
   for (const HandEyeStation& s : stations) {
-    report.residuals.push_back(HandEyeResidual(s, *r));
+    report.residuals.push_back(HandEyeResidual(s, report.result));
   }
   return report;
 }

@@ -124,6 +124,33 @@ TEST(CliTest, GivenSessionWithoutPivot_WhenCalibrating_ThenPivotKeysNullOrAbsent
   EXPECT_EQ(r["probe_tip_source"], "session");
 }
 
+// [utest->req~refine.pipeline~1] [utest->req~cli.commands~1]
+TEST(CliTest, GivenRefineFlags_WhenRunningHandEye_ThenRefinedByDefaultAndNotWithNoRefine) {
+  Trace("req~refine.pipeline~1,req~cli.commands~1");
+  const ScratchDir dir;
+  sim::GeneratorOptions o;
+  o.seed = 14U;
+  o.noise.tracker_sigma_mm = 0.1;
+  o.noise.tracker_sigma_rad = ToRadians(0.1);
+  const std::string session = dir.Write("session.json", SerializeSession(sim::GenerateSession(o).session));
+  const CliRun refined = RunSawcal({"hand-eye", session, "--tracker-sigma-mm", "0.2", "--robust"});
+  ASSERT_EQ(refined.exit_code, kExitOk) << refined.err;
+  const json r = json::parse(refined.out)["hand_eye"];
+  EXPECT_TRUE(r["refined"].get<bool>());
+  EXPECT_DOUBLE_EQ(r["refinement"]["tracker_sigma_mm"].get<double>(), 0.2);
+  EXPECT_NEAR(r["refinement"]["tracker_sigma_deg"].get<double>(), 0.1, 1e-12);
+  EXPECT_TRUE(r["refinement"]["robust"].get<bool>());
+  EXPECT_LE(r["refinement"]["final_cost"].get<double>(), r["refinement"]["initial_cost"].get<double>());
+  EXPECT_TRUE(r["closed_form"].contains("base_T_tracker"));
+  const CliRun plain = RunSawcal({"calibrate", session, "--no-refine", "--solver", "park"});
+  ASSERT_EQ(plain.exit_code, kExitOk) << plain.err;
+  const json p = json::parse(plain.out);
+  EXPECT_FALSE(p["hand_eye"]["refined"].get<bool>());
+  EXPECT_FALSE(p["hand_eye"].contains("refinement"));
+  EXPECT_EQ(p["hand_eye"]["closed_form"]["base_T_tracker"], p["base_T_tracker"]);
+  EXPECT_EQ(RunSawcal({"hand-eye", session, "--solver", "opencv"}).exit_code, kExitUsage);
+}
+
 // [utest->req~cli.commands~1]
 TEST(CliTest, GivenValidSession_WhenRunningPivotAndHandEyeSteps_ThenEachStepsKeys) {
   Trace("req~cli.commands~1");

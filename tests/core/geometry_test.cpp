@@ -145,7 +145,7 @@ TEST(GeometryTest, GivenErrors_WhenDescribing_ThenReasonFigureAndLimitAppear) {
   const ErrorCode all[] = {ErrorCode::kNotFinite,      ErrorCode::kNotOrthonormal, ErrorCode::kReflection,
                            ErrorCode::kBadLastRow,     ErrorCode::kOutOfRange,     ErrorCode::kTooFewSamples,
                            ErrorCode::kStaticMotion,   ErrorCode::kDegenerateAxes, ErrorCode::kCoincidentPoints,
-                           ErrorCode::kCollinearPoints, ErrorCode::kInvalidArgument};
+                           ErrorCode::kCollinearPoints, ErrorCode::kInvalidArgument, ErrorCode::kNotConverged};
   std::set<std::string> names;
   for (const ErrorCode c : all) {
     names.insert(ErrorCodeName(c));

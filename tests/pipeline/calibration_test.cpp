@@ -116,15 +116,26 @@ TEST(CalibrationTest, GivenExplicitProbeTip_WhenCalibrating_ThenItIsUsedAndPivot
   EXPECT_TRUE(PosesNear(h.truth.flange_T_saw, bare->flange_T_saw, 1e-6, 1e-6));
 }
 
-// [utest->req~pipeline.sections~1] [utest->req~pipeline.calibrate~1]
+// [utest->req~pipeline.sections~1] [utest->req~pipeline.calibrate~1] [utest->req~refine.pipeline~1]
 TEST(CalibrationTest, GivenCoreRefusal_WhenFormatting_ThenSectionPathWithSampleIndex) {
-  Trace("req~pipeline.sections~1,req~pipeline.calibrate~1");
+  Trace("req~pipeline.sections~1,req~pipeline.calibrate~1,req~refine.pipeline~1");
   const InputError with_index = ToInputError(MakeError(ErrorCode::kNotFinite, "not finite", 4U), "teeth.p2");
   EXPECT_EQ(with_index.path, "teeth.p2[4]");
   EXPECT_EQ(with_index.reason, "not finite");
   const InputError without = ToInputError(MakeError(ErrorCode::kStaticMotion, "static", 0.5, 1.0), "pivot");
   EXPECT_EQ(without.path, "pivot");
   EXPECT_EQ(without.reason, "static (found 0.5, limit 1)");
+  // A refinement that cannot converge in its iteration budget is refused at "hand_eye".
+  sim::GeneratorOptions o;
+  o.seed = 15U;
+  o.noise.tracker_sigma_mm = 0.1;
+  o.noise.tracker_sigma_rad = ToRadians(0.1);
+  CalibrationOptions starved;
+  starved.refine_options.max_iterations = 1;
+  const InputResult<CalibrationReport> stalled = Calibrate(sim::GenerateSession(o).session, starved);
+  ASSERT_FALSE(stalled.has_value());
+  EXPECT_EQ(stalled.error().path, "hand_eye");
+  EXPECT_NE(stalled.error().reason.find("did not converge"), std::string::npos);
   const Session empty;
   EXPECT_EQ(RunPivot(empty).error().path, "pivot");
   EXPECT_EQ(RunHandEye(empty, CalibrationOptions{}).error().path, "hand_eye");

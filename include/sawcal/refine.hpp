@@ -1,0 +1,52 @@
+// sawcal — nonlinear refinement of the hand–eye result over all stations (the one
+// boundary to Ceres Solver 2.1).
+//
+// Unknowns: X = tracker_T_base and Z = marker_T_flange, each a unit quaternion on
+// Ceres's EigenQuaternionManifold (Eigen storage order x, y, z, w) and a
+// translation. For station m the model predicts the marker pose
+//     T̂_m = X · base_T_flange_m · Z⁻¹
+// and the tracker measured T_m = tracker_T_marker_m. With the measurement noise
+// modelled on the marker side, T_m = T̂_m · [Exp(ω) ε; 0 1] (the simulator's model),
+// the whitened residual of the station is
+//     r_m = [ Log(R̂_mᵀ R_m) / σ_rot ;  R̂_mᵀ (t_m − t̂_m) / σ_trans ]            (6 values)
+// and the refinement minimises ½ Σ_m ρ(|r_m|²) with ρ the identity or, with
+// `robust`, Huber's loss at `huber_scale` (in units of σ). Robot errors are
+// folded into the tracker σ. Derivatives by automatic differentiation.
+//
+// The refinement starts from a closed-form result, refuses a non-converged or
+// unusable solution (it never returns the initial value as if refined), and
+// reports the objective before and after.
+#ifndef SAWCAL_REFINE_HPP
+#define SAWCAL_REFINE_HPP
+
+#include "sawcal/hand_eye.hpp"
+
+namespace sawcal {
+
+struct RefineOptions {
+  double tracker_sigma_rad{ToRadians(0.1)};  ///< per-axis rotation σ of a tracker pose
+  double tracker_sigma_mm{0.1};              ///< per-axis translation σ of a tracker pose
+  bool robust{false};                        ///< Huber loss instead of plain least squares
+  double huber_scale{3.0};                   ///< Huber threshold, in σ
+  int max_iterations{100};
+};
+
+struct RefineSummary {
+  RefineOptions options;     ///< the options the refinement ran with
+  double initial_cost{0.0};  ///< ½ Σ ρ(|r_m|²) at the closed-form start
+  double final_cost{0.0};
+  int iterations{0};
+};
+
+/// Refines `initial` over all stations. Refuses invalid options
+/// (kInvalidArgument: σ not positive and finite, huber_scale not positive,
+/// max_iterations < 1), the closed form's own refusals, and a solve that does not
+/// converge to a usable solution (kNotConverged).
+// [impl->req~refine.hand-eye~1]
+[[nodiscard]] Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations,
+                                                  const HandEyeResult& initial, const RefineOptions& options,
+                                                  RefineSummary* summary);
+
+}  // namespace sawcal
+
+#endif  // SAWCAL_REFINE_HPP

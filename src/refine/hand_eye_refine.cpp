@@ -1,0 +1,155 @@
+#include <cmath>
+#include <memory>
+
+#include <ceres/autodiff_cost_function.h>
+#include <ceres/loss_function.h>
+#include <ceres/manifold.h>
+#include <ceres/problem.h>
+#include <ceres/rotation.h>
+#include <ceres/solver.h>
+
+#include "sawcal/refine.hpp"
+
+namespace sawcal {
+namespace {
+
+/// Whitened residual of one station (see refine.hpp). Parameter blocks:
+/// q_x (4, Eigen order x y z w), t_x (3) for tracker_T_base; q_z (4), t_z (3)
+/// for marker_T_flange.
+class StationError {
+ public:
+  StationError(const HandEyeStation& s, double sigma_rad, double sigma_mm)
+      : q_b_(s.base_T_flange.linear()),
+        t_b_(s.base_T_flange.translation()),
+        q_m_(s.tracker_T_marker.linear()),
+        t_m_(s.tracker_T_marker.translation()),
+        inv_sigma_rad_(1.0 / sigma_rad),
+        inv_sigma_mm_(1.0 / sigma_mm) {
+    q_b_.normalize();
+    q_m_.normalize();
+  }
+
+  template <typename T>
+  bool operator()(const T* q_x_raw, const T* t_x_raw, const T* q_z_raw, const T* t_z_raw, T* residual) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> q_x(q_x_raw);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> t_x(t_x_raw);
+    const Eigen::Map<const Eigen::Quaternion<T>> q_z(q_z_raw);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> t_z(t_z_raw);
+    const Eigen::Quaternion<T> q_b = q_b_.cast<T>();
+    const Eigen::Matrix<T, 3, 1> t_b = t_b_.cast<T>();
+    // Z⁻¹ = [R_zᵀ, −R_zᵀ t_z];  T̂ = X · B · Z⁻¹
+    const Eigen::Quaternion<T> q_z_inv = q_z.conjugate();
+    const Eigen::Matrix<T, 3, 1> t_z_inv = -(q_z_inv * t_z);
+    const Eigen::Quaternion<T> q_hat = q_x * q_b * q_z_inv;
+    const Eigen::Matrix<T, 3, 1> t_hat = q_x * (q_b * t_z_inv + t_b) + t_x;
+    // Δ = T̂⁻¹ · T_m
+    Eigen::Quaternion<T> q_delta = q_hat.conjugate() * q_m_.cast<T>();
+    if (q_delta.w() < static_cast<T>(0.0)) {
+      q_delta.coeffs() = -q_delta.coeffs();
+    }
+    const T wxyz[4] = {q_delta.w(), q_delta.x(), q_delta.y(), q_delta.z()};  // Ceres order
+    T log_r[3];
+    ceres::QuaternionToAngleAxis(wxyz, log_r);
+    const Eigen::Matrix<T, 3, 1> t_delta = q_hat.conjugate() * (t_m_.cast<T>() - t_hat);
+    for (int i = 0; i < 3; ++i) {
+      residual[i] = log_r[i] * static_cast<T>(inv_sigma_rad_);
+      residual[3 + i] = t_delta[i] * static_cast<T>(inv_sigma_mm_);
+    }
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const HandEyeStation& s, double sigma_rad, double sigma_mm) {
+    // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: Ceres takes ownership of cost functions.
+    return new ceres::AutoDiffCostFunction<StationError, 6, 4, 3, 4, 3>(new StationError(s, sigma_rad, sigma_mm));
+  }
+
+ private:
+  Eigen::Quaterniond q_b_;
+  Vec3 t_b_;
+  Eigen::Quaterniond q_m_;
+  Vec3 t_m_;
+  double inv_sigma_rad_;
+  double inv_sigma_mm_;
+};
+
+bool PositiveFinite(double x) noexcept { return std::isfinite(x) && (x > 0.0); }
+
+}  // namespace
+
+Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const HandEyeResult& initial,
+                                    const RefineOptions& options, RefineSummary* summary) {
+  // [impl->req~refine.hand-eye~1]
+  if (!PositiveFinite(options.tracker_sigma_rad) || !PositiveFinite(options.tracker_sigma_mm) ||
+      !PositiveFinite(options.huber_scale) || (options.max_iterations < 1)) {
+    return make_unexpected(MakeError(ErrorCode::kInvalidArgument,
+                                     "refinement options: sigmas and Huber scale must be positive and finite, "
+                                     "max_iterations at least 1"));
+  }
+  // The closed form validates every station and the observability; refining data
+  // it refuses would only hide that refusal.
+  const Result<HandEyeResult> check = SolveHandEye(stations, initial.solver);
+  if (!check) {
+    return make_unexpected(check.error());
+  }
+  const Pose x0 = initial.base_T_tracker.inverse(Eigen::Isometry);
+  const Pose z0 = initial.flange_T_marker.inverse(Eigen::Isometry);
+  Eigen::Quaterniond q_x(x0.linear());
+  Eigen::Quaterniond q_z(z0.linear());
+  q_x.normalize();
+  q_z.normalize();
+  double qx[4] = {q_x.x(), q_x.y(), q_x.z(), q_x.w()};
+  double qz[4] = {q_z.x(), q_z.y(), q_z.z(), q_z.w()};
+  double tx[3] = {x0.translation().x(), x0.translation().y(), x0.translation().z()};
+  double tz[3] = {z0.translation().x(), z0.translation().y(), z0.translation().z()};
+
+  ceres::Problem problem;
+  // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
+  problem.AddParameterBlock(qx, 4, new ceres::EigenQuaternionManifold());
+  // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
+  problem.AddParameterBlock(qz, 4, new ceres::EigenQuaternionManifold());
+  problem.AddParameterBlock(tx, 3);
+  problem.AddParameterBlock(tz, 3);
+  for (const HandEyeStation& s : stations) {
+    // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its loss functions.
+    ceres::LossFunction* loss = options.robust ? new ceres::HuberLoss(options.huber_scale) : nullptr;
+    problem.AddResidualBlock(StationError::Create(s, options.tracker_sigma_rad, options.tracker_sigma_mm), loss,
+                             qx, tx, qz, tz);
+  }
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_QR;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.function_tolerance = 1e-14;
+  solver_options.gradient_tolerance = 1e-14;
+  solver_options.parameter_tolerance = 1e-14;
+  solver_options.num_threads = 1;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary ceres_summary;
+  ceres::Solve(solver_options, &problem, &ceres_summary);
+  if (!ceres_summary.IsSolutionUsable() || (ceres_summary.termination_type != ceres::CONVERGENCE)) {
+    return make_unexpected(MakeError(ErrorCode::kNotConverged,
+                                     "hand-eye refinement did not converge: iterations",
+                                     static_cast<double>(ceres_summary.iterations.size()),
+                                     static_cast<double>(options.max_iterations)));
+  }
+  if (summary != nullptr) {
+    summary->options = options;
+    summary->initial_cost = ceres_summary.initial_cost;
+    summary->final_cost = ceres_summary.final_cost;
+    summary->iterations = static_cast<int>(ceres_summary.iterations.size());
+  }
+  Pose x = Pose::Identity();
+  x.linear() = Eigen::Quaterniond(qx[3], qx[0], qx[1], qx[2]).normalized().toRotationMatrix();
+  x.translation() = Vec3(tx[0], tx[1], tx[2]);
+  Pose z = Pose::Identity();
+  z.linear() = Eigen::Quaterniond(qz[3], qz[0], qz[1], qz[2]).normalized().toRotationMatrix();
+  z.translation() = Vec3(tz[0], tz[1], tz[2]);
+
+  HandEyeResult out = initial;
+  out.refined = true;
+  out.base_T_tracker = x.inverse(Eigen::Isometry);
+  out.flange_T_marker = z.inverse(Eigen::Isometry);
+  SummariseResiduals(stations, out);
+  return out;
+}
+
+}  // namespace sawcal
