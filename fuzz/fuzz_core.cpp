@@ -80,8 +80,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const sawcal::Result<sawcal::PivotResult> pivot = sawcal::CalibratePivot(poses);
   Require(!pivot || (pivot->probe_p_tip.allFinite() && std::isfinite(pivot->rms_error_mm)));
   Require(pivot || (pivot.error().reason[0] != '\0'));
-  const sawcal::Result<sawcal::HandEyeResult> he = sawcal::SolveHandEye(stations, sawcal::HandEyeSolver::kParkMartin);
-  Require(!he || (he->base_T_tracker.matrix().allFinite() && he->flange_T_marker.matrix().allFinite()));
+  for (const sawcal::HandEyeSolver solver : sawcal::kAllHandEyeSolvers) {
+    const sawcal::Result<sawcal::HandEyeResult> he = sawcal::SolveHandEye(stations, solver);
+    Require(!he || (he->base_T_tracker.matrix().allFinite() && he->flange_T_marker.matrix().allFinite()));
+  }
   const sawcal::Pose base_T_tracker = AnyPose(in);
   for (const sawcal::ToothMethod method : {sawcal::ToothMethod::kDirect, sawcal::ToothMethod::kElimination}) {
     const sawcal::Result<sawcal::ToothResult> t = sawcal::CalibrateToothPoint(teeth, base_T_tracker, method);

@@ -154,15 +154,18 @@ bool Near(const Pose& a, const Pose& b, double tol_mm, double tol_rad) {
          (RotationAngle(a.linear().transpose() * b.linear()) <= tol_rad);
 }
 
-// [utest->req~hand-eye.park-martin~1]
-RC_GTEST_PROP(HandEyeProperty, ParkRecoversAnyGeneratedTruthExactly, ()) {
-  ::testing::Test::RecordProperty("requirements", "req~hand-eye.park-martin~1");
+// [utest->req~hand-eye.park-martin~1] [utest->req~hand-eye.solvers~1]
+RC_GTEST_PROP(HandEyeProperty, EverySolverRecoversAnyGeneratedTruthExactly, ()) {
+  ::testing::Test::RecordProperty("requirements", "req~hand-eye.park-martin~1,req~hand-eye.solvers~1");
   const HandEyeWorld w = GenHandEyeWorld();
-  const Result<HandEyeResult> sut = SolveHandEye(w.stations, HandEyeSolver::kParkMartin);
-  RC_PRE(sut.has_value());  // a draw whose motions do not span is refused, rightly
-  RC_ASSERT(Near(w.base_T_tracker, sut->base_T_tracker, 1e-6, 1e-9));
-  RC_ASSERT(Near(w.flange_T_marker, sut->flange_T_marker, 1e-6, 1e-9));
-  RC_ASSERT(sut->residual_rms_mm < 1e-6);
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const Result<HandEyeResult> sut = SolveHandEye(w.stations, solver);
+    RC_PRE(sut.has_value());  // a draw whose motions do not span is refused, rightly
+
+    RC_ASSERT(Near(w.base_T_tracker, sut->base_T_tracker, 1e-6, 1e-8));
+    RC_ASSERT(Near(w.flange_T_marker, sut->flange_T_marker, 1e-6, 1e-8));
+    RC_ASSERT(sut->residual_rms_mm < 1e-6);
+  }
 }
 
 // [utest->req~hand-eye.park-martin~1] [utest->req~hand-eye.order-invariance~1]

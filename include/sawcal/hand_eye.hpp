@@ -40,11 +40,24 @@ struct HandEyeStation {
   Pose tracker_T_marker{Pose::Identity()};
 };
 
+/// Closed-form AX = XB solvers (method.md, Step 1); each solves the rotation
+/// from every station pair, with every pair's quaternion sign aligned to a
+/// sign-free (Andreff) first estimate so that motions near 180° enter with
+/// their axes the right way round, then shares one least-squares translation step.
 enum class HandEyeSolver : std::uint8_t {
-  kParkMartin,
+  kParkMartin,      ///< Park–Martin 1994: Procrustes on rotation vectors
+  kTsaiLenz,        ///< Tsai–Lenz 1989: modified Rodrigues parameters
+  kHoraudDornaika,  ///< Horaud–Dornaika 1995: quaternion eigenvector
+  kAndreff,         ///< Andreff–Horaud–Espiau 2001: Kronecker null space
+  kDaniilidis,      ///< Daniilidis 1999: dual-quaternion null space (rotation and translation)
 };
 
-/// Lower-case solver name as used on the command line ("park").
+/// Every solver, for loops over them.
+constexpr HandEyeSolver kAllHandEyeSolvers[] = {HandEyeSolver::kTsaiLenz, HandEyeSolver::kParkMartin,
+                                                HandEyeSolver::kHoraudDornaika, HandEyeSolver::kDaniilidis,
+                                                HandEyeSolver::kAndreff};
+
+/// Lower-case solver name as used on the command line ("tsai", "park", "horaud", "daniilidis", "andreff").
 [[nodiscard]] const char* HandEyeSolverName(HandEyeSolver solver) noexcept;
 
 struct HandEyeResult {
@@ -80,7 +93,7 @@ struct StationResidual {
 /// not span (kDegenerateAxes: smallest eigenvalue of (1/P)Σ(R_A − I)ᵀ(R_A − I)
 /// below kMinRotationSpreadRad²). Figures in degrees.
 // [impl->req~hand-eye.park-martin~1] [impl->req~hand-eye.observability~1]
-// [impl->req~hand-eye.order-invariance~1]
+// [impl->req~hand-eye.order-invariance~1] [impl->req~hand-eye.solvers~1]
 [[nodiscard]] Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
                                                  HandEyeSolver solver) noexcept;
 

@@ -117,7 +117,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   // Hand–eye options shared by `calibrate` and `hand-eye`.
   const auto add_hand_eye_options = [&](CLI::App* sub) {
     sub->add_option("--solver", solver, "Closed-form hand-eye solver")
-        ->check(CLI::IsMember({"park"}))
+        ->check(CLI::IsMember({"tsai", "park", "horaud", "daniilidis", "andreff"}))
         ->capture_default_str();
     sub->add_flag("--no-refine", no_refine, "Skip the nonlinear refinement over all stations");
     sub->add_option("--tracker-sigma-mm", sigma_mm, "Refinement noise model: tracker translation sigma, mm")
@@ -200,7 +200,11 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
 
   CalibrationOptions options;
   options.tspp = (tspp == "direct") ? ToothMethod::kDirect : ToothMethod::kElimination;
-  options.solver = HandEyeSolver::kParkMartin;  // the only value --solver accepts so far
+  for (const HandEyeSolver s : kAllHandEyeSolvers) {
+    if (solver == HandEyeSolverName(s)) {
+      options.solver = s;
+    }
+  }
   options.refine = !no_refine;
   options.refine_options.tracker_sigma_mm = sigma_mm;
   options.refine_options.tracker_sigma_rad = ToRadians(sigma_deg);

@@ -11,12 +11,6 @@
 namespace sawcal {
 namespace {
 
-/// Relative rotations above this angle (rad) have a rotation vector whose sign
-/// noise can flip (θ and 2π − θ meet at π). The first Park–Martin pass leaves
-/// them out; the second pass keeps them with the sign that agrees with the
-/// first estimate.
-constexpr double kNearHalfTurnRad = 3.14159265358979323846 - 0.2;
-
 struct PairMotion {
   Pose a;  // tracker_T_marker_q · tracker_T_marker_p⁻¹
   Pose b;  // base_T_flange_q · base_T_flange_p⁻¹
@@ -29,40 +23,275 @@ PairMotion MakePair(const HandEyeStation& p, const HandEyeStation& q) noexcept {
   return m;
 }
 
-/// Σ β αᵀ over all pairs. Without an estimate, half-turn pairs are skipped when
-/// skip_half_turns is set and taken with their raw signs otherwise; with an
-/// estimate, α takes the sign that agrees with R_X·β. Returns the pair count used.
-std::size_t AccumulateRotation(Span<const HandEyeStation> st, const Mat3* estimate,
-                               bool skip_half_turns, Mat3& m_out, Mat3& beta_beta_out) noexcept {
-  m_out.setZero();
-  beta_beta_out.setZero();
-  std::size_t used = 0U;
+/// Unit quaternion of a rotation with non-negative scalar part (θ ≤ π).
+Eigen::Quaterniond CanonicalQuaternion(const Mat3& r) noexcept {
+  Eigen::Quaterniond q(r);
+  q.normalize();
+  if (q.w() < 0.0) {
+    q.coeffs() = -q.coeffs();
+  }
+  return q;
+}
+
+/// Rotation vector of a unit quaternion of either sign: for w < 0 it is the
+/// same rotation taken the long way (angle above π), which keeps the vector's
+/// direction when a pair's sign was flipped to agree with the estimate.
+Vec3 QuaternionLog(const Eigen::Quaterniond& q) noexcept {
+  const double s = q.vec().norm();
+  if (s < 1.0e-12) {
+    return 2.0 * q.vec();
+  }
+  return (2.0 * std::atan2(s, q.w()) / s) * q.vec();
+}
+
+Mat3 Skew(const Vec3& v) noexcept {
+  Mat3 m;
+  m << 0.0, -v.z(), v.y(), v.z(), 0.0, -v.x(), -v.y(), v.x(), 0.0;
+  return m;
+}
+
+/// Calls acc.Add(q_a, q_b) for every pair p < q with the pair's unit quaternions,
+/// both with non-negative scalar part; with an estimate R_X, q_a then takes the
+/// sign for which vec(q_a) agrees with R_X·vec(q_b): near a half turn the scalar
+/// part is near zero and the two signs of one rotation meet, so without this a
+/// noisy pair could enter with its axis reversed.
+template <typename Accumulator>
+void ForEachPair(Span<const HandEyeStation> st, const Mat3* estimate, Accumulator& acc) noexcept {
   for (std::size_t p = 0U; p < st.size(); ++p) {
     for (std::size_t q = p + 1U; q < st.size(); ++q) {
       const PairMotion pm = MakePair(st[p], st[q]);
-      Vec3 alpha = RotationLog(pm.a.linear());
-      const Vec3 beta = RotationLog(pm.b.linear());
-      if (estimate == nullptr) {
-        if (skip_half_turns && (beta.norm() > kNearHalfTurnRad)) {
-          continue;
-        }
-      } else if (alpha.dot((*estimate) * beta) < 0.0) {
-        alpha = -alpha;
+      Eigen::Quaterniond q_a = CanonicalQuaternion(pm.a.linear());
+      const Eigen::Quaterniond q_b = CanonicalQuaternion(pm.b.linear());
+      if ((estimate != nullptr) && (q_a.vec().dot((*estimate) * q_b.vec()) < 0.0)) {
+        q_a.coeffs() = -q_a.coeffs();
       }
-      m_out.noalias() += beta * alpha.transpose();
-      beta_beta_out.noalias() += beta * beta.transpose();
-      ++used;
+      acc.Add(q_a, q_b, pm);
     }
   }
-  return used;
 }
 
-/// Orthogonal Procrustes: the R minimising Σ|α − Rβ|² given M = Σ β αᵀ.
-Mat3 ProcrustesFromCrossCovariance(const Mat3& m) noexcept {
-  const Eigen::JacobiSVD<Mat3> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Mat3 d = Mat3::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0 ? -1.0 : 1.0;
-  return svd.matrixV() * d * svd.matrixU().transpose();
+/// Park–Martin (their eqs. 10–14): α = R_X β with α, β the rotation vectors;
+/// R_X is the orthogonal Procrustes solution for M = Σ β αᵀ.
+struct ParkAccumulator {
+  Mat3 m{Mat3::Zero()};
+  void Add(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b, const PairMotion& /*pair*/) noexcept {
+    m.noalias() += QuaternionLog(q_b) * QuaternionLog(q_a).transpose();
+  }
+  [[nodiscard]] Mat3 Solve() const noexcept {
+    const Eigen::JacobiSVD<Mat3> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Mat3 d = Mat3::Identity();
+    d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0.0 ? -1.0 : 1.0;
+    return svd.matrixV() * d * svd.matrixU().transpose();
+  }
+};
+
+/// Tsai–Lenz (IEEE T-RA 5(3), 1989, their eqs. 9–12 in our A X = X B roles):
+/// with P = 2 sin(θ/2)·u = 2·vec(q), Skew(P_A + P_B)·P'_X = P_B − P_A in least
+/// squares, P'_X = tan(φ/2)·n; then P_X = 2 P'_X / sqrt(1 + |P'_X|²) and
+/// R_X = (1 − |P_X|²/2) I + ½ (P_X P_Xᵀ + sqrt(4 − |P_X|²) Skew(P_X)).
+/// (Like the original, it cannot represent an R_X of exactly 180°.)
+struct TsaiAccumulator {
+  Mat3 normal{Mat3::Zero()};
+  Vec3 rhs{Vec3::Zero()};
+  void Add(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b, const PairMotion& /*pair*/) noexcept {
+    const Vec3 p_a = 2.0 * q_a.vec();
+    const Vec3 p_b = 2.0 * q_b.vec();
+    const Mat3 s = Skew(p_a + p_b);
+    normal.noalias() += s.transpose() * s;
+    rhs.noalias() += s.transpose() * (p_b - p_a);
+  }
+  [[nodiscard]] Mat3 Solve() const noexcept {
+    const Vec3 p_prime = normal.ldlt().solve(rhs);
+    const Vec3 p = (2.0 / std::sqrt(1.0 + p_prime.squaredNorm())) * p_prime;
+    const double p2 = p.squaredNorm();
+    const Mat3 r = (1.0 - 0.5 * p2) * Mat3::Identity() +
+                   0.5 * (p * p.transpose() + std::sqrt(std::max(0.0, 4.0 - p2)) * Skew(p));
+    return ProjectToRotation(r);
+  }
+};
+
+/// Left and right quaternion-product matrices in (w, x, y, z) order:
+/// q ⊗ r = Left(q)·r = Right(r)·q.
+Eigen::Matrix4d QuaternionLeft(const Eigen::Quaterniond& q) noexcept {
+  Eigen::Matrix4d m;
+  m << q.w(), -q.x(), -q.y(), -q.z(),  //
+      q.x(), q.w(), -q.z(), q.y(),     //
+      q.y(), q.z(), q.w(), -q.x(),     //
+      q.z(), -q.y(), q.x(), q.w();
+  return m;
+}
+Eigen::Matrix4d QuaternionRight(const Eigen::Quaterniond& q) noexcept {
+  Eigen::Matrix4d m;
+  m << q.w(), -q.x(), -q.y(), -q.z(),  //
+      q.x(), q.w(), q.z(), -q.y(),     //
+      q.y(), -q.z(), q.w(), q.x(),     //
+      q.z(), q.y(), -q.x(), q.w();
+  return m;
+}
+
+/// Horaud–Dornaika (IJRR 14(3), 1995, their closed-form rotation, §3.2):
+/// q_A ⊗ q_X = q_X ⊗ q_B ⇔ (Left(q_A) − Right(q_B))·q_X = 0; q_X is the unit
+/// eigenvector of the smallest eigenvalue of Σ (Left − Right)ᵀ(Left − Right).
+struct HoraudAccumulator {
+  Eigen::Matrix4d normal{Eigen::Matrix4d::Zero()};
+  void Add(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b, const PairMotion& /*pair*/) noexcept {
+    const Eigen::Matrix4d d = QuaternionLeft(q_a) - QuaternionRight(q_b);
+    normal.noalias() += d.transpose() * d;
+  }
+  [[nodiscard]] Mat3 Solve() const noexcept {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(normal);
+    const Eigen::Vector4d v = eig.eigenvectors().col(0);
+    return Eigen::Quaterniond(v(0), v(1), v(2), v(3)).normalized().toRotationMatrix();
+  }
+};
+
+/// Andreff–Horaud–Espiau (IJRR 20(3), 2001, their linear formulation, eq. 11):
+/// R_A R_X = R_X R_B ⇔ (I₃ ⊗ R_A − R_Bᵀ ⊗ I₃)·vec(R_X) = 0 (column-major vec);
+/// vec(R_X) is the null vector of Σ KᵀK (9 × 9), scaled and signed to det > 0,
+/// then projected onto SO(3). (The translation is solved separately, as for
+/// the other solvers, rather than in their coupled 12-unknown system.)
+struct AndreffAccumulator {
+  Eigen::Matrix<double, 9, 9> normal{Eigen::Matrix<double, 9, 9>::Zero()};
+  void Add(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b, const PairMotion& /*pair*/) noexcept {
+    const Mat3 r_a = q_a.toRotationMatrix();
+    const Mat3 r_b = q_b.toRotationMatrix();
+    Eigen::Matrix<double, 9, 9> k;
+    for (Eigen::Index i = 0; i < 3; ++i) {
+      for (Eigen::Index j = 0; j < 3; ++j) {
+        // block (i, j) of I₃ ⊗ R_A is δ_ij R_A; of R_Bᵀ ⊗ I₃ it is R_B(j, i) I₃.
+        const Mat3 block = ((i == j) ? r_a : Mat3::Zero()) - r_b(j, i) * Mat3::Identity();
+        k.block<3, 3>(3 * i, 3 * j) = block;
+      }
+    }
+    normal.noalias() += k.transpose() * k;
+  }
+  [[nodiscard]] Mat3 Solve() const noexcept {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(normal);
+    const Eigen::Matrix<double, 9, 1> v = eig.eigenvectors().col(0);
+    Mat3 r = Eigen::Map<const Mat3>(v.data());  // column-major, as vec() is
+    if (r.determinant() < 0.0) {
+      r = -r;
+    }
+    return ProjectToRotation(r);
+  }
+};
+
+/// Daniilidis (IJRR 18(3), 1999, his eqs. 30–35): with dual quaternions
+/// â = a + ε·½(0, t_A)⊗a of each motion and the unknown x̂ = q + ε q', every pair
+/// gives six linear equations in the 8-vector (q, q'):
+///   [ a − b    [a + b]×   0        0        ] (q₀, q, q'₀, q')ᵀ = 0
+///   [ a' − b'  [a' + b']× a − b    [a + b]× ]
+/// (vector parts; the scalar parts agree for congruent screws). The solution lies
+/// in the span of the two null vectors (u₁, v₁), (u₂, v₂) of the stacked system,
+/// here the eigenvectors of the two smallest eigenvalues of its 8 × 8 normal
+/// matrix; λ₁, λ₂ follow from qᵀq = 1 and qᵀq' = 0 (his quadratic, solved here
+/// as a 2 × 2 eigenproblem so that neither λ may vanish by accident; the root
+/// giving the larger qᵀq taken). Then R_X = R(q) and t_X = 2·vec(q' ⊗ q̄).
+struct DaniilidisAccumulator {
+  /// Translations enter divided by this length (mm), so that the dual part is of
+  /// the order of the real part: the normal matrix squares the system's
+  /// condition, and unscaled millimetres would cost about five digits.
+  double length_scale{1.0};
+  Eigen::Matrix<double, 8, 8> normal{Eigen::Matrix<double, 8, 8>::Zero()};
+  void Add(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b, const PairMotion& pair) noexcept {
+    const Vec3 t_a = pair.a.translation() / length_scale;
+    const Vec3 t_b = pair.b.translation() / length_scale;
+    const Eigen::Quaterniond ta(0.0, t_a.x(), t_a.y(), t_a.z());
+    const Eigen::Quaterniond tb(0.0, t_b.x(), t_b.y(), t_b.z());
+    const Vec3 a = q_a.vec();
+    const Vec3 b = q_b.vec();
+    const Vec3 a2 = 0.5 * (ta * q_a).vec();
+    const Vec3 b2 = 0.5 * (tb * q_b).vec();
+    Eigen::Matrix<double, 6, 8> s = Eigen::Matrix<double, 6, 8>::Zero();
+    s.block<3, 1>(0, 0) = a - b;
+    s.block<3, 3>(0, 1) = Skew(a + b);
+    s.block<3, 1>(3, 0) = a2 - b2;
+    s.block<3, 3>(3, 1) = Skew(a2 + b2);
+    s.block<3, 1>(3, 4) = a - b;
+    s.block<3, 3>(3, 5) = Skew(a + b);
+    normal.noalias() += s.transpose() * s;
+  }
+  /// The pose X = tracker_T_base.
+  [[nodiscard]] Pose SolvePose() const noexcept {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 8, 8>> eig(normal);
+    const Eigen::Matrix<double, 8, 1> n1 = eig.eigenvectors().col(0);
+    const Eigen::Matrix<double, 8, 1> n2 = eig.eigenvectors().col(1);
+    const Eigen::Vector4d u1 = n1.head<4>();
+    const Eigen::Vector4d v1 = n1.tail<4>();
+    const Eigen::Vector4d u2 = n2.head<4>();
+    const Eigen::Vector4d v2 = n2.tail<4>();
+    // λ = (λ1, λ2) must satisfy λᵀ C λ = 0 (qᵀq' = 0) with the symmetric 2 × 2
+    // C = [u1·v1, (u1·v2 + u2·v1)/2; ·, u2·v2]. With C's eigenvalues μ₁ ≤ μ₂ and
+    // eigenvectors e₁, e₂, the null directions are √μ₂ e₁ ± √(−μ₁) e₂ (both signs
+    // of μ present); with noise C may be semidefinite, and then the eigenvector of
+    // the eigenvalue nearest zero is the least-squares direction. Of the
+    // candidates, the one with the larger qᵀq per |λ|² is taken (Daniilidis's
+    // rule), then scaled so that qᵀq = 1.
+    Eigen::Matrix2d c;
+    c << u1.dot(v1), 0.5 * (u1.dot(v2) + u2.dot(v1)), 0.5 * (u1.dot(v2) + u2.dot(v1)), u2.dot(v2);
+    Eigen::Matrix2d uu;
+    uu << u1.dot(u1), u1.dot(u2), u1.dot(u2), u2.dot(u2);
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> ce(c);
+    // Clamped so that a semidefinite C (no exact root) yields the eigenvector of
+    // the eigenvalue nearest zero; the 1e-300 keeps d non-zero even for C = 0.
+    const double w1 = std::sqrt(std::max(ce.eigenvalues()(1), 0.0) + 1.0e-300);
+    const double w2 = std::sqrt(std::max(-ce.eigenvalues()(0), 0.0) + 1.0e-300);
+    const Eigen::Vector2d candidates[2] = {w1 * ce.eigenvectors().col(0) + w2 * ce.eigenvectors().col(1),
+                                           w1 * ce.eigenvectors().col(0) - w2 * ce.eigenvectors().col(1)};
+    const auto gain = [&](const Eigen::Vector2d& d) { return d.dot(uu * d) / d.squaredNorm(); };
+    const Eigen::Vector2d d = (gain(candidates[0]) >= gain(candidates[1])) ? candidates[0] : candidates[1];
+    const Eigen::Vector2d lambda = d / std::sqrt(d.dot(uu * d));
+    const Eigen::Vector4d q_vec = lambda(0) * u1 + lambda(1) * u2;
+    const Eigen::Vector4d qd_vec = lambda(0) * v1 + lambda(1) * v2;
+    const Eigen::Quaterniond q(q_vec(0), q_vec(1), q_vec(2), q_vec(3));
+    const Eigen::Quaterniond qd(qd_vec(0), qd_vec(1), qd_vec(2), qd_vec(3));
+    Pose x = Pose::Identity();
+    x.linear() = q.normalized().toRotationMatrix();
+    x.translation() = 2.0 * length_scale * (qd * q.conjugate()).vec();
+    return x;
+  }
+  [[nodiscard]] Mat3 Solve() const noexcept { return SolvePose().linear(); }
+};
+
+/// The two-pass rotation solve shared by the solvers: Andreff's Kronecker form
+/// does not depend on the sign of any quaternion, so it gives the estimate that
+/// the solver's own pass then aligns every pair's sign to.
+template <typename Accumulator>
+Mat3 SolveRotation(Span<const HandEyeStation> stations) noexcept {
+  AndreffAccumulator sign_free;
+  ForEachPair(stations, nullptr, sign_free);
+  const Mat3 estimate = sign_free.Solve();
+  Accumulator aligned;
+  ForEachPair(stations, &estimate, aligned);
+  return aligned.Solve();
+}
+
+/// Root mean square of the pairs' translations (both motions), mm; at least 1.
+double MeanMotionLength(Span<const HandEyeStation> st) noexcept {
+  double sum_sq = 0.0;
+  std::size_t count = 0U;
+  for (std::size_t p = 0U; p < st.size(); ++p) {
+    for (std::size_t q = p + 1U; q < st.size(); ++q) {
+      const PairMotion pm = MakePair(st[p], st[q]);
+      sum_sq += pm.a.translation().squaredNorm() + pm.b.translation().squaredNorm();
+      count += 2U;
+    }
+  }
+  return std::max(1.0, std::sqrt(sum_sq / static_cast<double>(count)));
+}
+
+/// (1/P)·Σ β βᵀ over all pairs: how much, and about which axes, the robot rotates.
+Mat3 RotationSpread(Span<const HandEyeStation> st) noexcept {
+  Mat3 spread = Mat3::Zero();
+  std::size_t pairs = 0U;
+  for (std::size_t p = 0U; p < st.size(); ++p) {
+    for (std::size_t q = p + 1U; q < st.size(); ++q) {
+      const Vec3 beta = RotationLog(MakePair(st[p], st[q]).b.linear());
+      spread.noalias() += beta * beta.transpose();
+      ++pairs;
+    }
+  }
+  return spread / static_cast<double>(pairs);
 }
 
 }  // namespace
@@ -71,6 +300,14 @@ const char* HandEyeSolverName(HandEyeSolver solver) noexcept {
   switch (solver) {
     case HandEyeSolver::kParkMartin:
       return "park";
+    case HandEyeSolver::kTsaiLenz:
+      return "tsai";
+    case HandEyeSolver::kHoraudDornaika:
+      return "horaud";
+    case HandEyeSolver::kAndreff:
+      return "andreff";
+    case HandEyeSolver::kDaniilidis:
+      return "daniilidis";
   }
   return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }
@@ -93,27 +330,46 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
       }
     }
   }
-  // [impl->req~hand-eye.park-martin~1] rotation: α = R_X β over all pairs.
-  Mat3 m = Mat3::Zero();
-  Mat3 beta_beta = Mat3::Zero();
-  std::size_t pairs = AccumulateRotation(stations, nullptr, true, m, beta_beta);
-  if (pairs == 0U) {
-    // Every pair is a near half-turn: use them all with their raw signs first.
-    pairs = AccumulateRotation(stations, nullptr, false, m, beta_beta);
-  }
   // [impl->req~hand-eye.observability~1]
   const double threshold = kMinRotationSpreadRad * kMinRotationSpreadRad;
-  const Eigen::SelfAdjointEigenSolver<Mat3> spread(beta_beta / static_cast<double>(pairs));
+  const Eigen::SelfAdjointEigenSolver<Mat3> spread(RotationSpread(stations));
   if (spread.eigenvalues()(2) < threshold) {
     return make_unexpected(MakeError(ErrorCode::kStaticMotion,
                                      "hand-eye stations barely rotate: largest rotation (deg)",
                                      ToDegrees(detail::SpreadToRad(spread.eigenvalues()(2))),
                                      ToDegrees(kMinRotationSpreadRad)));
   }
-  Mat3 r_x = ProcrustesFromCrossCovariance(m);
-  // Second pass: every pair, half-turn signs aligned with the first estimate.
-  (void)AccumulateRotation(stations, &r_x, false, m, beta_beta);
-  r_x = ProcrustesFromCrossCovariance(m);
+  // [impl->req~hand-eye.park-martin~1] [impl->req~hand-eye.solvers~1]
+  Mat3 r_x = Mat3::Identity();
+  Pose daniilidis = Pose::Identity();
+  switch (solver) {
+    case HandEyeSolver::kParkMartin:
+      r_x = SolveRotation<ParkAccumulator>(stations);
+      break;
+    case HandEyeSolver::kTsaiLenz:
+      r_x = SolveRotation<TsaiAccumulator>(stations);
+      break;
+    case HandEyeSolver::kHoraudDornaika:
+      r_x = SolveRotation<HoraudAccumulator>(stations);
+      break;
+    case HandEyeSolver::kAndreff: {
+      AndreffAccumulator acc;
+      ForEachPair(stations, nullptr, acc);
+      r_x = acc.Solve();
+      break;
+    }
+    case HandEyeSolver::kDaniilidis: {
+      AndreffAccumulator sign_free;
+      ForEachPair(stations, nullptr, sign_free);
+      const Mat3 estimate = sign_free.Solve();
+      DaniilidisAccumulator acc;
+      acc.length_scale = MeanMotionLength(stations);
+      ForEachPair(stations, &estimate, acc);
+      daniilidis = acc.SolvePose();
+      r_x = daniilidis.linear();
+      break;
+    }
+  }
 
   // Translation: Σ(R_A − I)ᵀ(R_A − I) t_X = Σ(R_A − I)ᵀ(R_X t_B − t_A), over both
   // directions of every pair: with noise the reversed pair's equation is not the
@@ -140,8 +396,11 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
         "hand-eye rotation axes do not span: smallest rotation spread (deg)",
         ToDegrees(detail::SpreadToRad(tn.eigenvalues()(0))), ToDegrees(kMinRotationSpreadRad)));
   }
-  const Vec3 t_x = tn.eigenvectors() *
-                   (tn.eigenvectors().transpose() * (rhs / total_pairs)).cwiseQuotient(tn.eigenvalues());
+  // Daniilidis solves the translation jointly with the rotation (his dual part).
+  const Vec3 t_x = (solver == HandEyeSolver::kDaniilidis)
+                       ? Vec3(daniilidis.translation())
+                       : Vec3(tn.eigenvectors() * (tn.eigenvectors().transpose() * (rhs / total_pairs))
+                                                      .cwiseQuotient(tn.eigenvalues()));
 
   Pose tracker_T_base = Pose::Identity();
   tracker_T_base.linear() = r_x;

@@ -35,19 +35,24 @@ std::vector<HandEyeStation> Stations(std::size_t n, std::uint64_t seed) {
 }
 
 // [utest->req~hand-eye.park-martin~1]
-TEST(HandEyeTest, GivenNoiseFreeStations_WhenSolvingPark_ThenTruthRecovered) {
-  Trace("req~hand-eye.park-martin~1");
-  for (const std::size_t n : {3U, 5U, 20U, 60U}) {
-    const std::vector<HandEyeStation> stations = Stations(n, 11U + n);
-    const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
-    ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
-    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-7, 1e-9)) << n;
-    EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-7, 1e-9)) << n;
-    EXPECT_LT(sut->residual_rms_mm, 1e-7);
-    EXPECT_LT(sut->residual_rms_rad, 1e-9);
-    EXPECT_EQ(sut->stations, n);
-    EXPECT_STREQ(HandEyeSolverName(sut->solver), "park");
-    EXPECT_GE(sut->condition_number, 1.0);
+TEST(HandEyeTest, GivenNoiseFreeStations_WhenSolvingWithEachSolver_ThenTruthRecovered) {
+  Trace("req~hand-eye.park-martin~1,req~hand-eye.solvers~1");
+  const char* const names[] = {"tsai", "park", "horaud", "daniilidis", "andreff"};
+  std::size_t k = 0U;
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    EXPECT_STREQ(HandEyeSolverName(solver), names[k++]);
+    for (const std::size_t n : {3U, 5U, 20U, 60U}) {
+      const std::vector<HandEyeStation> stations = Stations(n, 11U + n);
+      const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
+      ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+      EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-7, 1e-9)) << n << HandEyeSolverName(solver);
+      EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-7, 1e-9)) << n << HandEyeSolverName(solver);
+      EXPECT_LT(sut->residual_rms_mm, 1e-7);
+      EXPECT_LT(sut->residual_rms_rad, 1e-9);
+      EXPECT_EQ(sut->stations, n);
+      EXPECT_EQ(sut->solver, solver);
+      EXPECT_GE(sut->condition_number, 1.0);
+    }
   }
 }
 
@@ -61,10 +66,12 @@ TEST(HandEyeTest, GivenRelativeMotionsNearHalfTurn_WhenSolving_ThenTruthRecovere
   stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(ToRadians(179.5), Vec3::UnitX()).toRotationMatrix(), t + Vec3(50, 0, 0))));
   stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(ToRadians(179.9), Vec3(0, 1, 1).normalized()).toRotationMatrix(), t + Vec3(0, 60, 0))));
   stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(3.14159265358979323846, Vec3::UnitZ()).toRotationMatrix(), t + Vec3(0, 0, 70))));
-  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
-  ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
-  EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-8));
-  EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8));
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
+    ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-8)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8)) << HandEyeSolverName(solver);
+  }
 }
 
 // [utest->req~hand-eye.park-martin~1]
@@ -77,10 +84,26 @@ TEST(HandEyeTest, GivenOnlyNearHalfTurnPairs_WhenSolving_ThenTruthRecovered) {
       StationFor(MakePose(Mat3::Identity(), t)),
       StationFor(MakePose(Eigen::AngleAxisd(ToRadians(175.0), Vec3::UnitX()).toRotationMatrix(), t + Vec3(40, 0, 0))),
       StationFor(MakePose(Eigen::AngleAxisd(ToRadians(175.0), Vec3::UnitY()).toRotationMatrix(), t + Vec3(0, 40, 20)))};
-  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
-  ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
-  EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-8));
-  EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8));
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
+    ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-8)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8)) << HandEyeSolverName(solver);
+  }
+}
+
+// [utest->req~hand-eye.solvers~1]
+TEST(HandEyeTest, GivenStationsOnlyTranslatedFromEachOther_WhenSolving_ThenTruthRecovered) {
+  Trace("req~hand-eye.solvers~1");
+  std::vector<HandEyeStation> stations = Stations(6U, 44U);
+  Pose moved = stations[2].base_T_flange;
+  moved.translation() += Vec3(30.0, -20.0, 10.0);  // same orientation: a pair with no rotation
+  stations.push_back(StationFor(moved));
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
+    ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-9)) << HandEyeSolverName(solver);
+  }
 }
 
 // [utest->req~hand-eye.order-invariance~1]
@@ -91,14 +114,44 @@ TEST(HandEyeTest, GivenNoisyStationsInAnotherOrder_WhenSolving_ThenSameResult) {
   for (HandEyeStation& s : stations) {
     s.tracker_T_marker = sim::Perturb(s.tracker_T_marker, ToRadians(0.1), 0.1, rng);
   }
-  const Result<HandEyeResult> first = SolveHandEye(stations, HandEyeSolver::kParkMartin);
-  std::reverse(stations.begin(), stations.end());
-  std::rotate(stations.begin(), stations.begin() + 7, stations.end());
-  const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
-  ASSERT_TRUE(first.has_value());
-  ASSERT_TRUE(sut.has_value());
-  EXPECT_TRUE(PosesNear(first->base_T_tracker, sut->base_T_tracker, 1e-9, 1e-12));
-  EXPECT_TRUE(PosesNear(first->flange_T_marker, sut->flange_T_marker, 1e-9, 1e-12));
+  std::vector<HandEyeStation> shuffled = stations;
+  std::reverse(shuffled.begin(), shuffled.end());
+  std::rotate(shuffled.begin(), shuffled.begin() + 7, shuffled.end());
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const Result<HandEyeResult> first = SolveHandEye(stations, solver);
+    const Result<HandEyeResult> sut = SolveHandEye(shuffled, solver);
+    ASSERT_TRUE(first.has_value());
+    ASSERT_TRUE(sut.has_value());
+    EXPECT_TRUE(PosesNear(first->base_T_tracker, sut->base_T_tracker, 1e-9, 1e-12)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(first->flange_T_marker, sut->flange_T_marker, 1e-9, 1e-12)) << HandEyeSolverName(solver);
+  }
+}
+
+// [utest->req~hand-eye.solvers~1]
+TEST(HandEyeTest, GivenTrackerNoise_WhenSolvingWithEachSolver_ThenEachIsAccurateToMillimetres) {
+  Trace("req~hand-eye.solvers~1");
+  // 0.1 mm / 0.1° per axis on tracker_T_marker, 30 stations, 10 seeds per solver.
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    double sum_sq_mm = 0.0;
+    double sum_sq_rad = 0.0;
+    for (std::uint64_t seed = 0U; seed < 10U; ++seed) {
+      sim::Random rng(700U + seed);
+      std::vector<HandEyeStation> stations = Stations(30U, 800U + seed);
+      for (HandEyeStation& s : stations) {
+        s.tracker_T_marker = sim::Perturb(s.tracker_T_marker, ToRadians(0.1), 0.1, rng);
+      }
+      const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
+      ASSERT_TRUE(sut.has_value());
+      sum_sq_mm += (sut->base_T_tracker.translation() - kBaseTTracker.translation()).squaredNorm();
+      sum_sq_rad += std::pow(RotationAngle(sut->base_T_tracker.linear().transpose() * kBaseTTracker.linear()), 2);
+    }
+    const double rms_mm = std::sqrt(sum_sq_mm / 10.0);
+    const double rms_deg = ToDegrees(std::sqrt(sum_sq_rad / 10.0));
+    RecordProperty(std::string("rms_mm_") + HandEyeSolverName(solver), std::to_string(rms_mm));
+    RecordProperty(std::string("rms_deg_") + HandEyeSolverName(solver), std::to_string(rms_deg));
+    EXPECT_LT(rms_mm, 10.0) << HandEyeSolverName(solver);
+    EXPECT_LT(rms_deg, 0.5) << HandEyeSolverName(solver);
+  }
 }
 
 // [utest->req~hand-eye.residuals~1]
