@@ -68,6 +68,24 @@ template <typename RotationFn, typename RhsFn>
   return spread > 0.0 ? std::sqrt(spread) : 0.0;
 }
 
+/// The observability check of a solution: kStaticMotion when even the largest
+/// eigenvalue of S/n is below kMinRotationSpreadRad², kDegenerateAxes when the
+/// smallest is (rotations about one axis leave x undetermined along it). The
+/// reasons name the step; the figures are the spread found and the limit, in degrees.
+[[nodiscard]] inline Result<void> CheckSpread(const FixedPointSolution& sol, const char* static_reason,
+                                              const char* axes_reason) noexcept {
+  const double threshold = kMinRotationSpreadRad * kMinRotationSpreadRad;
+  if (sol.max_spread < threshold) {
+    return make_unexpected(MakeError(ErrorCode::kStaticMotion, static_reason, ToDegrees(SpreadToRad(sol.max_spread)),
+                                     ToDegrees(kMinRotationSpreadRad)));
+  }
+  if (sol.min_spread < threshold) {
+    return make_unexpected(MakeError(ErrorCode::kDegenerateAxes, axes_reason, ToDegrees(SpreadToRad(sol.min_spread)),
+                                     ToDegrees(kMinRotationSpreadRad)));
+  }
+  return {};
+}
+
 }  // namespace detail
 }  // namespace sawcal
 

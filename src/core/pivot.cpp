@@ -28,18 +28,11 @@ Result<PivotResult> CalibratePivot(Span<const Pose> tracker_T_probe) noexcept {
       n, [&](std::size_t i) -> Mat3 { return tracker_T_probe[i].linear(); },
       [&](std::size_t i) -> Vec3 { return -tracker_T_probe[i].translation(); });
   // [impl->req~pivot.rank-check~1]
-  const double threshold = kMinRotationSpreadRad * kMinRotationSpreadRad;
-  if (sol.max_spread < threshold) {
-    return make_unexpected(MakeError(ErrorCode::kStaticMotion,
-                                     "pivot samples barely tilt: rotation spread (deg)",
-                                     ToDegrees(detail::SpreadToRad(sol.max_spread)),
-                                     ToDegrees(kMinRotationSpreadRad)));
-  }
-  if (sol.min_spread < threshold) {
-    return make_unexpected(MakeError(
-        ErrorCode::kDegenerateAxes,
-        "pivot tilts do not span two axes: smallest rotation spread (deg)",
-        ToDegrees(detail::SpreadToRad(sol.min_spread)), ToDegrees(kMinRotationSpreadRad)));
+  const Result<void> spread =
+      detail::CheckSpread(sol, "pivot samples barely tilt: rotation spread (deg)",
+                          "pivot tilts do not span two axes: smallest rotation spread (deg)");
+  if (!spread) {
+    return make_unexpected(spread.error());
   }
   PivotResult out;
   out.probe_p_tip = sol.x;

@@ -71,18 +71,11 @@ Result<ToothResult> CalibrateToothPoint(Span<const ToothSample> samples, const P
         return r_bt * samples[i].tracker_p_tip - samples[i].base_T_flange.translation();
       });
   // [impl->req~tooth.observability~1]
-  const double threshold = kMinRotationSpreadRad * kMinRotationSpreadRad;
-  if (sol.max_spread < threshold) {
-    return make_unexpected(MakeError(ErrorCode::kStaticMotion,
-                                     "tooth stations barely rotate: rotation spread (deg)",
-                                     ToDegrees(detail::SpreadToRad(sol.max_spread)),
-                                     ToDegrees(kMinRotationSpreadRad)));
-  }
-  if (sol.min_spread < threshold) {
-    return make_unexpected(MakeError(
-        ErrorCode::kDegenerateAxes,
-        "tooth stations rotate about one axis only: smallest rotation spread (deg)",
-        ToDegrees(detail::SpreadToRad(sol.min_spread)), ToDegrees(kMinRotationSpreadRad)));
+  const Result<void> spread =
+      detail::CheckSpread(sol, "tooth stations barely rotate: rotation spread (deg)",
+                          "tooth stations rotate about one axis only: smallest rotation spread (deg)");
+  if (!spread) {
+    return make_unexpected(spread.error());
   }
   ToothResult out;
   out.method = method;
