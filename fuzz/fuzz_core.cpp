@@ -82,7 +82,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   Require(pivot || (pivot.error().reason[0] != '\0'));
   for (const sawcal::HandEyeSolver solver : sawcal::kAllHandEyeSolvers) {
     const sawcal::Result<sawcal::HandEyeResult> he = sawcal::SolveHandEye(stations, solver);
-    Require(!he || (he->base_T_tracker.matrix().allFinite() && he->flange_T_marker.matrix().allFinite()));
+    Require(!he || (he->base_T_fixed.matrix().allFinite() && he->flange_T_mounted.matrix().allFinite()));
   }
   const sawcal::Pose base_T_tracker = AnyPose(in);
   for (const sawcal::ToothMethod method : {sawcal::ToothMethod::kDirect, sawcal::ToothMethod::kElimination}) {

@@ -35,7 +35,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const sawcal::InputResult<sawcal::CalibrationReport> r = sawcal::Calibrate(*session, options);
     if (r) {
       Require(r->flange_T_saw.matrix().allFinite());
-      Require(r->hand_eye.result.base_T_tracker.matrix().allFinite());
+      Require(r->hand_eye.result.base_T_fixed.matrix().allFinite());
       Require(!sawcal::CalibrationReportToJson(*r).empty());
     } else {
       CheckRefusal(r.error());
@@ -49,7 +49,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
   const sawcal::InputResult<sawcal::HandEyeReport> h = sawcal::RunHandEye(*session, sawcal::CalibrationOptions{});
   if (h) {
-    Require(h->result.flange_T_marker.matrix().allFinite());
+    Require(h->result.flange_T_mounted.matrix().allFinite());
   } else {
     CheckRefusal(h.error());
   }

@@ -162,8 +162,8 @@ RC_GTEST_PROP(HandEyeProperty, EverySolverRecoversAnyGeneratedTruthExactly, ()) 
     const Result<HandEyeResult> sut = SolveHandEye(w.stations, solver);
     RC_PRE(sut.has_value());  // a draw whose motions do not span is refused, rightly
 
-    RC_ASSERT(Near(w.base_T_tracker, sut->base_T_tracker, 1e-6, 1e-8));
-    RC_ASSERT(Near(w.flange_T_marker, sut->flange_T_marker, 1e-6, 1e-8));
+    RC_ASSERT(Near(w.base_T_tracker, sut->base_T_fixed, 1e-6, 1e-8));
+    RC_ASSERT(Near(w.flange_T_marker, sut->flange_T_mounted, 1e-6, 1e-8));
     RC_ASSERT(sut->residual_rms_mm < 1e-6);
   }
 }
@@ -186,9 +186,9 @@ RC_GTEST_PROP(HandEyeProperty, ResultFollowsAChangeOfBaseOrTrackerFrameAndIgnore
   }
   const Result<HandEyeResult> sut = SolveHandEye(moved, HandEyeSolver::kParkMartin);
   RC_ASSERT(sut.has_value());
-  const Pose expected = new_base_T_base * ref->base_T_tracker * new_tracker_T_tracker.inverse(Eigen::Isometry);
-  RC_ASSERT(Near(expected, sut->base_T_tracker, 1e-6, 1e-9));
-  RC_ASSERT(Near(ref->flange_T_marker, sut->flange_T_marker, 1e-6, 1e-9));
+  const Pose expected = new_base_T_base * ref->base_T_fixed * new_tracker_T_tracker.inverse(Eigen::Isometry);
+  RC_ASSERT(Near(expected, sut->base_T_fixed, 1e-6, 1e-9));
+  RC_ASSERT(Near(ref->flange_T_mounted, sut->flange_T_mounted, 1e-6, 1e-9));
 }
 
 // [utest->req~pivot.solve~1] [utest->req~pivot.residuals~1]

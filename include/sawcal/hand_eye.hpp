@@ -22,6 +22,18 @@
 // rotated), so the result does not depend on the order of the stations.
 // Z then follows from each station, Z_m = tracker_T_marker_m⁻¹ · X · base_T_flange_m,
 // averaged (chordal mean of rotations, arithmetic mean of translations).
+//
+// Eye-in-hand: the tracker rides on the flange and the marker is fixed in the
+// room. The same samples then satisfy base_T_flange_m · flange_T_tracker ·
+// tracker_T_marker_m = base_T_marker, i.e. X · flange_T_base_m = tracker_T_marker_m · Z
+// with X = tracker_T_flange and Z = marker_T_base: the equation above with the
+// robot pose inverted. Every solver runs on that form (so the unknown solved from
+// the pairs is the tracker's pose, the classical eye-in-hand formulation); the
+// result names the frame fixed in the room and the frame mounted on the flange
+// (see HandEyeResult), and no caller inverts anything.
+//
+// Shah (J. Mech. Robot. 5(3), 2013) solves the AX = ZB form directly, station by
+// station and without pairs; see SolveHandEye.
 #ifndef SAWCAL_HAND_EYE_HPP
 #define SAWCAL_HAND_EYE_HPP
 
@@ -31,6 +43,14 @@
 #include "sawcal/geometry.hpp"
 
 namespace sawcal {
+
+/// Where the tracker is: fixed in the room looking at a marker on the flange
+/// (eye-to-hand, the default), or on the flange looking at a marker fixed in
+/// the room (eye-in-hand).
+enum class HandEyeSetup : std::uint8_t { kEyeToHand, kEyeInHand };
+
+/// "eye-to-hand" or "eye-in-hand", as in the session file.
+[[nodiscard]] const char* HandEyeSetupName(HandEyeSetup setup) noexcept;
 
 /// Fewest hand–eye stations accepted (three give two independent motions).
 constexpr std::size_t kMinHandEyeStations = 3U;
@@ -50,19 +70,26 @@ enum class HandEyeSolver : std::uint8_t {
   kHoraudDornaika,  ///< Horaud–Dornaika 1995: quaternion eigenvector
   kAndreff,         ///< Andreff–Horaud–Espiau 2001: Kronecker null space
   kDaniilidis,      ///< Daniilidis 1999: dual-quaternion null space (rotation and translation)
+  kShah,            ///< Shah 2013: AX = ZB, Kronecker SVD over stations (no pairs), both unknowns at once
 };
 
 /// Every solver, for loops over them.
 constexpr HandEyeSolver kAllHandEyeSolvers[] = {HandEyeSolver::kTsaiLenz, HandEyeSolver::kParkMartin,
                                                 HandEyeSolver::kHoraudDornaika, HandEyeSolver::kDaniilidis,
-                                                HandEyeSolver::kAndreff};
+                                                HandEyeSolver::kAndreff,    HandEyeSolver::kShah};
 
-/// Lower-case solver name as used on the command line ("tsai", "park", "horaud", "daniilidis", "andreff").
+/// Lower-case solver name as used on the command line ("tsai", "park", "horaud", "daniilidis", "andreff", "shah").
 [[nodiscard]] const char* HandEyeSolverName(HandEyeSolver solver) noexcept;
 
+/// The two constant poses the calibration finds. "Fixed" is the frame fixed in
+/// the room, "mounted" the frame on the flange:
+///   eye-to-hand: base_T_fixed = base_T_tracker, flange_T_mounted = flange_T_marker;
+///   eye-in-hand: base_T_fixed = base_T_marker,  flange_T_mounted = flange_T_tracker.
+/// The report writer and the CLI name them by the setup (FixedFrameName()).
 struct HandEyeResult {
-  Pose base_T_tracker{Pose::Identity()};
-  Pose flange_T_marker{Pose::Identity()};
+  HandEyeSetup setup{HandEyeSetup::kEyeToHand};
+  Pose base_T_fixed{Pose::Identity()};
+  Pose flange_T_mounted{Pose::Identity()};
   HandEyeSolver solver{HandEyeSolver::kParkMartin};
   bool refined{false};  ///< true when RefineHandEye produced it
   std::size_t stations{0U};
@@ -78,9 +105,15 @@ struct HandEyeResult {
   double condition_number{1.0};
 };
 
-/// Residual of one station: the marker pose predicted from the result,
-/// base_T_tracker⁻¹ · base_T_flange · flange_T_marker, against the measured
-/// tracker_T_marker (position difference in mm, rotation angle in rad).
+/// The pose names of a result's two unknowns for a setup: {"base_T_tracker",
+/// "flange_T_marker"} for eye-to-hand, {"base_T_marker", "flange_T_tracker"} for eye-in-hand.
+[[nodiscard]] const char* FixedFrameName(HandEyeSetup setup) noexcept;
+[[nodiscard]] const char* MountedFrameName(HandEyeSetup setup) noexcept;
+
+/// Residual of one station: the tracker_T_marker predicted from the result
+/// (eye-to-hand: base_T_tracker⁻¹ · base_T_flange · flange_T_marker; eye-in-hand:
+/// (base_T_flange · flange_T_tracker)⁻¹ · base_T_marker) against the measured one
+/// (position difference in mm, rotation angle in rad).
 struct StationResidual {
   double translation_mm{0.0};
   double rotation_rad{0.0};
@@ -91,11 +124,13 @@ struct StationResidual {
 /// be within range), near-static motion (kStaticMotion: largest eigenvalue of
 /// (1/P)Σ β βᵀ below kMinRotationSpreadRad²) and motions whose rotation axes do
 /// not span (kDegenerateAxes: smallest eigenvalue of (1/P)Σ(R_A − I)ᵀ(R_A − I)
-/// below kMinRotationSpreadRad²). Figures in degrees.
+/// below kMinRotationSpreadRad²). Figures in degrees. The setup says how to read
+/// tracker_T_marker (see the top of this file).
 // [impl->req~hand-eye.park-martin~1] [impl->req~hand-eye.observability~1]
 // [impl->req~hand-eye.order-invariance~1] [impl->req~hand-eye.solvers~1]
-[[nodiscard]] Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
-                                                 HandEyeSolver solver) noexcept;
+// [impl->req~hand-eye.shah~1] [impl->req~hand-eye.eye-in-hand~1] [impl->req~hand-eye.small-motions~1]
+[[nodiscard]] Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeSolver solver,
+                                                 HandEyeSetup setup = HandEyeSetup::kEyeToHand) noexcept;
 
 /// Residual of one station against a result.
 // [impl->req~hand-eye.residuals~1]

@@ -1,11 +1,13 @@
 // sawcal — nonlinear refinement of the hand–eye result over all stations (the one
 // boundary to Ceres Solver 2.1).
 //
-// Unknowns: X = tracker_T_base and Z = marker_T_flange, each a unit quaternion on
-// Ceres's EigenQuaternionManifold (Eigen storage order x, y, z, w) and a
-// translation. For station m the model predicts the marker pose
-//     T̂_m = X · base_T_flange_m · Z⁻¹
-// and the tracker measured T_m = tracker_T_marker_m. With the measurement noise
+// Unknowns: X = fixed_T_base and Z = mounted_T_flange (hand_eye.hpp: tracker_T_base
+// and marker_T_flange for eye-to-hand, marker_T_base and tracker_T_flange for
+// eye-in-hand), each a unit quaternion on Ceres's EigenQuaternionManifold (Eigen
+// storage order x, y, z, w) and a translation. For station m the model predicts
+//     Ŝ_m = X · base_T_flange_m · Z⁻¹,
+// and the marker pose T̂_m = Ŝ_m (eye-to-hand) or Ŝ_m⁻¹ (eye-in-hand); the tracker
+// measured T_m = tracker_T_marker_m. With the measurement noise
 // modelled on the marker side, T_m = T̂_m · [Exp(ω) ε; 0 1] (the simulator's model),
 // the whitened residual of the station is
 //     r_m = [ Log(R̂_mᵀ R_m) / σ_rot ;  R̂_mᵀ (t_m − t̂_m) / σ_trans ]            (6 values)

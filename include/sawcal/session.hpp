@@ -2,7 +2,8 @@
 //
 // Session file: JSON, millimetres, poses as 4×4 row-major nested arrays.
 //   {
-//     "schema": "sawcal.session.v1", "units": "mm", "setup": "eye-to-hand",
+//     "schema": "sawcal.session.v1", "units": "mm",
+//     "setup": "eye-to-hand" (default) or "eye-in-hand",
 //     "hand_eye": [ {"base_T_flange": M, "tracker_T_marker": M}, ... ],
 //     "pivot":    [ {"tracker_T_probe": M}, ... ],       optional
 //     "probe_tip": [x, y, z],                             optional
@@ -47,7 +48,8 @@ struct InputError {
 template <typename T>
 using InputResult = tl::expected<T, InputError>;
 
-enum class Setup : std::uint8_t { kEyeToHand };
+/// The session's "setup" (default eye-to-hand); see hand_eye.hpp.
+using Setup = HandEyeSetup;
 
 /// One tooth station as recorded: the probe pose, or the tip already in tracker
 /// coordinates (exactly one of the two).

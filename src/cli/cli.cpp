@@ -117,7 +117,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   // Hand–eye options shared by `calibrate` and `hand-eye`.
   const auto add_hand_eye_options = [&](CLI::App* sub) {
     sub->add_option("--solver", solver, "Closed-form hand-eye solver")
-        ->check(CLI::IsMember({"tsai", "park", "horaud", "daniilidis", "andreff"}))
+        ->check(CLI::IsMember({"tsai", "park", "horaud", "daniilidis", "andreff", "shah"}))
         ->capture_default_str();
     sub->add_flag("--no-refine", no_refine, "Skip the nonlinear refinement over all stations");
     sub->add_option("--tracker-sigma-mm", sigma_mm, "Refinement noise model: tracker translation sigma, mm")

@@ -11,15 +11,27 @@
 namespace sawcal {
 namespace {
 
+/// Every solver works on X · R_m = T_m · Z (hand_eye.hpp) with T_m = tracker_T_marker_m
+/// and the robot pose R_m = RobotPose(): base_T_flange_m for eye-to-hand (then
+/// X = tracker_T_base, Z = marker_T_flange), flange_T_base_m for eye-in-hand (then
+/// X = tracker_T_flange, Z = marker_T_base). So the unknown solved from the pairs
+/// is always the tracker's own: fixed in the room, or riding on the flange, with
+/// the motions seen from it (for eye-in-hand the classical form; solving the
+/// room-fixed marker first instead was 1–8 mm worse on ViSP's real data sets).
+// [impl->req~hand-eye.eye-in-hand~1]
+Pose RobotPose(const HandEyeStation& s, HandEyeSetup setup) noexcept {
+  return (setup == HandEyeSetup::kEyeToHand) ? s.base_T_flange : s.base_T_flange.inverse(Eigen::Isometry);
+}
+
 struct PairMotion {
-  Pose a;  // tracker_T_marker_q · tracker_T_marker_p⁻¹
-  Pose b;  // base_T_flange_q · base_T_flange_p⁻¹
+  Pose a;  // T_q · T_p⁻¹
+  Pose b;  // R_q · R_p⁻¹ (R = RobotPose)
 };
 
-PairMotion MakePair(const HandEyeStation& p, const HandEyeStation& q) noexcept {
+PairMotion MakePair(const HandEyeStation& p, const HandEyeStation& q, HandEyeSetup setup) noexcept {
   PairMotion m;
   m.a = q.tracker_T_marker * p.tracker_T_marker.inverse(Eigen::Isometry);
-  m.b = q.base_T_flange * p.base_T_flange.inverse(Eigen::Isometry);
+  m.b = RobotPose(q, setup) * RobotPose(p, setup).inverse(Eigen::Isometry);
   return m;
 }
 
@@ -52,17 +64,22 @@ Mat3 Skew(const Vec3& v) noexcept {
 
 /// Calls acc.Add(q_a, q_b) for every pair p < q with the pair's unit quaternions,
 /// both with non-negative scalar part; with an estimate R_X, q_a then takes the
-/// sign for which vec(q_a) agrees with R_X·vec(q_b): near a half turn the scalar
-/// part is near zero and the two signs of one rotation meet, so without this a
-/// noisy pair could enter with its axis reversed.
+/// sign for which it agrees with q_X ⊗ q_b ⊗ q̄_X = (w_b, R_X·vec(q_b)) (positive
+/// 4-D dot product): near a half turn the scalar part is near zero and the two
+/// signs of one rotation meet, so without this a noisy pair could enter with its
+/// axis reversed.
 template <typename Accumulator>
-void ForEachPair(Span<const HandEyeStation> st, const Mat3* estimate, Accumulator& acc) noexcept {
+void ForEachPair(Span<const HandEyeStation> st, HandEyeSetup setup, const Mat3* estimate, Accumulator& acc) noexcept {
   for (std::size_t p = 0U; p < st.size(); ++p) {
     for (std::size_t q = p + 1U; q < st.size(); ++q) {
-      const PairMotion pm = MakePair(st[p], st[q]);
+      const PairMotion pm = MakePair(st[p], st[q], setup);
       Eigen::Quaterniond q_a = CanonicalQuaternion(pm.a.linear());
       const Eigen::Quaterniond q_b = CanonicalQuaternion(pm.b.linear());
-      if ((estimate != nullptr) && (q_a.vec().dot((*estimate) * q_b.vec()) < 0.0)) {
+      // [impl->req~hand-eye.small-motions~1]
+      // The whole quaternion decides, not its vector part alone: for a pair that
+      // barely rotates the vector parts are noise, and flipping on them would put
+      // an (angle 2π) rotation into Park's logs and Daniilidis's dual parts.
+      if ((estimate != nullptr) && ((q_a.w() * q_b.w()) + q_a.vec().dot((*estimate) * q_b.vec()) < 0.0)) {
         q_a.coeffs() = -q_a.coeffs();
       }
       acc.Add(q_a, q_b, pm);
@@ -256,23 +273,87 @@ struct DaniilidisAccumulator {
 /// The two-pass rotation solve shared by the solvers: Andreff's Kronecker form
 /// does not depend on the sign of any quaternion, so it gives the estimate that
 /// the solver's own pass then aligns every pair's sign to.
-template <typename Accumulator>
-Mat3 SolveRotation(Span<const HandEyeStation> stations) noexcept {
+Mat3 SignFreeEstimate(Span<const HandEyeStation> stations, HandEyeSetup setup) noexcept {
   AndreffAccumulator sign_free;
-  ForEachPair(stations, nullptr, sign_free);
-  const Mat3 estimate = sign_free.Solve();
+  ForEachPair(stations, setup, nullptr, sign_free);
+  return sign_free.Solve();
+}
+
+template <typename Accumulator>
+Mat3 SolveRotation(Span<const HandEyeStation> stations, HandEyeSetup setup) noexcept {
+  const Mat3 estimate = SignFreeEstimate(stations, setup);
   Accumulator aligned;
-  ForEachPair(stations, &estimate, aligned);
+  ForEachPair(stations, setup, &estimate, aligned);
   return aligned.Solve();
 }
 
+/// Shah (J. Mech. Robot. 5(3), 2013, "Solving the robot-world/hand-eye
+/// calibration problem using the Kronecker product", §3): station by station,
+/// with A_m = R_m⁻¹, B_m = T_m⁻¹ and the unknowns Y = X⁻¹, W = Z⁻¹ of
+/// X · R_m = T_m · Z (see RobotPose), A_m · Y = W · B_m. The rotations give
+/// vec(R_W) = (R_B ⊗ R_A)·vec(R_Y) (column-major vec), so with
+/// K = Σ_m R_B ⊗ R_A (each term orthogonal, |K| ≤ M) the exact solution makes
+/// vec(R_Y), vec(R_W) the right and left singular vectors of K's largest
+/// singular value M (his eqs. 9–14). Both are reshaped, signed so that det > 0
+/// (the singular-vector pair shares its sign) and projected onto SO(3). The
+/// translations then solve [R_A  −I]·(t_Y, t_W) = R_W t_B − t_A for all stations
+/// in least squares (his eq. 16), through the 6 × 6 normal equations.
+struct ShahSolution {
+  Pose y{Pose::Identity()};  // X⁻¹
+  Pose w{Pose::Identity()};  // Z⁻¹
+};
+
+// [impl->req~hand-eye.shah~1]
+ShahSolution SolveShah(Span<const HandEyeStation> st, HandEyeSetup setup) noexcept {
+  Eigen::Matrix<double, 9, 9> k = Eigen::Matrix<double, 9, 9>::Zero();
+  for (const HandEyeStation& s : st) {
+    const Mat3 r_a = RobotPose(s, setup).linear().transpose();
+    const Mat3 r_b = s.tracker_T_marker.linear().transpose();
+    for (Eigen::Index i = 0; i < 3; ++i) {
+      for (Eigen::Index j = 0; j < 3; ++j) {
+        k.block<3, 3>(3 * i, 3 * j).noalias() += r_b(i, j) * r_a;  // block (i, j) of R_B ⊗ R_A
+      }
+    }
+  }
+  const Eigen::JacobiSVD<Eigen::Matrix<double, 9, 9>> svd(k, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Matrix<double, 9, 1> v = svd.matrixV().col(0);
+  const Eigen::Matrix<double, 9, 1> u = svd.matrixU().col(0);
+  Mat3 r_y = Eigen::Map<const Mat3>(v.data());
+  Mat3 r_w = Eigen::Map<const Mat3>(u.data());
+  if (r_y.determinant() < 0.0) {
+    r_y = -r_y;
+    r_w = -r_w;
+  }
+  r_y = ProjectToRotation(r_y);
+  r_w = ProjectToRotation(r_w);
+
+  Eigen::Matrix<double, 6, 6> normal = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> rhs = Eigen::Matrix<double, 6, 1>::Zero();
+  for (const HandEyeStation& s : st) {
+    const Pose a = RobotPose(s, setup).inverse(Eigen::Isometry);
+    const Pose b = s.tracker_T_marker.inverse(Eigen::Isometry);
+    Eigen::Matrix<double, 3, 6> c;
+    c.leftCols<3>() = a.linear();
+    c.rightCols<3>() = -Mat3::Identity();
+    normal.noalias() += c.transpose() * c;
+    rhs.noalias() += c.transpose() * (r_w * b.translation() - a.translation());
+  }
+  const Eigen::Matrix<double, 6, 1> t = normal.ldlt().solve(rhs);
+  ShahSolution out;
+  out.y.linear() = r_y;
+  out.y.translation() = t.head<3>();
+  out.w.linear() = r_w;
+  out.w.translation() = t.tail<3>();
+  return out;
+}
+
 /// Root mean square of the pairs' translations (both motions), mm; at least 1.
-double MeanMotionLength(Span<const HandEyeStation> st) noexcept {
+double MeanMotionLength(Span<const HandEyeStation> st, HandEyeSetup setup) noexcept {
   double sum_sq = 0.0;
   std::size_t count = 0U;
   for (std::size_t p = 0U; p < st.size(); ++p) {
     for (std::size_t q = p + 1U; q < st.size(); ++q) {
-      const PairMotion pm = MakePair(st[p], st[q]);
+      const PairMotion pm = MakePair(st[p], st[q], setup);
       sum_sq += pm.a.translation().squaredNorm() + pm.b.translation().squaredNorm();
       count += 2U;
     }
@@ -286,7 +367,7 @@ Mat3 RotationSpread(Span<const HandEyeStation> st) noexcept {
   std::size_t pairs = 0U;
   for (std::size_t p = 0U; p < st.size(); ++p) {
     for (std::size_t q = p + 1U; q < st.size(); ++q) {
-      const Vec3 beta = RotationLog(MakePair(st[p], st[q]).b.linear());
+      const Vec3 beta = RotationLog((st[q].base_T_flange.linear() * st[p].base_T_flange.linear().transpose()));
       spread.noalias() += beta * beta.transpose();
       ++pairs;
     }
@@ -308,12 +389,26 @@ const char* HandEyeSolverName(HandEyeSolver solver) noexcept {
       return "andreff";
     case HandEyeSolver::kDaniilidis:
       return "daniilidis";
+    case HandEyeSolver::kShah:
+      return "shah";
   }
   return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }
 
-Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
-                                   HandEyeSolver solver) noexcept {
+const char* HandEyeSetupName(HandEyeSetup setup) noexcept {
+  return (setup == HandEyeSetup::kEyeToHand) ? "eye-to-hand" : "eye-in-hand";
+}
+
+const char* FixedFrameName(HandEyeSetup setup) noexcept {
+  return (setup == HandEyeSetup::kEyeToHand) ? "base_T_tracker" : "base_T_marker";
+}
+
+const char* MountedFrameName(HandEyeSetup setup) noexcept {
+  return (setup == HandEyeSetup::kEyeToHand) ? "flange_T_marker" : "flange_T_tracker";
+}
+
+Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeSolver solver,
+                                   HandEyeSetup setup) noexcept {
   const std::size_t n = stations.size();
   if (n < kMinHandEyeStations) {
     return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few hand-eye stations",
@@ -340,35 +435,37 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
                                      ToDegrees(kMinRotationSpreadRad)));
   }
   // [impl->req~hand-eye.park-martin~1] [impl->req~hand-eye.solvers~1]
+  // X (tracker_T_base or tracker_T_flange, see RobotPose) from the pairs.
   Mat3 r_x = Mat3::Identity();
-  Pose daniilidis = Pose::Identity();
+  Pose joint = Pose::Identity();  // Daniilidis's X, or Shah's Y⁻¹
+  ShahSolution shah;
   switch (solver) {
     case HandEyeSolver::kParkMartin:
-      r_x = SolveRotation<ParkAccumulator>(stations);
+      r_x = SolveRotation<ParkAccumulator>(stations, setup);
       break;
     case HandEyeSolver::kTsaiLenz:
-      r_x = SolveRotation<TsaiAccumulator>(stations);
+      r_x = SolveRotation<TsaiAccumulator>(stations, setup);
       break;
     case HandEyeSolver::kHoraudDornaika:
-      r_x = SolveRotation<HoraudAccumulator>(stations);
+      r_x = SolveRotation<HoraudAccumulator>(stations, setup);
       break;
-    case HandEyeSolver::kAndreff: {
-      AndreffAccumulator acc;
-      ForEachPair(stations, nullptr, acc);
-      r_x = acc.Solve();
+    case HandEyeSolver::kAndreff:
+      r_x = SignFreeEstimate(stations, setup);
       break;
-    }
     case HandEyeSolver::kDaniilidis: {
-      AndreffAccumulator sign_free;
-      ForEachPair(stations, nullptr, sign_free);
-      const Mat3 estimate = sign_free.Solve();
+      const Mat3 estimate = SignFreeEstimate(stations, setup);
       DaniilidisAccumulator acc;
-      acc.length_scale = MeanMotionLength(stations);
-      ForEachPair(stations, &estimate, acc);
-      daniilidis = acc.SolvePose();
-      r_x = daniilidis.linear();
+      acc.length_scale = MeanMotionLength(stations, setup);
+      ForEachPair(stations, setup, &estimate, acc);
+      joint = acc.SolvePose();
+      r_x = joint.linear();
       break;
     }
+    case HandEyeSolver::kShah:
+      shah = SolveShah(stations, setup);
+      joint = shah.y.inverse(Eigen::Isometry);
+      r_x = joint.linear();
+      break;
   }
 
   // Translation: Σ(R_A − I)ᵀ(R_A − I) t_X = Σ(R_A − I)ᵀ(R_X t_B − t_A), over both
@@ -382,7 +479,7 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
       if (p == q) {
         continue;
       }
-      const PairMotion pm = MakePair(stations[p], stations[q]);
+      const PairMotion pm = MakePair(stations[p], stations[q], setup);
       const Mat3 c = pm.a.linear() - Mat3::Identity();
       normal.noalias() += c.transpose() * c;
       rhs.noalias() += c.transpose() * (r_x * pm.b.translation() - pm.a.translation());
@@ -396,34 +493,44 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations,
         "hand-eye rotation axes do not span: smallest rotation spread (deg)",
         ToDegrees(detail::SpreadToRad(tn.eigenvalues()(0))), ToDegrees(kMinRotationSpreadRad)));
   }
-  // Daniilidis solves the translation jointly with the rotation (his dual part).
-  const Vec3 t_x = (solver == HandEyeSolver::kDaniilidis)
-                       ? Vec3(daniilidis.translation())
+  // Daniilidis solves the translation jointly with the rotation (his dual part),
+  // Shah both unknowns at once from the stations.
+  const bool joint_translation = (solver == HandEyeSolver::kDaniilidis) || (solver == HandEyeSolver::kShah);
+  const Vec3 t_x = joint_translation
+                       ? Vec3(joint.translation())
                        : Vec3(tn.eigenvectors() * (tn.eigenvectors().transpose() * (rhs / total_pairs))
                                                       .cwiseQuotient(tn.eigenvalues()));
 
-  Pose tracker_T_base = Pose::Identity();
-  tracker_T_base.linear() = r_x;
-  tracker_T_base.translation() = t_x;
-
-  // Z = marker_T_flange from every station: chordal mean of rotations, mean translation.
-  Mat3 r_sum = Mat3::Zero();
-  Vec3 t_sum = Vec3::Zero();
-  for (std::size_t i = 0U; i < n; ++i) {
-    const Pose z = stations[i].tracker_T_marker.inverse(Eigen::Isometry) * tracker_T_base *
-                   stations[i].base_T_flange;
-    r_sum += z.linear();
-    t_sum += z.translation();
-  }
-  Pose marker_T_flange = Pose::Identity();
-  marker_T_flange.linear() = ProjectToRotation(r_sum);
-  marker_T_flange.translation() = t_sum / static_cast<double>(n);
+  Pose x = Pose::Identity();
+  x.linear() = r_x;
+  x.translation() = t_x;
+  Pose z_inverse = Pose::Identity();  // Z⁻¹
 
   HandEyeResult out;
+  out.setup = setup;
   out.solver = solver;
   out.stations = n;
-  out.base_T_tracker = tracker_T_base.inverse(Eigen::Isometry);
-  out.flange_T_marker = marker_T_flange.inverse(Eigen::Isometry);
+  if (solver == HandEyeSolver::kShah) {
+    z_inverse = shah.w;
+  } else {
+    // Z = T_m⁻¹ · X · R_m from every station: chordal mean of rotations, mean translation.
+    Mat3 r_sum = Mat3::Zero();
+    Vec3 t_sum = Vec3::Zero();
+    for (std::size_t i = 0U; i < n; ++i) {
+      const Pose z = stations[i].tracker_T_marker.inverse(Eigen::Isometry) * x * RobotPose(stations[i], setup);
+      r_sum += z.linear();
+      t_sum += z.translation();
+    }
+    Pose z = Pose::Identity();
+    z.linear() = ProjectToRotation(r_sum);
+    z.translation() = t_sum / static_cast<double>(n);
+    z_inverse = z.inverse(Eigen::Isometry);
+  }
+  // Eye-to-hand: X⁻¹ = base_T_tracker, Z⁻¹ = flange_T_marker.
+  // Eye-in-hand: X⁻¹ = flange_T_tracker, Z⁻¹ = base_T_marker.
+  const Pose x_inverse = x.inverse(Eigen::Isometry);
+  out.base_T_fixed = (setup == HandEyeSetup::kEyeToHand) ? x_inverse : z_inverse;
+  out.flange_T_mounted = (setup == HandEyeSetup::kEyeToHand) ? z_inverse : x_inverse;
   out.rotation_spread_rad = detail::SpreadToRad(tn.eigenvalues()(0));
   out.condition_number = tn.eigenvalues()(2) / tn.eigenvalues()(0);
 
@@ -450,8 +557,11 @@ void SummariseResiduals(Span<const HandEyeStation> stations, HandEyeResult& resu
 }
 
 StationResidual HandEyeResidual(const HandEyeStation& station, const HandEyeResult& result) noexcept {
-  const Pose predicted =
-      result.base_T_tracker.inverse(Eigen::Isometry) * station.base_T_flange * result.flange_T_marker;
+  // fixed_T_mounted predicted; tracker_T_marker is it (eye-to-hand) or its inverse.
+  const Pose fixed_T_mounted =
+      result.base_T_fixed.inverse(Eigen::Isometry) * station.base_T_flange * result.flange_T_mounted;
+  const Pose predicted = (result.setup == HandEyeSetup::kEyeToHand) ? fixed_T_mounted
+                                                                     : fixed_T_mounted.inverse(Eigen::Isometry);
   StationResidual r;
   r.translation_mm = (predicted.translation() - station.tracker_T_marker.translation()).norm();
   r.rotation_rad = RotationAngle(predicted.linear().transpose() * station.tracker_T_marker.linear());

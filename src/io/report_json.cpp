@@ -8,12 +8,20 @@ using io::Json;
 using io::PointToJson;
 using io::PoseToJson;
 
-Json Header() {
+Json Header(HandEyeSetup setup) {
   Json root = Json::object();
   root["schema"] = kResultSchema;
   root["units"] = "mm";
-  root["setup"] = "eye-to-hand";
+  root["setup"] = HandEyeSetupName(setup);
   return root;
+}
+
+/// The two unknowns under their setup's names (hand_eye.hpp): base_T_tracker and
+/// flange_T_marker, or base_T_marker and flange_T_tracker.
+// [impl->req~hand-eye.eye-in-hand~1]
+void PutFrames(Json& j, const HandEyeResult& r) {
+  j[FixedFrameName(r.setup)] = PoseToJson(r.base_T_fixed);
+  j[MountedFrameName(r.setup)] = PoseToJson(r.flange_T_mounted);
 }
 
 Json PivotJson(const PivotReport& report) {
@@ -36,8 +44,8 @@ Json HandEyeJson(const HandEyeReport& report) {
   j["solver"] = HandEyeSolverName(r.solver);
   j["refined"] = r.refined;
   j["stations"] = r.stations;
-  j["base_T_tracker"] = PoseToJson(r.base_T_tracker);
-  j["flange_T_marker"] = PoseToJson(r.flange_T_marker);
+  j["setup"] = HandEyeSetupName(r.setup);
+  PutFrames(j, r);
   j["residual_rms_mm"] = r.residual_rms_mm;
   j["residual_rms_deg"] = ToDegrees(r.residual_rms_rad);
   j["residual_max_mm"] = r.residual_max_mm;
@@ -51,8 +59,8 @@ Json HandEyeJson(const HandEyeReport& report) {
   j["station_residuals"] = per;
   const HandEyeResult& c = report.closed_form;
   Json closed = Json::object();
-  closed["base_T_tracker"] = PoseToJson(c.base_T_tracker);
-  closed["flange_T_marker"] = PoseToJson(c.flange_T_marker);
+  closed["solver"] = HandEyeSolverName(c.solver);
+  PutFrames(closed, c);
   closed["residual_rms_mm"] = c.residual_rms_mm;
   closed["residual_rms_deg"] = ToDegrees(c.residual_rms_rad);
   j["closed_form"] = closed;
@@ -73,7 +81,7 @@ Json HandEyeJson(const HandEyeReport& report) {
 }  // namespace
 
 std::string PivotReportToJson(const PivotReport& report) {
-  Json root = Header();
+  Json root = Header(HandEyeSetup::kEyeToHand);
   root["probe_tip"] = PointToJson(report.result.probe_p_tip);
   root["tracker_p_pivot"] = PointToJson(report.result.tracker_p_pivot);
   root["pivot"] = PivotJson(report);
@@ -81,18 +89,16 @@ std::string PivotReportToJson(const PivotReport& report) {
 }
 
 std::string HandEyeReportToJson(const HandEyeReport& report) {
-  Json root = Header();
-  root["base_T_tracker"] = PoseToJson(report.result.base_T_tracker);
-  root["flange_T_marker"] = PoseToJson(report.result.flange_T_marker);
+  Json root = Header(report.result.setup);
+  PutFrames(root, report.result);
   root["hand_eye"] = HandEyeJson(report);
   return root.dump(2) + "\n";
 }
 
 std::string CalibrationReportToJson(const CalibrationReport& report) {
   // [impl->req~cli.result-keys~1]
-  Json root = Header();
-  root["base_T_tracker"] = PoseToJson(report.hand_eye.result.base_T_tracker);
-  root["flange_T_marker"] = PoseToJson(report.hand_eye.result.flange_T_marker);
+  Json root = Header(report.hand_eye.result.setup);
+  PutFrames(root, report.hand_eye.result);
   root["probe_tip"] = PointToJson(report.probe_tip);
   root["probe_tip_source"] = report.probe_tip_source;
   root["tracker_p_pivot"] =

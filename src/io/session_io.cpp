@@ -178,9 +178,11 @@ InputResult<Session> ParseSession(const std::string& text) {
     if (!setup) {
       return tl::make_unexpected(setup.error());
     }
-    if (*setup != "eye-to-hand") {
-      return tl::make_unexpected(
-          Fail("setup", "unsupported setup '" + *setup + "', this version knows 'eye-to-hand'"));
+    if (*setup == HandEyeSetupName(HandEyeSetup::kEyeInHand)) {
+      session.setup = HandEyeSetup::kEyeInHand;
+    } else if (*setup != HandEyeSetupName(HandEyeSetup::kEyeToHand)) {
+      return tl::make_unexpected(Fail(
+          "setup", "unsupported setup '" + *setup + "', expected 'eye-to-hand' or 'eye-in-hand'"));
     }
   }
   if (root.contains("hand_eye")) {
@@ -240,7 +242,7 @@ std::string SerializeSession(const Session& session) {
   Json root = Json::object();
   root["schema"] = kSessionSchema;
   root["units"] = "mm";
-  root["setup"] = "eye-to-hand";
+  root["setup"] = HandEyeSetupName(session.setup);
   if (session.hand_eye) {
     Json arr = Json::array();
     for (const HandEyeStation& s : *session.hand_eye) {

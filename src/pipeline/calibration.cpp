@@ -34,7 +34,7 @@ InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationO
     return tl::make_unexpected(InputError{"hand_eye", "missing: hand-eye stations are required"});
   }
   const std::vector<HandEyeStation>& stations = *session.hand_eye;
-  const Result<HandEyeResult> r = SolveHandEye(stations, options.solver);
+  const Result<HandEyeResult> r = SolveHandEye(stations, options.solver, session.setup);
   if (!r) {
     return tl::make_unexpected(ToInputError(r.error(), "hand_eye"));
   }
@@ -60,6 +60,12 @@ InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationO
 
 InputResult<CalibrationReport> Calibrate(const Session& session, const CalibrationOptions& options) {
   // [impl->req~pipeline.calibrate~1]
+  // [impl->req~hand-eye.eye-in-hand~1]
+  if (session.setup != HandEyeSetup::kEyeToHand) {
+    return tl::make_unexpected(InputError{
+        "setup", "the saw calibration needs the tracker fixed in the room ('eye-to-hand'); an "
+                 "'eye-in-hand' session can be used with 'sawcal hand-eye' only"});
+  }
   if (!session.teeth) {
     return tl::make_unexpected(InputError{"teeth", "missing: tooth-point samples are required"});
   }
@@ -115,7 +121,7 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
       samples.push_back(s);
     }
     const Result<ToothResult> t =
-        CalibrateToothPoint(samples, report.hand_eye.result.base_T_tracker, options.tspp);
+        CalibrateToothPoint(samples, report.hand_eye.result.base_T_fixed, options.tspp);
     if (!t) {
       return tl::make_unexpected(ToInputError(t.error(), names[k]));
     }

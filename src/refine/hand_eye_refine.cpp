@@ -14,12 +14,14 @@ namespace sawcal {
 namespace {
 
 /// Whitened residual of one station (see refine.hpp). Parameter blocks:
-/// q_x (4, Eigen order x y z w), t_x (3) for tracker_T_base; q_z (4), t_z (3)
-/// for marker_T_flange.
+/// q_x (4, Eigen order x y z w), t_x (3) for X = fixed_T_base; q_z (4), t_z (3)
+/// for Z = mounted_T_flange (tracker_T_base and marker_T_flange for eye-to-hand,
+/// marker_T_base and tracker_T_flange for eye-in-hand).
 class StationError {
  public:
-  StationError(const HandEyeStation& s, double sigma_rad, double sigma_mm)
-      : q_b_(s.base_T_flange.linear()),
+  StationError(const HandEyeStation& s, HandEyeSetup setup, double sigma_rad, double sigma_mm)
+      : in_hand_(setup == HandEyeSetup::kEyeInHand),
+        q_b_(s.base_T_flange.linear()),
         t_b_(s.base_T_flange.translation()),
         q_m_(s.tracker_T_marker.linear()),
         t_m_(s.tracker_T_marker.translation()),
@@ -37,11 +39,15 @@ class StationError {
     const Eigen::Map<const Eigen::Matrix<T, 3, 1>> t_z(t_z_raw);
     const Eigen::Quaternion<T> q_b = q_b_.cast<T>();
     const Eigen::Matrix<T, 3, 1> t_b = t_b_.cast<T>();
-    // Z⁻¹ = [R_zᵀ, −R_zᵀ t_z];  T̂ = X · B · Z⁻¹
+    // Z⁻¹ = [R_zᵀ, −R_zᵀ t_z];  Ŝ = X · B · Z⁻¹ = fixed_T_mounted
     const Eigen::Quaternion<T> q_z_inv = q_z.conjugate();
     const Eigen::Matrix<T, 3, 1> t_z_inv = -(q_z_inv * t_z);
-    const Eigen::Quaternion<T> q_hat = q_x * q_b * q_z_inv;
-    const Eigen::Matrix<T, 3, 1> t_hat = q_x * (q_b * t_z_inv + t_b) + t_x;
+    const Eigen::Quaternion<T> q_s = q_x * q_b * q_z_inv;
+    const Eigen::Matrix<T, 3, 1> t_s = q_x * (q_b * t_z_inv + t_b) + t_x;
+    // T̂ = predicted tracker_T_marker: Ŝ (eye-to-hand) or Ŝ⁻¹ (eye-in-hand), so the
+    // residual always lives on the measured pose, where the noise model is.
+    const Eigen::Quaternion<T> q_hat = in_hand_ ? q_s.conjugate() : q_s;
+    const Eigen::Matrix<T, 3, 1> t_hat = in_hand_ ? Eigen::Matrix<T, 3, 1>(-(q_s.conjugate() * t_s)) : t_s;
     // Δ = T̂⁻¹ · T_m
     Eigen::Quaternion<T> q_delta = q_hat.conjugate() * q_m_.cast<T>();
     if (q_delta.w() < static_cast<T>(0.0)) {
@@ -58,12 +64,15 @@ class StationError {
     return true;
   }
 
-  static ceres::CostFunction* Create(const HandEyeStation& s, double sigma_rad, double sigma_mm) {
+  static ceres::CostFunction* Create(const HandEyeStation& s, HandEyeSetup setup, double sigma_rad,
+                                     double sigma_mm) {
     // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: Ceres takes ownership of cost functions.
-    return new ceres::AutoDiffCostFunction<StationError, 6, 4, 3, 4, 3>(new StationError(s, sigma_rad, sigma_mm));
+    return new ceres::AutoDiffCostFunction<StationError, 6, 4, 3, 4, 3>(
+        new StationError(s, setup, sigma_rad, sigma_mm));
   }
 
  private:
+  bool in_hand_;
   Eigen::Quaterniond q_b_;
   Vec3 t_b_;
   Eigen::Quaterniond q_m_;
@@ -78,7 +87,7 @@ bool PositiveFinite(double x) noexcept { return std::isfinite(x) && (x > 0.0); }
 
 Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const HandEyeResult& initial,
                                     const RefineOptions& options, RefineSummary* summary) {
-  // [impl->req~refine.hand-eye~1]
+  // [impl->req~refine.hand-eye~1] [impl->req~hand-eye.eye-in-hand~1]
   if (!PositiveFinite(options.tracker_sigma_rad) || !PositiveFinite(options.tracker_sigma_mm) ||
       !PositiveFinite(options.huber_scale) || (options.max_iterations < 1)) {
     return make_unexpected(MakeError(ErrorCode::kInvalidArgument,
@@ -87,12 +96,12 @@ Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const H
   }
   // The closed form validates every station and the observability; refining data
   // it refuses would only hide that refusal.
-  const Result<HandEyeResult> check = SolveHandEye(stations, initial.solver);
+  const Result<HandEyeResult> check = SolveHandEye(stations, initial.solver, initial.setup);
   if (!check) {
     return make_unexpected(check.error());
   }
-  const Pose x0 = initial.base_T_tracker.inverse(Eigen::Isometry);
-  const Pose z0 = initial.flange_T_marker.inverse(Eigen::Isometry);
+  const Pose x0 = initial.base_T_fixed.inverse(Eigen::Isometry);
+  const Pose z0 = initial.flange_T_mounted.inverse(Eigen::Isometry);
   Eigen::Quaterniond q_x(x0.linear());
   Eigen::Quaterniond q_z(z0.linear());
   q_x.normalize();
@@ -112,7 +121,7 @@ Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const H
   for (const HandEyeStation& s : stations) {
     // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its loss functions.
     ceres::LossFunction* loss = options.robust ? new ceres::HuberLoss(options.huber_scale) : nullptr;
-    problem.AddResidualBlock(StationError::Create(s, options.tracker_sigma_rad, options.tracker_sigma_mm), loss,
+    problem.AddResidualBlock(StationError::Create(s, initial.setup, options.tracker_sigma_rad, options.tracker_sigma_mm), loss,
                              qx, tx, qz, tz);
   }
   ceres::Solver::Options solver_options;
@@ -146,8 +155,8 @@ Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const H
 
   HandEyeResult out = initial;
   out.refined = true;
-  out.base_T_tracker = x.inverse(Eigen::Isometry);
-  out.flange_T_marker = z.inverse(Eigen::Isometry);
+  out.base_T_fixed = x.inverse(Eigen::Isometry);
+  out.flange_T_mounted = z.inverse(Eigen::Isometry);
   SummariseResiduals(stations, out);
   return out;
 }

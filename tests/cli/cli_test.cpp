@@ -12,6 +12,17 @@
 namespace sawcal {
 namespace {
 
+/// A 4 × 4 row-major pose from a result file.
+Pose PoseFromJson(const nlohmann::json& rows) {
+  Pose p = Pose::Identity();
+  for (Eigen::Index i = 0; i < 3; ++i) {
+    for (Eigen::Index j = 0; j < 4; ++j) {
+      p.matrix()(i, j) = rows[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)].get<double>();
+    }
+  }
+  return p;
+}
+
 using nlohmann::json;
 using test::CliRun;
 using test::RunSawcal;
@@ -149,6 +160,47 @@ TEST(CliTest, GivenRefineFlags_WhenRunningHandEye_ThenRefinedByDefaultAndNotWith
   EXPECT_FALSE(p["hand_eye"].contains("refinement"));
   EXPECT_EQ(p["hand_eye"]["closed_form"]["base_T_tracker"], p["base_T_tracker"]);
   EXPECT_EQ(RunSawcal({"hand-eye", session, "--solver", "opencv"}).exit_code, kExitUsage);
+}
+
+// [utest->req~hand-eye.eye-in-hand~1] [utest->req~hand-eye.shah~1] [utest->req~cli.commands~1]
+TEST(CliTest, GivenEyeInHandSession_WhenRunningHandEyeWithEachSolver_ThenFlangeTTrackerAndBaseTMarkerKeys) {
+  Trace("req~hand-eye.eye-in-hand~1,req~hand-eye.shah~1,req~cli.commands~1");
+  const ScratchDir dir;
+  sim::GeneratedSession g = test::SmallSession();
+  const Pose flange_T_tracker = test::MakePose(test::RotationFromTenthsOfDegree(-900, 100, 300), Vec3(60.0, -35.0, 110.0));
+  const Pose base_T_marker = test::MakePose(test::RotationFromTenthsOfDegree(1700, 50, -400), Vec3(1500.0, 40.0, 300.0));
+  g.session.setup = HandEyeSetup::kEyeInHand;
+  for (HandEyeStation& s : *g.session.hand_eye) {
+    s.tracker_T_marker = (s.base_T_flange * flange_T_tracker).inverse(Eigen::Isometry) * base_T_marker;
+  }
+  const std::string text = SerializeSession(g.session);
+  EXPECT_EQ(json::parse(text)["setup"], "eye-in-hand");
+  const std::string session = dir.Write("session.json", text);
+  for (const char* solver : {"tsai", "park", "horaud", "daniilidis", "andreff", "shah"}) {
+    SCOPED_TRACE(solver);
+    const CliRun run = RunSawcal({"hand-eye", session, "--solver", solver});
+    ASSERT_EQ(run.exit_code, kExitOk) << run.err;
+    const json r = json::parse(run.out);
+    EXPECT_EQ(r["setup"], "eye-in-hand");
+    EXPECT_FALSE(r.contains("base_T_tracker"));
+    EXPECT_FALSE(r.contains("flange_T_marker"));
+    EXPECT_EQ(r["hand_eye"]["solver"], solver);
+    EXPECT_EQ(r["hand_eye"]["closed_form"]["solver"], solver);
+    EXPECT_TRUE(r["hand_eye"]["refined"].get<bool>());
+    EXPECT_TRUE(r["hand_eye"]["closed_form"].contains("flange_T_tracker"));
+    const Pose x = PoseFromJson(r["flange_T_tracker"]);
+    const Pose y = PoseFromJson(r["base_T_marker"]);
+    EXPECT_TRUE(test::PosesNear(flange_T_tracker, x, 1e-6, 1e-8));
+    EXPECT_TRUE(test::PosesNear(base_T_marker, y, 1e-6, 1e-8));
+  }
+  // The saw calibration needs the tracker in the room: refused, nothing written.
+  const std::string out = dir.Path("result.json");
+  const CliRun calibrate = RunSawcal({"calibrate", session, "-o", out});
+  EXPECT_EQ(calibrate.exit_code, kExitInvalidInput);
+  EXPECT_NE(calibrate.err.find("sawcal: error: setup: the saw calibration needs the tracker fixed in the room"),
+            std::string::npos)
+      << calibrate.err;
+  EXPECT_FALSE(test::FileExists(out));
 }
 
 // [utest->req~cli.commands~1]

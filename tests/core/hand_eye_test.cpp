@@ -1,6 +1,7 @@
 // Unit tests of hand–eye calibration, eye-to-hand, Park–Martin (method.md, Step 1).
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <vector>
 
 #include "sawcal/hand_eye.hpp"
@@ -34,10 +35,24 @@ std::vector<HandEyeStation> Stations(std::size_t n, std::uint64_t seed) {
   return out;
 }
 
+// Eye-in-hand truth: a tracker on the flange, a marker fixed in the room.
+const Pose kFlangeTTracker = MakePose(RotationFromTenthsOfDegree(-900, 100, 300), Vec3(60.0, -35.0, 110.0));
+const Pose kBaseTMarker = MakePose(RotationFromTenthsOfDegree(1700, 50, -400), Vec3(650.0, 40.0, -20.0));
+
+/// The same robot stations seen by a flange-mounted tracker looking at kBaseTMarker.
+std::vector<HandEyeStation> InHandStations(std::size_t n, std::uint64_t seed) {
+  std::vector<HandEyeStation> out = Stations(n, seed);
+  for (HandEyeStation& s : out) {
+    s.tracker_T_marker = (s.base_T_flange * kFlangeTTracker).inverse(Eigen::Isometry) * kBaseTMarker;
+  }
+  return out;
+}
+
 // [utest->req~hand-eye.park-martin~1]
 TEST(HandEyeTest, GivenNoiseFreeStations_WhenSolvingWithEachSolver_ThenTruthRecovered) {
-  Trace("req~hand-eye.park-martin~1,req~hand-eye.solvers~1");
-  const char* const names[] = {"tsai", "park", "horaud", "daniilidis", "andreff"};
+  Trace("req~hand-eye.park-martin~1,req~hand-eye.solvers~1,req~hand-eye.shah~1");
+  const char* const names[] = {"tsai", "park", "horaud", "daniilidis", "andreff", "shah"};
+  static_assert(std::size(names) == std::size(kAllHandEyeSolvers), "one name per solver");
   std::size_t k = 0U;
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     EXPECT_STREQ(HandEyeSolverName(solver), names[k++]);
@@ -45,13 +60,41 @@ TEST(HandEyeTest, GivenNoiseFreeStations_WhenSolvingWithEachSolver_ThenTruthReco
       const std::vector<HandEyeStation> stations = Stations(n, 11U + n);
       const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
       ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
-      EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-7, 1e-9)) << n << HandEyeSolverName(solver);
-      EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-7, 1e-9)) << n << HandEyeSolverName(solver);
+      EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_fixed, 1e-7, 1e-9)) << n << HandEyeSolverName(solver);
+      EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_mounted, 1e-7, 1e-9)) << n << HandEyeSolverName(solver);
       EXPECT_LT(sut->residual_rms_mm, 1e-7);
       EXPECT_LT(sut->residual_rms_rad, 1e-9);
       EXPECT_EQ(sut->stations, n);
       EXPECT_EQ(sut->solver, solver);
       EXPECT_GE(sut->condition_number, 1.0);
+    }
+  }
+}
+
+// [utest->req~hand-eye.eye-in-hand~1]
+TEST(HandEyeTest, GivenNoiseFreeEyeInHandStations_WhenSolvingWithEachSolver_ThenFlangeTTrackerAndBaseTMarker) {
+  Trace("req~hand-eye.eye-in-hand~1");
+  EXPECT_STREQ(HandEyeSetupName(HandEyeSetup::kEyeInHand), "eye-in-hand");
+  EXPECT_STREQ(FixedFrameName(HandEyeSetup::kEyeInHand), "base_T_marker");
+  EXPECT_STREQ(MountedFrameName(HandEyeSetup::kEyeInHand), "flange_T_tracker");
+  EXPECT_STREQ(FixedFrameName(HandEyeSetup::kEyeToHand), "base_T_tracker");
+  EXPECT_STREQ(MountedFrameName(HandEyeSetup::kEyeToHand), "flange_T_marker");
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    for (const std::size_t n : {3U, 8U, 40U}) {
+      const std::vector<HandEyeStation> stations = InHandStations(n, 50U + n);
+      const Result<HandEyeResult> sut = SolveHandEye(stations, solver, HandEyeSetup::kEyeInHand);
+      ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+      EXPECT_EQ(sut->setup, HandEyeSetup::kEyeInHand);
+      EXPECT_TRUE(PosesNear(kBaseTMarker, sut->base_T_fixed, 1e-7, 1e-9)) << n << HandEyeSolverName(solver);
+      EXPECT_TRUE(PosesNear(kFlangeTTracker, sut->flange_T_mounted, 1e-7, 1e-9)) << n << HandEyeSolverName(solver);
+      EXPECT_LT(sut->residual_rms_mm, 1e-7);
+      EXPECT_LT(sut->residual_rms_rad, 1e-9);
+      // Read as eye-to-hand, the same samples do not fit one constant pair of poses.
+      const Result<HandEyeResult> wrong = SolveHandEye(stations, solver, HandEyeSetup::kEyeToHand);
+      ASSERT_TRUE(wrong.has_value());
+      if (n > 3U) {
+        EXPECT_GT(wrong->residual_rms_mm, 1.0) << n << HandEyeSolverName(solver);
+      }
     }
   }
 }
@@ -69,8 +112,8 @@ TEST(HandEyeTest, GivenRelativeMotionsNearHalfTurn_WhenSolving_ThenTruthRecovere
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
     ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
-    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-8)) << HandEyeSolverName(solver);
-    EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_fixed, 1e-6, 1e-8)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_mounted, 1e-6, 1e-8)) << HandEyeSolverName(solver);
   }
 }
 
@@ -87,8 +130,8 @@ TEST(HandEyeTest, GivenOnlyNearHalfTurnPairs_WhenSolving_ThenTruthRecovered) {
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
     ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
-    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-8)) << HandEyeSolverName(solver);
-    EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_marker, 1e-6, 1e-8)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_fixed, 1e-6, 1e-8)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(kFlangeTMarker, sut->flange_T_mounted, 1e-6, 1e-8)) << HandEyeSolverName(solver);
   }
 }
 
@@ -102,7 +145,7 @@ TEST(HandEyeTest, GivenStationsOnlyTranslatedFromEachOther_WhenSolving_ThenTruth
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
     ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
-    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1e-6, 1e-9)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_fixed, 1e-6, 1e-9)) << HandEyeSolverName(solver);
   }
 }
 
@@ -122,8 +165,41 @@ TEST(HandEyeTest, GivenNoisyStationsInAnotherOrder_WhenSolving_ThenSameResult) {
     const Result<HandEyeResult> sut = SolveHandEye(shuffled, solver);
     ASSERT_TRUE(first.has_value());
     ASSERT_TRUE(sut.has_value());
-    EXPECT_TRUE(PosesNear(first->base_T_tracker, sut->base_T_tracker, 1e-9, 1e-12)) << HandEyeSolverName(solver);
-    EXPECT_TRUE(PosesNear(first->flange_T_marker, sut->flange_T_marker, 1e-9, 1e-12)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(first->base_T_fixed, sut->base_T_fixed, 1e-9, 1e-12)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(first->flange_T_mounted, sut->flange_T_mounted, 1e-9, 1e-12)) << HandEyeSolverName(solver);
+  }
+}
+
+// [utest->req~hand-eye.small-motions~1]
+TEST(HandEyeTest, GivenTranslationOnlyPairsUnderNoise_WhenSolvingWithEachSolver_ThenStillAccurate) {
+  Trace("req~hand-eye.small-motions~1");
+  // Every orientation visited twice, 200 mm apart: those pairs rotate only by the
+  // noise, but move far, so a sign chosen by the noise corrupts Daniilidis's dual part.
+  for (const HandEyeSetup setup : {HandEyeSetup::kEyeToHand, HandEyeSetup::kEyeInHand}) {
+    const std::vector<HandEyeStation> once = Stations(12U, 77U);
+    sim::Random rng(9U);
+    std::vector<HandEyeStation> stations;
+    for (const HandEyeStation& s : once) {
+      for (int k = 0; k < 2; ++k) {
+        HandEyeStation exact = s;
+        exact.base_T_flange.translation() += static_cast<double>(k) * Vec3(150.0, -100.0, 80.0);
+        exact.tracker_T_marker = (setup == HandEyeSetup::kEyeToHand)
+                                     ? StationFor(exact.base_T_flange).tracker_T_marker
+                                     : (exact.base_T_flange * kFlangeTTracker).inverse(Eigen::Isometry) * kBaseTMarker;
+        HandEyeStation noisy = exact;
+        noisy.tracker_T_marker = sim::Perturb(exact.tracker_T_marker, ToRadians(0.02), 0.02, rng);
+        stations.push_back(noisy);
+      }
+    }
+    const Pose& truth = (setup == HandEyeSetup::kEyeToHand) ? kBaseTTracker : kBaseTMarker;
+    for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+      const Result<HandEyeResult> sut = SolveHandEye(stations, solver, setup);
+      ASSERT_TRUE(sut.has_value());
+      EXPECT_LT((sut->base_T_fixed.translation() - truth.translation()).norm(), 2.0)  // measured 0.12–0.92; the old sign rule: 14.5 (daniilidis)
+          << HandEyeSolverName(solver) << HandEyeSetupName(setup);
+      EXPECT_LT(RotationAngle(sut->base_T_fixed.linear().transpose() * truth.linear()), ToRadians(0.2))
+          << HandEyeSolverName(solver) << HandEyeSetupName(setup);
+    }
   }
 }
 
@@ -142,8 +218,8 @@ TEST(HandEyeTest, GivenTrackerNoise_WhenSolvingWithEachSolver_ThenEachIsAccurate
       }
       const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
       ASSERT_TRUE(sut.has_value());
-      sum_sq_mm += (sut->base_T_tracker.translation() - kBaseTTracker.translation()).squaredNorm();
-      sum_sq_rad += std::pow(RotationAngle(sut->base_T_tracker.linear().transpose() * kBaseTTracker.linear()), 2);
+      sum_sq_mm += (sut->base_T_fixed.translation() - kBaseTTracker.translation()).squaredNorm();
+      sum_sq_rad += std::pow(RotationAngle(sut->base_T_fixed.linear().transpose() * kBaseTTracker.linear()), 2);
     }
     const double rms_mm = std::sqrt(sum_sq_mm / 10.0);
     const double rms_deg = ToDegrees(std::sqrt(sum_sq_rad / 10.0));
@@ -180,7 +256,7 @@ TEST(HandEyeTest, GivenNoisyStations_WhenSolving_ThenResidualsMatchTheNoise) {
   EXPECT_NEAR(std::sqrt(sum / 40.0), sut->residual_rms_mm, 1e-12);
   EXPECT_DOUBLE_EQ(worst, sut->residual_max_mm);
   // The result itself: well within 1 mm / 0.1° of the truth.
-  EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_tracker, 1.5, ToRadians(0.1)));
+  EXPECT_TRUE(PosesNear(kBaseTTracker, sut->base_T_fixed, 1.5, ToRadians(0.1)));
 }
 
 // [utest->req~hand-eye.observability~1]

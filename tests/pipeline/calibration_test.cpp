@@ -31,8 +31,8 @@ TEST(CalibrationTest, GivenNoiseFreeSession_WhenCalibrating_ThenEveryOutputEqual
       options.tspp = m;
       const InputResult<CalibrationReport> sut = Calibrate(g.session, options);
       ASSERT_TRUE(sut.has_value()) << sut.error().path << ": " << sut.error().reason;
-      EXPECT_TRUE(PosesNear(g.truth.base_T_tracker, sut->hand_eye.result.base_T_tracker, 1e-6, 1e-6));
-      EXPECT_TRUE(PosesNear(g.truth.flange_T_marker, sut->hand_eye.result.flange_T_marker, 1e-6, 1e-6));
+      EXPECT_TRUE(PosesNear(g.truth.base_T_tracker, sut->hand_eye.result.base_T_fixed, 1e-6, 1e-6));
+      EXPECT_TRUE(PosesNear(g.truth.flange_T_marker, sut->hand_eye.result.flange_T_mounted, 1e-6, 1e-6));
       EXPECT_TRUE(PointsNear(g.truth.probe_p_tip, sut->probe_tip, 1e-6));
       ASSERT_TRUE(sut->pivot.has_value());
       EXPECT_TRUE(PointsNear(g.truth.tracker_p_pivot, sut->pivot->result.tracker_p_pivot, 1e-6));

@@ -38,8 +38,8 @@ TEST(HandEyeRefineTest, GivenNoiseFreeStations_WhenRefining_ThenTruthAndZeroCost
   const Result<HandEyeResult> sut = RefineHandEye(n.stations, *closed, RefineOptions{}, &summary);
   ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
   EXPECT_TRUE(sut->refined);
-  EXPECT_TRUE(PosesNear(n.g.truth.base_T_tracker, sut->base_T_tracker, 1e-6, 1e-6));
-  EXPECT_TRUE(PosesNear(n.g.truth.flange_T_marker, sut->flange_T_marker, 1e-6, 1e-6));
+  EXPECT_TRUE(PosesNear(n.g.truth.base_T_tracker, sut->base_T_fixed, 1e-6, 1e-6));
+  EXPECT_TRUE(PosesNear(n.g.truth.flange_T_marker, sut->flange_T_mounted, 1e-6, 1e-6));
   EXPECT_LT(summary.final_cost, 1e-12);
   EXPECT_LT(sut->residual_rms_mm, 1e-6);
 }
@@ -63,10 +63,10 @@ TEST(HandEyeRefineTest, GivenTrackerNoise_WhenRefining_ThenMarkedlyBetterAndNeve
     EXPECT_LE(summary.final_cost, summary.initial_cost);
     EXPECT_GT(summary.iterations, 0);
     cost_sum += summary.final_cost;
-    closed_sq += std::pow(PoseError(n.g.truth.base_T_tracker, closed->base_T_tracker), 2);
-    refined_sq += std::pow(PoseError(n.g.truth.base_T_tracker, sut->base_T_tracker), 2);
-    closed_rot_sq += std::pow(RotationAngle(n.g.truth.base_T_tracker.linear().transpose() * closed->base_T_tracker.linear()), 2);
-    refined_rot_sq += std::pow(RotationAngle(n.g.truth.base_T_tracker.linear().transpose() * sut->base_T_tracker.linear()), 2);
+    closed_sq += std::pow(PoseError(n.g.truth.base_T_tracker, closed->base_T_fixed), 2);
+    refined_sq += std::pow(PoseError(n.g.truth.base_T_tracker, sut->base_T_fixed), 2);
+    closed_rot_sq += std::pow(RotationAngle(n.g.truth.base_T_tracker.linear().transpose() * closed->base_T_fixed.linear()), 2);
+    refined_rot_sq += std::pow(RotationAngle(n.g.truth.base_T_tracker.linear().transpose() * sut->base_T_fixed.linear()), 2);
   }
   const double closed_rms = std::sqrt(closed_sq / trials);
   const double refined_rms = std::sqrt(refined_sq / trials);
@@ -77,6 +77,59 @@ TEST(HandEyeRefineTest, GivenTrackerNoise_WhenRefining_ThenMarkedlyBetterAndNeve
   EXPECT_LT(refined_rms, 0.5 * closed_rms);
   EXPECT_LT(refined_rot_sq, 0.25 * closed_rot_sq);
   // Whitened correctly, the mean final cost is about (6·30 − 12)/2 = 84.
+  EXPECT_NEAR(cost_sum / trials, 84.0, 20.0);
+}
+
+/// Eye-in-hand stations over the generator's robot poses: a tracker on the flange at
+/// kFlangeTTracker looking at a marker fixed at kBaseTMarker, tracker noise on the marker side.
+const Pose kFlangeTTracker = test::MakePose(test::RotationFromTenthsOfDegree(-900, 100, 300), Vec3(60.0, -35.0, 110.0));
+const Pose kBaseTMarker = test::MakePose(test::RotationFromTenthsOfDegree(1700, 50, -400), Vec3(1500.0, 40.0, 300.0));
+std::vector<HandEyeStation> InHand(std::uint64_t seed, double sigma_mm, double sigma_deg) {
+  std::vector<HandEyeStation> out = MakeNoisy(seed, 0.0, 0.0).stations;
+  sim::Random rng(seed + 1000U);
+  for (HandEyeStation& s : out) {
+    const Pose exact = (s.base_T_flange * kFlangeTTracker).inverse(Eigen::Isometry) * kBaseTMarker;
+    s.tracker_T_marker = sim::Perturb(exact, ToRadians(sigma_deg), sigma_mm, rng);
+  }
+  return out;
+}
+
+// [utest->req~refine.hand-eye~1] [utest->req~hand-eye.eye-in-hand~1]
+TEST(HandEyeRefineTest, GivenEyeInHandStations_WhenRefining_ThenExactWithoutNoiseAndBetterWithIt) {
+  Trace("req~refine.hand-eye~1,req~hand-eye.eye-in-hand~1");
+  const std::vector<HandEyeStation> exact = InHand(41U, 0.0, 0.0);
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const Result<HandEyeResult> closed = SolveHandEye(exact, solver, HandEyeSetup::kEyeInHand);
+    ASSERT_TRUE(closed.has_value());
+    RefineSummary summary;
+    const Result<HandEyeResult> sut = RefineHandEye(exact, *closed, RefineOptions{}, &summary);
+    ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+    EXPECT_EQ(sut->setup, HandEyeSetup::kEyeInHand);
+    EXPECT_TRUE(PosesNear(kFlangeTTracker, sut->flange_T_mounted, 1e-6, 1e-6)) << HandEyeSolverName(solver);
+    EXPECT_TRUE(PosesNear(kBaseTMarker, sut->base_T_fixed, 1e-6, 1e-6)) << HandEyeSolverName(solver);
+    EXPECT_LT(summary.final_cost, 1e-12);
+  }
+  double closed_sq = 0.0;
+  double refined_sq = 0.0;
+  double cost_sum = 0.0;
+  const int trials = 8;
+  for (int t = 0; t < trials; ++t) {
+    const std::vector<HandEyeStation> noisy = InHand(700U + static_cast<std::uint64_t>(t), 0.1, 0.1);
+    const Result<HandEyeResult> closed = SolveHandEye(noisy, HandEyeSolver::kParkMartin, HandEyeSetup::kEyeInHand);
+    ASSERT_TRUE(closed.has_value());
+    RefineSummary summary;
+    const Result<HandEyeResult> sut = RefineHandEye(noisy, *closed, RefineOptions{}, &summary);
+    ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
+    EXPECT_LE(summary.final_cost, summary.initial_cost);
+    cost_sum += summary.final_cost;
+    closed_sq += std::pow(PoseError(kBaseTMarker, closed->base_T_fixed), 2);
+    refined_sq += std::pow(PoseError(kBaseTMarker, sut->base_T_fixed), 2);
+  }
+  RecordProperty("base_T_marker_rms_closed_mm", std::to_string(std::sqrt(closed_sq / trials)));
+  RecordProperty("base_T_marker_rms_refined_mm", std::to_string(std::sqrt(refined_sq / trials)));
+  EXPECT_LT(refined_sq, closed_sq);
+  // The residual sits on the measured tracker_T_marker, where the noise is: the mean final
+  // cost is about (6·30 − 12)/2 = 84, as for eye-to-hand.
   EXPECT_NEAR(cost_sum / trials, 84.0, 20.0);
 }
 
@@ -93,8 +146,8 @@ TEST(HandEyeRefineTest, GivenOneBadStation_WhenRefiningRobustly_ThenCloserToTrut
   const Result<HandEyeResult> sut = RefineHandEye(n.stations, *closed, robust, nullptr);
   ASSERT_TRUE(plain.has_value());
   ASSERT_TRUE(sut.has_value());
-  EXPECT_LT(PoseError(n.g.truth.base_T_tracker, sut->base_T_tracker),
-            0.5 * PoseError(n.g.truth.base_T_tracker, plain->base_T_tracker));
+  EXPECT_LT(PoseError(n.g.truth.base_T_tracker, sut->base_T_fixed),
+            0.5 * PoseError(n.g.truth.base_T_tracker, plain->base_T_fixed));
 }
 
 // [utest->req~refine.hand-eye~1]

@@ -77,7 +77,7 @@ inline std::vector<BadCase> ParserBadCases() {
   c.push_back({"wrong schema", Mutated([](nlohmann::json& j) { j["schema"] = "sawcal.session.v0"; }), "schema", "unsupported schema 'sawcal.session.v0'"});
   c.push_back({"wrong units", Mutated([](nlohmann::json& j) { j["units"] = "m"; }), "units", "unsupported units 'm'"});
   c.push_back({"no units", Mutated([](nlohmann::json& j) { j.erase("units"); }), "units", "missing"});
-  c.push_back({"setup", Mutated([](nlohmann::json& j) { j["setup"] = "eye-in-hand"; }), "setup", "unsupported setup 'eye-in-hand'"});
+  c.push_back({"setup", Mutated([](nlohmann::json& j) { j["setup"] = "eye-on-elbow"; }), "setup", "unsupported setup 'eye-on-elbow', expected 'eye-to-hand' or 'eye-in-hand'"});
   c.push_back({"setup type", Mutated([](nlohmann::json& j) { j["setup"] = nullptr; }), "setup", "expected a string, found null"});
   c.push_back({"hand_eye object", Mutated([](nlohmann::json& j) { j["hand_eye"] = nlohmann::json::object(); }), "hand_eye", "expected an array, found an object"});
   c.push_back({"station not object", Mutated([](nlohmann::json& j) { j["hand_eye"][2] = 5; }), "hand_eye[2]", "expected an object, found a number"});
@@ -128,6 +128,9 @@ inline std::vector<BadCase> PipelineBadCases() {
   json j = SmallSessionJson();
   j.erase("hand_eye");
   c.push_back({"no hand_eye", j.dump(), "hand_eye", "missing"});
+  j = SmallSessionJson();
+  j["setup"] = "eye-in-hand";
+  c.push_back({"eye-in-hand calibrate", j.dump(), "setup", "the saw calibration needs the tracker fixed in the room"});
   j = SmallSessionJson();
   j.erase("teeth");
   c.push_back({"no teeth", j.dump(), "teeth", "missing"});
