@@ -15,6 +15,13 @@ option(SAWCAL_COVERAGE "Instrument for gcov/lcov coverage (GCC)" OFF)
 option(SAWCAL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(SAWCAL_WERROR "Treat warnings as errors" ON)
 option(SAWCAL_FUZZ "Build the fuzz targets with libFuzzer (Clang); otherwise with a corpus-replay main" OFF)
+if(SAWCAL_COVERAGE OR SAWCAL_SANITIZE OR SAWCAL_FUZZ)
+  set(sawcal_bench_default OFF)
+else()
+  set(sawcal_bench_default ON)
+endif()
+option(SAWCAL_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/ (if the library is found)"
+       ${sawcal_bench_default})
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -97,6 +104,9 @@ if(SAWCAL_BUILD_TESTS)
   add_subdirectory(tests)
   add_subdirectory(property_tests)
   add_subdirectory(fuzz)
+endif()
+if(SAWCAL_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
 endif()
 
 # Installation and the CMake package (find_package(sawcal)).

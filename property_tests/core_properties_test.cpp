@@ -191,6 +191,38 @@ RC_GTEST_PROP(HandEyeProperty, ResultFollowsAChangeOfBaseOrTrackerFrameAndIgnore
   RC_ASSERT(Near(ref->flange_T_mounted, sut->flange_T_mounted, 1e-6, 1e-9));
 }
 
+// [utest->req~hand-eye.eye-in-hand~1] [utest->req~hand-eye.shah~1]
+RC_GTEST_PROP(HandEyeProperty, EyeInHandEverySolverExactAndFollowsAChangeOfBaseOrMarkerFrame, ()) {
+  ::testing::Test::RecordProperty("requirements", "req~hand-eye.eye-in-hand~1,req~hand-eye.shah~1");
+  const Pose flange_T_tracker = GenPose(150.0);
+  const Pose base_T_marker = GenPose(2000.0);
+  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(4, 16));
+  std::vector<HandEyeStation> stations;
+  for (std::size_t i = 0; i < n; ++i) {
+    HandEyeStation s;
+    s.base_T_flange = GenStation();
+    s.tracker_T_marker = (s.base_T_flange * flange_T_tracker).inverse(Eigen::Isometry) * base_T_marker;
+    stations.push_back(s);
+  }
+  const Pose new_base_T_base = GenPose(500.0);
+  const Pose marker_T_new_marker = GenPose(300.0);
+  std::vector<HandEyeStation> moved = stations;
+  for (HandEyeStation& s : moved) {
+    s.base_T_flange = new_base_T_base * s.base_T_flange;
+    s.tracker_T_marker = s.tracker_T_marker * marker_T_new_marker;
+  }
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const Result<HandEyeResult> sut = SolveHandEye(stations, solver, HandEyeSetup::kEyeInHand);
+    RC_PRE(sut.has_value());  // a draw whose motions do not span is refused, rightly
+    RC_ASSERT(Near(base_T_marker, sut->base_T_fixed, 1e-6, 1e-8));
+    RC_ASSERT(Near(flange_T_tracker, sut->flange_T_mounted, 1e-6, 1e-8));
+    const Result<HandEyeResult> other = SolveHandEye(moved, solver, HandEyeSetup::kEyeInHand);
+    RC_ASSERT(other.has_value());
+    RC_ASSERT(Near(new_base_T_base * base_T_marker * marker_T_new_marker, other->base_T_fixed, 1e-6, 1e-8));
+    RC_ASSERT(Near(flange_T_tracker, other->flange_T_mounted, 1e-6, 1e-8));
+  }
+}
+
 // [utest->req~pivot.solve~1] [utest->req~pivot.residuals~1]
 RC_GTEST_PROP(PivotProperty, RecoversTruthWithZeroResidualAndFollowsTheTrackerFrame, ()) {
   ::testing::Test::RecordProperty("requirements", "req~pivot.solve~1,req~pivot.residuals~1");

@@ -21,6 +21,17 @@ target_compile_definitions(sawcal_unit_tests PRIVATE
 add_test(NAME sawcal_unit_tests
   COMMAND sawcal_unit_tests --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_unit_tests.xml)
 
+# The closed-form solvers allocate nothing: an executable of its own, because it
+# replaces the C allocator to count (DEV-005); the sanitizers interpose the same
+# functions, so it is not built with them.
+if(NOT SAWCAL_SANITIZE AND NOT SAWCAL_FUZZ)
+  add_executable(sawcal_alloc_tests alloc/no_heap_test.cpp)
+  target_link_libraries(sawcal_alloc_tests PRIVATE sawcal_test_support GTest::gtest_main
+    sawcal_warnings sawcal_instrumentation)
+  add_test(NAME sawcal_alloc_tests
+    COMMAND sawcal_alloc_tests --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_alloc_tests.xml)
+endif()
+
 # The bundled example is the generator's output for its documented command line:
 # regenerating it must give the same bytes (so it can always be rebuilt and is
 # known to come from our own generator), and calibrating it must land within

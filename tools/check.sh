@@ -46,6 +46,12 @@ echo "== fuzzing"
 bash tools/fuzz.sh
 summary+=("fuzzing (${SAWCAL_FUZZ_SECONDS:-60} s per target, ASan+UBSan): $(tail -1 build/fuzz/fuzz-summary.txt), no finding")
 
+echo "== benchmarks (build and a short smoke run; figures: see the README)"
+cmake --preset release >/dev/null
+cmake --build build/release --target sawcal_bench -j"$jobs"
+./build/release/bench/sawcal_bench --benchmark_filter='/10$' --benchmark_min_time=0.01 >/dev/null
+summary+=("benchmarks: sawcal_bench built (Release) and ran on 10 stations")
+
 echo "== static analysis"
 bash tools/static-analysis.sh
 summary+=("static analysis: clang-tidy 0 findings, cppcheck 0 findings")

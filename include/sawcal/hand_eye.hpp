@@ -122,13 +122,14 @@ struct StationResidual {
 /// Solves eye-to-hand calibration. Refuses fewer than kMinHandEyeStations
 /// (kTooFewSamples), invalid poses (with the station index; translations must
 /// be within range), near-static motion (kStaticMotion: largest eigenvalue of
-/// (1/P)Σ β βᵀ below kMinRotationSpreadRad²) and motions whose rotation axes do
+/// (1/P)Σ(2I − R_B − R_Bᵀ) ≈ mean θ²(I − u uᵀ) below kMinRotationSpreadRad²) and motions whose rotation axes do
 /// not span (kDegenerateAxes: smallest eigenvalue of (1/P)Σ(R_A − I)ᵀ(R_A − I)
 /// below kMinRotationSpreadRad²). Figures in degrees. The setup says how to read
 /// tracker_T_marker (see the top of this file).
 // [impl->req~hand-eye.park-martin~1] [impl->req~hand-eye.observability~1]
 // [impl->req~hand-eye.order-invariance~1] [impl->req~hand-eye.solvers~1]
 // [impl->req~hand-eye.shah~1] [impl->req~hand-eye.eye-in-hand~1] [impl->req~hand-eye.small-motions~1]
+// [impl->req~core.no-heap~1]
 [[nodiscard]] Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeSolver solver,
                                                  HandEyeSetup setup = HandEyeSetup::kEyeToHand) noexcept;
 

@@ -162,37 +162,6 @@ struct HoraudAccumulator {
   }
 };
 
-/// Andreff–Horaud–Espiau (IJRR 20(3), 2001, their linear formulation, eq. 11):
-/// R_A R_X = R_X R_B ⇔ (I₃ ⊗ R_A − R_Bᵀ ⊗ I₃)·vec(R_X) = 0 (column-major vec);
-/// vec(R_X) is the null vector of Σ KᵀK (9 × 9), scaled and signed to det > 0,
-/// then projected onto SO(3). (The translation is solved separately, as for
-/// the other solvers, rather than in their coupled 12-unknown system.)
-struct AndreffAccumulator {
-  Eigen::Matrix<double, 9, 9> normal{Eigen::Matrix<double, 9, 9>::Zero()};
-  void Add(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b, const PairMotion& /*pair*/) noexcept {
-    const Mat3 r_a = q_a.toRotationMatrix();
-    const Mat3 r_b = q_b.toRotationMatrix();
-    Eigen::Matrix<double, 9, 9> k;
-    for (Eigen::Index i = 0; i < 3; ++i) {
-      for (Eigen::Index j = 0; j < 3; ++j) {
-        // block (i, j) of I₃ ⊗ R_A is δ_ij R_A; of R_Bᵀ ⊗ I₃ it is R_B(j, i) I₃.
-        const Mat3 block = ((i == j) ? r_a : Mat3::Zero()) - r_b(j, i) * Mat3::Identity();
-        k.block<3, 3>(3 * i, 3 * j) = block;
-      }
-    }
-    normal.noalias() += k.transpose() * k;
-  }
-  [[nodiscard]] Mat3 Solve() const noexcept {
-    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(normal);
-    const Eigen::Matrix<double, 9, 1> v = eig.eigenvectors().col(0);
-    Mat3 r = Eigen::Map<const Mat3>(v.data());  // column-major, as vec() is
-    if (r.determinant() < 0.0) {
-      r = -r;
-    }
-    return ProjectToRotation(r);
-  }
-};
-
 /// Daniilidis (IJRR 18(3), 1999, his eqs. 30–35): with dual quaternions
 /// â = a + ε·½(0, t_A)⊗a of each motion and the unknown x̂ = q + ε q', every pair
 /// gives six linear equations in the 8-vector (q, q'):
@@ -270,13 +239,36 @@ struct DaniilidisAccumulator {
   [[nodiscard]] Mat3 Solve() const noexcept { return SolvePose().linear(); }
 };
 
-/// The two-pass rotation solve shared by the solvers: Andreff's Kronecker form
-/// does not depend on the sign of any quaternion, so it gives the estimate that
-/// the solver's own pass then aligns every pair's sign to.
+/// Andreff–Horaud–Espiau (IJRR 20(3), 2001, their linear formulation, eq. 11):
+/// R_A R_X = R_X R_B ⇔ K·vec(R_X) = 0 with K = I₃ ⊗ R_A − R_Bᵀ ⊗ I₃ (column-major
+/// vec); vec(R_X) is the null vector of Σ_pairs KᵀK (9 × 9), scaled and signed to
+/// det > 0, then projected onto SO(3). (The translation is solved separately, as
+/// for the other solvers, rather than in their coupled 12-unknown system.)
+///
+/// The sum over all pairs costs O(M), not O(M²): KᵀK = 2I₉ − R_B ⊗ R_A − (R_B ⊗ R_A)ᵀ,
+/// and with G_m = R_{R,m} ⊗ R_{T,m} (orthogonal) a pair's R_B ⊗ R_A = G_q G_pᵀ, so
+/// Σ_{p<q} KᵀK = M²·I₉ − S Sᵀ with S = Σ_m G_m. vec(R_X) is therefore the
+/// eigenvector of the largest eigenvalue of S Sᵀ. Being free of quaternion signs,
+/// it is also the estimate every other solver aligns its pairs' signs to.
 Mat3 SignFreeEstimate(Span<const HandEyeStation> stations, HandEyeSetup setup) noexcept {
-  AndreffAccumulator sign_free;
-  ForEachPair(stations, setup, nullptr, sign_free);
-  return sign_free.Solve();
+  Eigen::Matrix<double, 9, 9> sum = Eigen::Matrix<double, 9, 9>::Zero();
+  for (const HandEyeStation& s : stations) {
+    const Mat3 r_r = RobotPose(s, setup).linear();
+    const Mat3 r_t = s.tracker_T_marker.linear();
+    for (Eigen::Index i = 0; i < 3; ++i) {
+      for (Eigen::Index j = 0; j < 3; ++j) {
+        sum.block<3, 3>(3 * i, 3 * j).noalias() += r_r(i, j) * r_t;  // block (i, j) of R_R ⊗ R_T
+      }
+    }
+  }
+  const Eigen::Matrix<double, 9, 9> sst = sum * sum.transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> eig(sst);
+  const Eigen::Matrix<double, 9, 1> v = eig.eigenvectors().col(8);
+  Mat3 r = Eigen::Map<const Mat3>(v.data());  // column-major, as vec() is
+  if (r.determinant() < 0.0) {
+    r = -r;
+  }
+  return ProjectToRotation(r);
 }
 
 template <typename Accumulator>
@@ -361,18 +353,20 @@ double MeanMotionLength(Span<const HandEyeStation> st, HandEyeSetup setup) noexc
   return std::max(1.0, std::sqrt(sum_sq / static_cast<double>(count)));
 }
 
-/// (1/P)·Σ β βᵀ over all pairs: how much, and about which axes, the robot rotates.
-Mat3 RotationSpread(Span<const HandEyeStation> st) noexcept {
-  Mat3 spread = Mat3::Zero();
-  std::size_t pairs = 0U;
-  for (std::size_t p = 0U; p < st.size(); ++p) {
-    for (std::size_t q = p + 1U; q < st.size(); ++q) {
-      const Vec3 beta = RotationLog((st[q].base_T_flange.linear() * st[p].base_T_flange.linear().transpose()));
-      spread.noalias() += beta * beta.transpose();
-      ++pairs;
-    }
+/// How much, and about which axes, the robot rotates between stations:
+/// (1/P)·Σ_{p<q}(2I − R_B − R_Bᵀ) over all P pairs, R_B = R_{R,q} R_{R,p}ᵀ. For a
+/// rotation by θ about u, 2I − R − Rᵀ = 2(1 − cos θ)(I − u uᵀ) ≈ θ²(I − u uᵀ), so
+/// near the 1° threshold its largest eigenvalue is the mean squared rotation
+/// angle about the axes that move most. As for the translation normal matrix,
+/// the pair sum is M²·I − S_R S_Rᵀ with S_R = Σ_m R_{R,m}: O(M).
+Mat3 RotationSpread(Span<const HandEyeStation> st, HandEyeSetup setup) noexcept {
+  Mat3 s_r = Mat3::Zero();
+  for (const HandEyeStation& s : st) {
+    s_r += RobotPose(s, setup).linear();
   }
-  return spread / static_cast<double>(pairs);
+  const double n = static_cast<double>(st.size());
+  const double pairs = 0.5 * n * (n - 1.0);
+  return ((n * n) * Mat3::Identity() - s_r * s_r.transpose()) / pairs;
 }
 
 }  // namespace
@@ -427,7 +421,7 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
   }
   // [impl->req~hand-eye.observability~1]
   const double threshold = kMinRotationSpreadRad * kMinRotationSpreadRad;
-  const Eigen::SelfAdjointEigenSolver<Mat3> spread(RotationSpread(stations));
+  const Eigen::SelfAdjointEigenSolver<Mat3> spread(RotationSpread(stations, setup));
   if (spread.eigenvalues()(2) < threshold) {
     return make_unexpected(MakeError(ErrorCode::kStaticMotion,
                                      "hand-eye stations barely rotate: largest rotation (deg)",
@@ -472,17 +466,28 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
   // directions of every pair: with noise the reversed pair's equation is not the
   // forward one rotated, so using one direction would make the answer depend on
   // which station of a pair comes first, i.e. on the station order.
-  Mat3 normal = Mat3::Zero();
+  // Σ_{p≠q}(R_A − I)ᵀ(R_A − I) = Σ_{p≠q}(2I − R_A − R_Aᵀ) and Σ_{p≠q} R_{T,q} R_{T,p}ᵀ =
+  // S_T S_Tᵀ − M·I with S_T = Σ_m R_{T,m}: the normal matrix in O(M).
+  Mat3 s_t = Mat3::Zero();
+  for (const HandEyeStation& s : stations) {
+    s_t += s.tracker_T_marker.linear();
+  }
+  const double count = static_cast<double>(n);
+  const Mat3 normal = (2.0 * count * (count - 1.0) + 2.0 * count) * Mat3::Identity() - 2.0 * (s_t * s_t.transpose());
   Vec3 rhs = Vec3::Zero();
   for (std::size_t p = 0U; p < n; ++p) {
+    const Pose robot_p = RobotPose(stations[p], setup);
+    const Mat3& r_tp = stations[p].tracker_T_marker.linear();
+    const Vec3 t_tp = stations[p].tracker_T_marker.translation();
     for (std::size_t q = 0U; q < n; ++q) {
       if (p == q) {
         continue;
       }
-      const PairMotion pm = MakePair(stations[p], stations[q], setup);
-      const Mat3 c = pm.a.linear() - Mat3::Identity();
-      normal.noalias() += c.transpose() * c;
-      rhs.noalias() += c.transpose() * (r_x * pm.b.translation() - pm.a.translation());
+      const Pose robot_q = RobotPose(stations[q], setup);
+      const Mat3 r_a = stations[q].tracker_T_marker.linear() * r_tp.transpose();
+      const Vec3 t_a = stations[q].tracker_T_marker.translation() - r_a * t_tp;
+      const Vec3 t_b = robot_q.translation() - (robot_q.linear() * robot_p.linear().transpose()) * robot_p.translation();
+      rhs.noalias() += (r_a - Mat3::Identity()).transpose() * (r_x * t_b - t_a);
     }
   }
   const double total_pairs = static_cast<double>(n * (n - 1U));

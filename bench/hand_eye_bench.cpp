@@ -1,0 +1,88 @@
+// Google Benchmark: each closed-form hand-eye solver, and the Ceres refinement,
+// on 10, 50, 200 and 1000 noisy stations (0.1 mm / 0.1° tracker noise, the
+// generator's workspace). With SAWCAL_WITH_OPENCV, OpenCV 4.6's calibrateHandEye
+// with the same method on the same stations, for the ratio target (each
+// closed form under 1/50 of OpenCV's time on 50 stations).
+//
+//   ./build/release/bench/sawcal_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <map>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "sawcal/hand_eye.hpp"
+#include "sawcal/refine.hpp"
+#include "sawcal/sim/session_generator.hpp"
+
+#ifdef SAWCAL_WITH_OPENCV
+#include "opencv_adapter.hpp"
+#endif
+
+namespace sawcal {
+namespace {
+
+const std::vector<HandEyeStation>& Stations(std::size_t n) {
+  static std::map<std::size_t, std::vector<HandEyeStation>> cache;
+  auto it = cache.find(n);
+  if (it == cache.end()) {
+    sim::GeneratorOptions o;
+    o.seed = 42U;
+    o.hand_eye_stations = n;
+    o.noise.tracker_sigma_mm = 0.1;
+    o.noise.tracker_sigma_rad = ToRadians(0.1);
+    it = cache.emplace(n, *sim::GenerateSession(o).session.hand_eye).first;
+  }
+  return it->second;
+}
+
+void BM_ClosedForm(benchmark::State& state, HandEyeSolver solver) {
+  const std::vector<HandEyeStation>& st = Stations(static_cast<std::size_t>(state.range(0)));
+  for (auto _ : state) {
+    Result<HandEyeResult> r = SolveHandEye(st, solver);
+    benchmark::DoNotOptimize(r);
+  }
+}
+
+void BM_Refine(benchmark::State& state) {
+  const std::vector<HandEyeStation>& st = Stations(static_cast<std::size_t>(state.range(0)));
+  const HandEyeResult initial = *SolveHandEye(st, HandEyeSolver::kParkMartin);
+  for (auto _ : state) {
+    Result<HandEyeResult> r = RefineHandEye(st, initial, RefineOptions{}, nullptr);
+    benchmark::DoNotOptimize(r);
+  }
+}
+
+void Sizes(benchmark::internal::Benchmark* b) {
+  for (const int n : {10, 50, 200, 1000}) {
+    b->Arg(n);
+  }
+  b->Unit(benchmark::kMicrosecond);
+}
+
+BENCHMARK_CAPTURE(BM_ClosedForm, tsai, HandEyeSolver::kTsaiLenz)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_ClosedForm, park, HandEyeSolver::kParkMartin)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_ClosedForm, horaud, HandEyeSolver::kHoraudDornaika)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_ClosedForm, daniilidis, HandEyeSolver::kDaniilidis)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_ClosedForm, andreff, HandEyeSolver::kAndreff)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_ClosedForm, shah, HandEyeSolver::kShah)->Apply(Sizes);
+BENCHMARK(BM_Refine)->Apply(Sizes);
+
+#ifdef SAWCAL_WITH_OPENCV
+void BM_OpenCv(benchmark::State& state, HandEyeSolver solver) {
+  const bench::OpenCvInput in = bench::ToOpenCv(Stations(static_cast<std::size_t>(state.range(0))));
+  for (auto _ : state) {
+    Pose p = bench::OpenCvBaseTTracker(in, solver);
+    benchmark::DoNotOptimize(p);
+  }
+}
+BENCHMARK_CAPTURE(BM_OpenCv, tsai, HandEyeSolver::kTsaiLenz)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_OpenCv, park, HandEyeSolver::kParkMartin)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_OpenCv, horaud, HandEyeSolver::kHoraudDornaika)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_OpenCv, daniilidis, HandEyeSolver::kDaniilidis)->Apply(Sizes);
+BENCHMARK_CAPTURE(BM_OpenCv, andreff, HandEyeSolver::kAndreff)->Apply(Sizes);
+#endif
+
+}  // namespace
+}  // namespace sawcal
+
+BENCHMARK_MAIN();
