@@ -80,9 +80,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const sawcal::Result<sawcal::PivotResult> pivot = sawcal::CalibratePivot(poses);
   Require(!pivot || (pivot->probe_p_tip.allFinite() && std::isfinite(pivot->rms_error_mm)));
   Require(pivot || (pivot.error().reason[0] != '\0'));
-  for (const sawcal::HandEyeSolver solver : sawcal::kAllHandEyeSolvers) {
-    const sawcal::Result<sawcal::HandEyeResult> he = sawcal::SolveHandEye(stations, solver);
-    Require(!he || (he->base_T_fixed.matrix().allFinite() && he->flange_T_mounted.matrix().allFinite()));
+  for (const sawcal::HandEyeSetup setup : {sawcal::HandEyeSetup::kEyeToHand, sawcal::HandEyeSetup::kEyeInHand}) {
+    for (const sawcal::HandEyeSolver solver : sawcal::kAllHandEyeSolvers) {
+      const sawcal::Result<sawcal::HandEyeResult> he = sawcal::SolveHandEye(stations, solver, setup);
+      Require(!he || (he->base_T_fixed.matrix().allFinite() && he->flange_T_mounted.matrix().allFinite()));
+    }
   }
   const sawcal::Pose base_T_tracker = AnyPose(in);
   for (const sawcal::ToothMethod method : {sawcal::ToothMethod::kDirect, sawcal::ToothMethod::kElimination}) {

@@ -1,6 +1,7 @@
 #include "sawcal/hand_eye.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
@@ -23,26 +24,45 @@ Pose RobotPose(const HandEyeStation& s, HandEyeSetup setup) noexcept {
   return (setup == HandEyeSetup::kEyeToHand) ? s.base_T_flange : s.base_T_flange.inverse(Eigen::Isometry);
 }
 
+/// The translations of a pair's two motions: t_A of T_q · T_p⁻¹ and t_B of
+/// R_q · R_p⁻¹ (R = RobotPose).
 struct PairMotion {
-  Pose a;  // T_q · T_p⁻¹
-  Pose b;  // R_q · R_p⁻¹ (R = RobotPose)
+  Vec3 t_a;
+  Vec3 t_b;
 };
 
-PairMotion MakePair(const HandEyeStation& p, const HandEyeStation& q, HandEyeSetup setup) noexcept {
-  PairMotion m;
-  m.a = q.tracker_T_marker * p.tracker_T_marker.inverse(Eigen::Isometry);
-  m.b = RobotPose(q, setup) * RobotPose(p, setup).inverse(Eigen::Isometry);
-  return m;
+/// One station as the pair loop needs it: unit quaternions and translations of
+/// the tracker and robot poses, converted once per block instead of once per pair.
+struct StationKey {
+  Eigen::Quaterniond q_t;
+  Eigen::Quaterniond q_r;
+  Vec3 t_t;
+  Vec3 t_r;
+};
+
+/// Stations per block of the pair loop: two blocks (≈ 7 KB) live on the stack.
+constexpr std::size_t kPairBlock = 32U;
+using StationBlock = std::array<StationKey, kPairBlock>;
+
+void LoadBlock(Span<const HandEyeStation> st, HandEyeSetup setup, std::size_t first, std::size_t count,
+               StationBlock& out) noexcept {
+  for (std::size_t i = 0U; i < count; ++i) {
+    const HandEyeStation& s = st[first + i];
+    const Pose robot = RobotPose(s, setup);
+    out[i].q_t = Eigen::Quaterniond(s.tracker_T_marker.linear()).normalized();
+    out[i].q_r = Eigen::Quaterniond(robot.linear()).normalized();
+    out[i].t_t = s.tracker_T_marker.translation();
+    out[i].t_r = robot.translation();
+  }
 }
 
-/// Unit quaternion of a rotation with non-negative scalar part (θ ≤ π).
-Eigen::Quaterniond CanonicalQuaternion(const Mat3& r) noexcept {
-  Eigen::Quaterniond q(r);
-  q.normalize();
-  if (q.w() < 0.0) {
-    q.coeffs() = -q.coeffs();
+/// With non-negative scalar part (θ ≤ π).
+Eigen::Quaterniond Canonical(const Eigen::Quaterniond& q) noexcept {
+  Eigen::Quaterniond out = q;
+  if (out.w() < 0.0) {
+    out.coeffs() = -out.coeffs();
   }
-  return q;
+  return out;
 }
 
 /// Rotation vector of a unit quaternion of either sign: for w < 0 it is the
@@ -62,27 +82,53 @@ Mat3 Skew(const Vec3& v) noexcept {
   return m;
 }
 
-/// Calls acc.Add(q_a, q_b) for every pair p < q with the pair's unit quaternions,
-/// both with non-negative scalar part; with an estimate R_X, q_a then takes the
+/// Calls acc.Add(q_a, q_b, translations) for every pair p < q, in blocks of
+/// kPairBlock stations whose quaternions are converted once per block (so a
+/// pair costs two quaternion products, not two matrix products and two
+/// conversions), with the pair's unit quaternions q_a = q_{T,q} ⊗ q̄_{T,p},
+/// q_b = q_{R,q} ⊗ q̄_{R,p}, both with non-negative scalar part; with an estimate R_X, q_a then takes the
 /// sign for which it agrees with q_X ⊗ q_b ⊗ q̄_X = (w_b, R_X·vec(q_b)) (positive
 /// 4-D dot product): near a half turn the scalar part is near zero and the two
 /// signs of one rotation meet, so without this a noisy pair could enter with its
 /// axis reversed.
 template <typename Accumulator>
-void ForEachPair(Span<const HandEyeStation> st, HandEyeSetup setup, const Mat3* estimate, Accumulator& acc) noexcept {
-  for (std::size_t p = 0U; p < st.size(); ++p) {
-    for (std::size_t q = p + 1U; q < st.size(); ++q) {
-      const PairMotion pm = MakePair(st[p], st[q], setup);
-      Eigen::Quaterniond q_a = CanonicalQuaternion(pm.a.linear());
-      const Eigen::Quaterniond q_b = CanonicalQuaternion(pm.b.linear());
-      // [impl->req~hand-eye.small-motions~1]
-      // The whole quaternion decides, not its vector part alone: for a pair that
-      // barely rotates the vector parts are noise, and flipping on them would put
-      // an (angle 2π) rotation into Park's logs and Daniilidis's dual parts.
-      if ((estimate != nullptr) && ((q_a.w() * q_b.w()) + q_a.vec().dot((*estimate) * q_b.vec()) < 0.0)) {
-        q_a.coeffs() = -q_a.coeffs();
+void AddPair(const StationKey& p, const StationKey& q, const Mat3& estimate, Accumulator& acc) noexcept {
+  Eigen::Quaterniond q_a = Canonical(q.q_t * p.q_t.conjugate());
+  const Eigen::Quaterniond q_b = Canonical(q.q_r * p.q_r.conjugate());
+  PairMotion pm;
+  pm.t_a = q.t_t - q_a * p.t_t;
+  pm.t_b = q.t_r - q_b * p.t_r;
+  // [impl->req~hand-eye.small-motions~1]
+  // The whole quaternion decides, not its vector part alone: for a pair that
+  // barely rotates the vector parts are noise, and flipping on them would put
+  // an (angle 2π) rotation into Park's logs and Daniilidis's dual parts.
+  if ((q_a.w() * q_b.w()) + q_a.vec().dot(estimate * q_b.vec()) < 0.0) {
+    q_a.coeffs() = -q_a.coeffs();
+  }
+  acc.Add(q_a, q_b, pm);
+}
+
+template <typename Accumulator>
+void ForEachPair(Span<const HandEyeStation> st, HandEyeSetup setup, const Mat3& estimate, Accumulator& acc) noexcept {
+  const std::size_t n = st.size();
+  StationBlock first;
+  StationBlock second;
+  for (std::size_t p0 = 0U; p0 < n; p0 += kPairBlock) {
+    const std::size_t np = std::min(kPairBlock, n - p0);
+    LoadBlock(st, setup, p0, np, first);
+    for (std::size_t i = 0U; i < np; ++i) {  // pairs inside the block
+      for (std::size_t j = i + 1U; j < np; ++j) {
+        AddPair(first[i], first[j], estimate, acc);
       }
-      acc.Add(q_a, q_b, pm);
+    }
+    for (std::size_t q0 = p0 + kPairBlock; q0 < n; q0 += kPairBlock) {  // pairs with later blocks
+      const std::size_t nq = std::min(kPairBlock, n - q0);
+      LoadBlock(st, setup, q0, nq, second);
+      for (std::size_t i = 0U; i < np; ++i) {
+        for (std::size_t j = 0U; j < nq; ++j) {
+          AddPair(first[i], second[j], estimate, acc);
+        }
+      }
     }
   }
 }
@@ -178,27 +224,39 @@ struct DaniilidisAccumulator {
   /// the order of the real part: the normal matrix squares the system's
   /// condition, and unscaled millimetres would cost about five digits.
   double length_scale{1.0};
-  Eigen::Matrix<double, 8, 8> normal{Eigen::Matrix<double, 8, 8>::Zero()};
+  // The pair's 6 × 8 matrix is [U 0; V U] with U = [a − b, [a + b]×] and
+  // V = [a' − b', [a' + b']×] (3 × 4), so its normal matrix is
+  // [UᵀU + VᵀV, VᵀU; UᵀV, UᵀU]: the three 4 × 4 products are summed, and the
+  // 8 × 8 matrix is assembled once, in SolvePose().
+  Eigen::Matrix4d sum_uu{Eigen::Matrix4d::Zero()};
+  Eigen::Matrix4d sum_vv{Eigen::Matrix4d::Zero()};
+  Eigen::Matrix4d sum_uv{Eigen::Matrix4d::Zero()};
   void Add(const Eigen::Quaterniond& q_a, const Eigen::Quaterniond& q_b, const PairMotion& pair) noexcept {
-    const Vec3 t_a = pair.a.translation() / length_scale;
-    const Vec3 t_b = pair.b.translation() / length_scale;
+    const Vec3 t_a = pair.t_a / length_scale;
+    const Vec3 t_b = pair.t_b / length_scale;
     const Eigen::Quaterniond ta(0.0, t_a.x(), t_a.y(), t_a.z());
     const Eigen::Quaterniond tb(0.0, t_b.x(), t_b.y(), t_b.z());
     const Vec3 a = q_a.vec();
     const Vec3 b = q_b.vec();
     const Vec3 a2 = 0.5 * (ta * q_a).vec();
     const Vec3 b2 = 0.5 * (tb * q_b).vec();
-    Eigen::Matrix<double, 6, 8> s = Eigen::Matrix<double, 6, 8>::Zero();
-    s.block<3, 1>(0, 0) = a - b;
-    s.block<3, 3>(0, 1) = Skew(a + b);
-    s.block<3, 1>(3, 0) = a2 - b2;
-    s.block<3, 3>(3, 1) = Skew(a2 + b2);
-    s.block<3, 1>(3, 4) = a - b;
-    s.block<3, 3>(3, 5) = Skew(a + b);
-    normal.noalias() += s.transpose() * s;
+    Eigen::Matrix<double, 3, 4> u;
+    u.col(0) = a - b;
+    u.rightCols<3>() = Skew(a + b);
+    Eigen::Matrix<double, 3, 4> v;
+    v.col(0) = a2 - b2;
+    v.rightCols<3>() = Skew(a2 + b2);
+    sum_uu.noalias() += u.transpose() * u;
+    sum_vv.noalias() += v.transpose() * v;
+    sum_uv.noalias() += u.transpose() * v;
   }
-  /// The pose X = tracker_T_base.
+  /// The pose X (see RobotPose).
   [[nodiscard]] Pose SolvePose() const noexcept {
+    Eigen::Matrix<double, 8, 8> normal;
+    normal.topLeftCorner<4, 4>() = sum_uu + sum_vv;
+    normal.topRightCorner<4, 4>() = sum_uv.transpose();
+    normal.bottomLeftCorner<4, 4>() = sum_uv;
+    normal.bottomRightCorner<4, 4>() = sum_uu;
     const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 8, 8>> eig(normal);
     const Eigen::Matrix<double, 8, 1> n1 = eig.eigenvectors().col(0);
     const Eigen::Matrix<double, 8, 1> n2 = eig.eigenvectors().col(1);
@@ -275,7 +333,7 @@ template <typename Accumulator>
 Mat3 SolveRotation(Span<const HandEyeStation> stations, HandEyeSetup setup) noexcept {
   const Mat3 estimate = SignFreeEstimate(stations, setup);
   Accumulator aligned;
-  ForEachPair(stations, setup, &estimate, aligned);
+  ForEachPair(stations, setup, estimate, aligned);
   return aligned.Solve();
 }
 
@@ -340,17 +398,22 @@ ShahSolution SolveShah(Span<const HandEyeStation> st, HandEyeSetup setup) noexce
 }
 
 /// Root mean square of the pairs' translations (both motions), mm; at least 1.
+/// With t_A = t_q − R_q R_pᵀ t_p: Σ_{p<q}|t_A|² = M·Σ|t_m|² − |Σ R_mᵀ t_m|² (O(M)).
 double MeanMotionLength(Span<const HandEyeStation> st, HandEyeSetup setup) noexcept {
-  double sum_sq = 0.0;
-  std::size_t count = 0U;
-  for (std::size_t p = 0U; p < st.size(); ++p) {
-    for (std::size_t q = p + 1U; q < st.size(); ++q) {
-      const PairMotion pm = MakePair(st[p], st[q], setup);
-      sum_sq += pm.a.translation().squaredNorm() + pm.b.translation().squaredNorm();
-      count += 2U;
-    }
+  double sq_t = 0.0;
+  double sq_r = 0.0;
+  Vec3 z_t = Vec3::Zero();
+  Vec3 z_r = Vec3::Zero();
+  for (const HandEyeStation& s : st) {
+    const Pose robot = RobotPose(s, setup);
+    sq_t += s.tracker_T_marker.translation().squaredNorm();
+    sq_r += robot.translation().squaredNorm();
+    z_t.noalias() += s.tracker_T_marker.linear().transpose() * s.tracker_T_marker.translation();
+    z_r.noalias() += robot.linear().transpose() * robot.translation();
   }
-  return std::max(1.0, std::sqrt(sum_sq / static_cast<double>(count)));
+  const double n = static_cast<double>(st.size());
+  const double sum_sq = std::max(0.0, (n * sq_t - z_t.squaredNorm()) + (n * sq_r - z_r.squaredNorm()));
+  return std::max(1.0, std::sqrt(sum_sq / (n * (n - 1.0))));  // 2 motions × n(n−1)/2 pairs
 }
 
 /// How much, and about which axes, the robot rotates between stations:
@@ -367,6 +430,43 @@ Mat3 RotationSpread(Span<const HandEyeStation> st, HandEyeSetup setup) noexcept 
   const double n = static_cast<double>(st.size());
   const double pairs = 0.5 * n * (n - 1.0);
   return ((n * n) * Mat3::Identity() - s_r * s_r.transpose()) / pairs;
+}
+
+/// Σ_{p≠q}(R_A − I)ᵀ(R_X t_B − t_A) over both directions of every pair, in O(M).
+/// With the tracker poses (R_m, t_m) and robot poses (Q_m, u_m), R_A = R_q R_pᵀ,
+/// t_A = t_q − R_A t_p, t_B = u_q − Q_q Q_pᵀ u_p. Expanding the product, every term
+/// is a station sum or a product of station sums:
+///   rhs = S_R·W − P − 2·S_R·Z + 2M·T − M·R_X·U + R_X·S_Q·V,
+/// S_R = ΣR_m, S_Q = ΣQ_m, W = ΣR_mᵀR_X u_m, Z = ΣR_mᵀt_m, V = ΣQ_mᵀu_m, U = Σu_m,
+/// T = Σt_m, and P = Σ_p R_p·N·Q_pᵀu_p with N = Σ_q R_qᵀ R_X Q_q (a second pass).
+Vec3 TranslationRhs(Span<const HandEyeStation> st, HandEyeSetup setup, const Mat3& r_x) noexcept {
+  Mat3 s_r = Mat3::Zero();
+  Mat3 s_q = Mat3::Zero();
+  Mat3 big_n = Mat3::Zero();
+  Vec3 w = Vec3::Zero();
+  Vec3 z = Vec3::Zero();
+  Vec3 v = Vec3::Zero();
+  Vec3 u = Vec3::Zero();
+  Vec3 t = Vec3::Zero();
+  for (const HandEyeStation& s : st) {
+    const Pose robot = RobotPose(s, setup);
+    const Mat3& r = s.tracker_T_marker.linear();
+    s_r += r;
+    s_q += robot.linear();
+    big_n.noalias() += r.transpose() * r_x * robot.linear();
+    w.noalias() += r.transpose() * (r_x * robot.translation());
+    z.noalias() += r.transpose() * s.tracker_T_marker.translation();
+    v.noalias() += robot.linear().transpose() * robot.translation();
+    u += robot.translation();
+    t += s.tracker_T_marker.translation();
+  }
+  Vec3 p = Vec3::Zero();
+  for (const HandEyeStation& s : st) {
+    const Pose robot = RobotPose(s, setup);
+    p.noalias() += s.tracker_T_marker.linear() * (big_n * (robot.linear().transpose() * robot.translation()));
+  }
+  const double m = static_cast<double>(st.size());
+  return s_r * w - p - 2.0 * (s_r * z) + (2.0 * m) * t - m * (r_x * u) + r_x * (s_q * v);
 }
 
 }  // namespace
@@ -450,7 +550,7 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
       const Mat3 estimate = SignFreeEstimate(stations, setup);
       DaniilidisAccumulator acc;
       acc.length_scale = MeanMotionLength(stations, setup);
-      ForEachPair(stations, setup, &estimate, acc);
+      ForEachPair(stations, setup, estimate, acc);
       joint = acc.SolvePose();
       r_x = joint.linear();
       break;
@@ -474,22 +574,7 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
   }
   const double count = static_cast<double>(n);
   const Mat3 normal = (2.0 * count * (count - 1.0) + 2.0 * count) * Mat3::Identity() - 2.0 * (s_t * s_t.transpose());
-  Vec3 rhs = Vec3::Zero();
-  for (std::size_t p = 0U; p < n; ++p) {
-    const Pose robot_p = RobotPose(stations[p], setup);
-    const Mat3& r_tp = stations[p].tracker_T_marker.linear();
-    const Vec3 t_tp = stations[p].tracker_T_marker.translation();
-    for (std::size_t q = 0U; q < n; ++q) {
-      if (p == q) {
-        continue;
-      }
-      const Pose robot_q = RobotPose(stations[q], setup);
-      const Mat3 r_a = stations[q].tracker_T_marker.linear() * r_tp.transpose();
-      const Vec3 t_a = stations[q].tracker_T_marker.translation() - r_a * t_tp;
-      const Vec3 t_b = robot_q.translation() - (robot_q.linear() * robot_p.linear().transpose()) * robot_p.translation();
-      rhs.noalias() += (r_a - Mat3::Identity()).transpose() * (r_x * t_b - t_a);
-    }
-  }
+  const Vec3 rhs = TranslationRhs(stations, setup, r_x);
   const double total_pairs = static_cast<double>(n * (n - 1U));
   const Eigen::SelfAdjointEigenSolver<Mat3> tn(normal / total_pairs);
   if (tn.eigenvalues()(0) < threshold) {
