@@ -86,7 +86,7 @@ sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/rep
 target_link_libraries(sawcal_io PUBLIC sawcal_pipeline PRIVATE nlohmann_json::nlohmann_json)
 
 # Simulated world and session generator.
-sawcal_library(sawcal_sim src/sim/session_generator.cpp)
+sawcal_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp)
 target_link_libraries(sawcal_sim PUBLIC sawcal_core PRIVATE nlohmann_json::nlohmann_json)
 
 # Command line (in-process entry point RunCli).
