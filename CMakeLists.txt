@@ -87,6 +87,8 @@ target_link_libraries(sawcal_io PUBLIC sawcal_pipeline PRIVATE nlohmann_json::nl
 
 # Simulated world and session generator.
 sawcal_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp)
+sawcal_library(sawcal_hw src/hw/ndi_protocol.cpp)
+target_link_libraries(sawcal_hw PUBLIC sawcal_core)
 target_link_libraries(sawcal_sim PUBLIC sawcal_core PRIVATE nlohmann_json::nlohmann_json)
 
 # Command line (in-process entry point RunCli).
@@ -110,7 +112,7 @@ if(SAWCAL_BUILD_BENCHMARKS)
 endif()
 
 # Installation and the CMake package (find_package(sawcal)).
-install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim sawcal_cli
+install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim sawcal_hw sawcal_cli
         EXPORT sawcalTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

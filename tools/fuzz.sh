@@ -7,11 +7,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${SAWCAL_FUZZ_SECONDS:-60}
 cmake --preset fuzz >/dev/null
-cmake --build build/fuzz -j"$(nproc)" --target fuzz_session fuzz_core fuzz_cli
+cmake --build build/fuzz -j"$(nproc)" --target fuzz_session fuzz_core fuzz_cli fuzz_ndi
 summary=build/fuzz/fuzz-summary.txt
 : > "$summary"
 total=0
-for target in fuzz_session fuzz_core fuzz_cli; do
+for target in fuzz_session fuzz_core fuzz_cli fuzz_ndi; do
   work=$(pwd)/build/fuzz/run/$target
   rm -rf "$work" && mkdir -p "$work/corpus" "$work/artifacts"
   echo "== fuzz: $target for ${seconds} s"

@@ -469,6 +469,22 @@ Vec3 TranslationRhs(Span<const HandEyeStation> st, HandEyeSetup setup, const Mat
   return s_r * w - p - 2.0 * (s_r * z) + (2.0 * m) * t - m * (r_x * u) + r_x * (s_q * v);
 }
 
+/// Z⁻¹ from every station, Z_m = T_m⁻¹ · X · R_m: chordal mean of the rotations,
+/// mean of the translations.
+Pose MeanZInverse(Span<const HandEyeStation> st, HandEyeSetup setup, const Pose& x) noexcept {
+  Mat3 r_sum = Mat3::Zero();
+  Vec3 t_sum = Vec3::Zero();
+  for (const HandEyeStation& s : st) {
+    const Pose z = s.tracker_T_marker.inverse(Eigen::Isometry) * x * RobotPose(s, setup);
+    r_sum += z.linear();
+    t_sum += z.translation();
+  }
+  Pose z = Pose::Identity();
+  z.linear() = ProjectToRotation(r_sum);
+  z.translation() = t_sum / static_cast<double>(st.size());
+  return z.inverse(Eigen::Isometry);
+}
+
 }  // namespace
 
 const char* HandEyeSolverName(HandEyeSolver solver) noexcept {
@@ -594,28 +610,12 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
   Pose x = Pose::Identity();
   x.linear() = r_x;
   x.translation() = t_x;
-  Pose z_inverse = Pose::Identity();  // Z⁻¹
+  const Pose z_inverse = (solver == HandEyeSolver::kShah) ? shah.w : MeanZInverse(stations, setup, x);
 
   HandEyeResult out;
   out.setup = setup;
   out.solver = solver;
   out.stations = n;
-  if (solver == HandEyeSolver::kShah) {
-    z_inverse = shah.w;
-  } else {
-    // Z = T_m⁻¹ · X · R_m from every station: chordal mean of rotations, mean translation.
-    Mat3 r_sum = Mat3::Zero();
-    Vec3 t_sum = Vec3::Zero();
-    for (std::size_t i = 0U; i < n; ++i) {
-      const Pose z = stations[i].tracker_T_marker.inverse(Eigen::Isometry) * x * RobotPose(stations[i], setup);
-      r_sum += z.linear();
-      t_sum += z.translation();
-    }
-    Pose z = Pose::Identity();
-    z.linear() = ProjectToRotation(r_sum);
-    z.translation() = t_sum / static_cast<double>(n);
-    z_inverse = z.inverse(Eigen::Isometry);
-  }
   // Eye-to-hand: X⁻¹ = base_T_tracker, Z⁻¹ = flange_T_marker.
   // Eye-in-hand: X⁻¹ = flange_T_tracker, Z⁻¹ = base_T_marker.
   const Pose x_inverse = x.inverse(Eigen::Isometry);

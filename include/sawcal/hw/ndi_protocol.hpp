@@ -1,0 +1,80 @@
+// sawcal — NDI Combined API tracking replies (Polaris class), TX (text) and BX
+// (binary), with their CRC-16 checks. Layouts as ndicapi implements them
+// (PlusToolkit/ndicapi @652d9ea, summarised in
+// ../shared/external-data/ndi_combined_api_tx_bx_crc.json); our own parser.
+//
+// CRC-16/ARC: polynomial 0x8005 reflected (0xA001), initial value 0, no final xor.
+//
+// TX reply (reply option 0x0001, transforms and status), ASCII:
+//   <2 hex: handle count> { <2 hex: handle> ( <51-char transform> | MISSING | DISABLED )
+//                           <8 hex: port status> <8 hex: frame number> LF
+//                         | <2 hex: handle> UNOCCUPIED LF }
+//   <4 hex: system status> <4 hex: CRC over everything before it> CR
+//   51-char transform: Q0 Qx Qy Qz (each sign + 5 digits × 1e-4), Tx Ty Tz (each
+//   sign + 6 digits × 0.01 mm), RMS error (sign + 5 digits × 1e-4 mm).
+// BX reply (option 0x0001), little-endian:
+//   C4 A5 | uint16 body length | uint16 CRC of the 4 bytes before | body | uint16 CRC of body
+//   body: uint8 handle count, per handle: uint8 handle, uint8 status (0x01 valid,
+//   0x02 missing, 0x04 disabled); valid: 8 × float32 (Q0 Qx Qy Qz, Tx Ty Tz mm,
+//   RMS error mm); valid or missing: uint32 port status, uint32 frame number;
+//   then uint16 system status.
+// An "ERRORxx" reply (either command) is reported as such.
+//
+// Every reply is checked whole before anything is returned: framing, CRCs, every
+// digit, lengths, a unit quaternion (|q| within 1e-3 of 1 for TX's four decimals,
+// 1e-5 for BX), finite floats, nothing left over. A bad reply gives a
+// ProtocolError with the byte offset and the reason, never a pose.
+#ifndef SAWCAL_HW_NDI_PROTOCOL_HPP
+#define SAWCAL_HW_NDI_PROTOCOL_HPP
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <tl/expected.hpp>
+
+#include "sawcal/geometry.hpp"
+#include "sawcal/result.hpp"
+
+namespace sawcal::hw {
+
+/// CRC-16/ARC of `size` bytes.
+// [impl->req~hw.ndi-protocol~1]
+[[nodiscard]] std::uint16_t Crc16(const std::uint8_t* data, std::size_t size) noexcept;
+
+enum class ToolState : std::uint8_t { kValid, kMissing, kDisabled, kUnoccupied };
+
+struct NdiToolReading {
+  std::uint8_t handle{0U};
+  ToolState state{ToolState::kMissing};
+  Pose tracker_T_tool{Pose::Identity()};  ///< meaningful only when state == kValid
+  double rms_error_mm{0.0};               ///< the tracker's own quality figure (valid only)
+  std::uint32_t port_status{0U};
+  std::uint32_t frame{0U};
+};
+
+struct NdiTrackingReply {
+  std::vector<NdiToolReading> tools;
+  std::uint16_t system_status{0U};
+};
+
+struct ProtocolError {
+  std::size_t offset{0U};  ///< byte offset in the reply where the problem is
+  std::string reason;
+};
+
+template <typename T>
+using ProtocolResult = tl::expected<T, ProtocolError>;
+
+/// Parses a whole TX reply (including its CRC and CR).
+// [impl->req~hw.ndi-protocol~1]
+[[nodiscard]] ProtocolResult<NdiTrackingReply> ParseTxReply(const std::string& reply);
+
+/// Parses a whole BX reply (header, body and both CRCs).
+// [impl->req~hw.ndi-protocol~1]
+[[nodiscard]] ProtocolResult<NdiTrackingReply> ParseBxReply(const std::vector<std::uint8_t>& reply);
+
+}  // namespace sawcal::hw
+
+#endif  // SAWCAL_HW_NDI_PROTOCOL_HPP

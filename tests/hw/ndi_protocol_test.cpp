@@ -1,0 +1,221 @@
+// Tests of the NDI Combined API TX/BX reply parser (hw/ndi_protocol.hpp).
+// Source of the layouts, CRC vectors and example replies:
+// ndi_combined_api_tx_bx_crc.json — PlusToolkit/ndicapi @652d9ea (layouts and CRC as
+// ndicapi implements them; the CRC vectors are strings from public code; the example
+// replies were constructed from the layouts, not captured from a device).
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "sawcal/hw/ndi_protocol.hpp"
+#include "support/test_support.hpp"
+
+namespace sawcal::hw {
+namespace {
+
+using nlohmann::json;
+using test::Trace;
+
+json Data() {
+  std::ifstream in(std::string(SAWCAL_EXTERNAL_DATA_DIR) + "/ndi_combined_api_tx_bx_crc.json");
+  EXPECT_TRUE(in.good());
+  return json::parse(in);
+}
+
+std::uint16_t CrcOfText(const std::string& s) {
+  const std::vector<std::uint8_t> bytes(s.begin(), s.end());
+  return Crc16(bytes.data(), bytes.size());
+}
+
+std::vector<std::uint8_t> FromHex(const std::string& hex) {
+  std::vector<std::uint8_t> out;
+  for (std::size_t i = 0; i + 1 < hex.size(); i += 2) {
+    out.push_back(static_cast<std::uint8_t>(std::stoul(hex.substr(i, 2), nullptr, 16)));
+  }
+  return out;
+}
+
+/// Replaces a TX reply's CRC with the right one for its (changed) text.
+std::string Resealed(const std::string& reply) {
+  const std::string text = reply.substr(0, reply.size() - 5);
+  char crc[5];
+  std::snprintf(crc, sizeof(crc), "%04X", CrcOfText(text));
+  return text + crc + "\r";
+}
+
+// [utest->req~hw.ndi-protocol~1]
+TEST(NdiProtocolTest, GivenPublicCrcVectors_WhenComputingCrc16_ThenEachMatches) {
+  Trace("req~hw.ndi-protocol~1");
+  const json d = Data();
+  EXPECT_EQ(CrcOfText("123456789"), 0xBB3D);  // CRC-16/ARC check value
+  ASSERT_EQ(d["crc16"]["test_vectors_from_public_code"].size(), 8U);
+  for (const json& v : d["crc16"]["test_vectors_from_public_code"]) {
+    EXPECT_EQ(CrcOfText(v["text"].get<std::string>()), std::stoul(v["crc"].get<std::string>(), nullptr, 16))
+        << v["text"];
+  }
+  EXPECT_EQ(Crc16(nullptr, 0U), 0U);
+}
+
+// [utest->req~hw.ndi-protocol~1]
+TEST(NdiProtocolTest, GivenTheExampleTxReply_WhenParsing_ThenPoseMissingToolStatusAndFrames) {
+  Trace("req~hw.ndi-protocol~1");
+  const json d = Data();
+  const ProtocolResult<NdiTrackingReply> sut = ParseTxReply(d["constructed_examples"]["tx_reply"].get<std::string>());
+  ASSERT_TRUE(sut.has_value()) << sut.error().offset << ": " << sut.error().reason;
+  ASSERT_EQ(sut->tools.size(), 2U);
+  const NdiToolReading& a = sut->tools[0];
+  EXPECT_EQ(a.handle, 1U);
+  EXPECT_EQ(a.state, ToolState::kValid);
+  EXPECT_TRUE(test::PosesNear(test::MakePose(Mat3::Identity(), Vec3(123.45, -20.1, -1500.0)), a.tracker_T_tool, 1e-9, 1e-12));
+  EXPECT_NEAR(a.rms_error_mm, 0.0123, 1e-12);
+  EXPECT_EQ(a.port_status, 0x31U);
+  EXPECT_EQ(a.frame, 0xABCDU);
+  const NdiToolReading& b = sut->tools[1];
+  EXPECT_EQ(b.handle, 2U);
+  EXPECT_EQ(b.state, ToolState::kMissing);
+  EXPECT_EQ(b.port_status, 0x31U);
+  EXPECT_EQ(b.frame, 0xABCEU);
+  EXPECT_EQ(sut->system_status, 0U);
+  // Other states, and a rotated tool (90° about z: q = (0.7071, 0, 0, 0.7071)).
+  const std::string other = Resealed(
+      "0301+07071+00000+00000+07071+000100+000200-100000+00050000000310000000A\n"
+      "02DISABLED000000110000000A\n03UNOCCUPIED\n0004XXXX\r");
+  const ProtocolResult<NdiTrackingReply> more = ParseTxReply(other);
+  ASSERT_TRUE(more.has_value()) << more.error().offset << ": " << more.error().reason;
+  ASSERT_EQ(more->tools.size(), 3U);
+  EXPECT_TRUE(test::PosesNear(test::MakePose(test::RotationFromTenthsOfDegree(0, 0, 900), Vec3(1.0, 2.0, -1000.0)),
+                              more->tools[0].tracker_T_tool, 1e-9, 1e-4));
+  EXPECT_EQ(more->tools[1].state, ToolState::kDisabled);
+  EXPECT_EQ(more->tools[2].state, ToolState::kUnoccupied);
+  EXPECT_EQ(more->system_status, 4U);
+}
+
+// [utest->req~hw.ndi-protocol~1]
+TEST(NdiProtocolTest, GivenTheExampleBxReply_WhenParsing_ThenPoseStatusAndFrame) {
+  Trace("req~hw.ndi-protocol~1");
+  const json d = Data();
+  const ProtocolResult<NdiTrackingReply> sut = ParseBxReply(FromHex(d["constructed_examples"]["bx_reply_hex"]));
+  ASSERT_TRUE(sut.has_value()) << sut.error().offset << ": " << sut.error().reason;
+  ASSERT_EQ(sut->tools.size(), 1U);
+  const NdiToolReading& a = sut->tools[0];
+  EXPECT_EQ(a.handle, 1U);
+  EXPECT_EQ(a.state, ToolState::kValid);
+  // float32 on the wire: 123.45 is 123.449997, so compare to float precision.
+  EXPECT_TRUE(test::PosesNear(test::MakePose(Mat3::Identity(), Vec3(123.45, -20.1, -1500.0)), a.tracker_T_tool, 1e-4, 1e-7));
+  EXPECT_NEAR(a.rms_error_mm, 0.0123, 1e-7);
+  EXPECT_EQ(a.port_status, 0x31U);
+  EXPECT_EQ(a.frame, 0xABCDU);
+  EXPECT_EQ(sut->system_status, 0U);
+}
+
+// [utest->req~hw.ndi-protocol~1]
+TEST(NdiProtocolTest, GivenCorruptedTxReplies_WhenParsing_ThenErrorWithOffsetAndNoPose) {
+  Trace("req~hw.ndi-protocol~1");
+  const std::string good = Data()["constructed_examples"]["tx_reply"].get<std::string>();
+  struct Case {
+    std::string reply;
+    std::size_t offset;
+    std::string reason_part;
+  };
+  std::string flipped = good;
+  flipped[20] = '7';  // a digit changed in flight: the CRC no longer matches
+  std::string bad_digit = good;
+  bad_digit[8] = 'x';
+  std::string bad_sign = good;
+  bad_sign[2 + 2 + 6] = '*';
+  std::string big_q = good;
+  big_q[5] = '2';  // Q0 = 1.2: not a unit quaternion
+  const std::vector<Case> cases = {
+      {flipped, good.size() - 5, "CRC mismatch: reply says E2AB"},
+      {Resealed(bad_digit), 8, "transform quaternion: expected a decimal digit"},
+      {Resealed(bad_sign), 10, "transform quaternion: expected '+' or '-'"},
+      {Resealed(big_q), 4, "not a unit quaternion"},
+      {good.substr(0, good.size() - 1), good.size() - 1, "must end with a 4-digit CRC and CR"},
+      {Resealed("02" + good.substr(2, 80) + "XXXXX\r"), 81, "port status: reply ends early"},
+      {Resealed("0101MISSING00000031\nXXXXX\r"), 19, "frame number"},
+      {Resealed("00000012XXXX\r"), 6, "unexpected characters after the system status"},
+      {Resealed("ERROR0DXXXX\r"), 0, "tracker replied ERROR0D"},
+      {"00000Z9A\r", 5, "CRC: expected a hex digit"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.reply);
+    const ProtocolResult<NdiTrackingReply> sut = ParseTxReply(c.reply);
+    ASSERT_FALSE(sut.has_value());
+    EXPECT_EQ(sut.error().offset, c.offset);
+    EXPECT_NE(sut.error().reason.find(c.reason_part), std::string::npos) << sut.error().reason;
+  }
+}
+
+// [utest->req~hw.ndi-protocol~1]
+TEST(NdiProtocolTest, GivenCorruptedBxReplies_WhenParsing_ThenErrorWithOffsetAndNoPose) {
+  Trace("req~hw.ndi-protocol~1");
+  const std::vector<std::uint8_t> good = FromHex(Data()["constructed_examples"]["bx_reply_hex"]);
+  const auto reseal = [](std::vector<std::uint8_t> b) {  // fix both CRCs after an edit
+    const std::size_t length = b.size() - 8U;
+    b[2] = static_cast<std::uint8_t>(length & 0xFFU);
+    b[3] = static_cast<std::uint8_t>(length >> 8U);
+    const std::uint16_t h = Crc16(b.data(), 4U);
+    b[4] = static_cast<std::uint8_t>(h & 0xFFU);
+    b[5] = static_cast<std::uint8_t>(h >> 8U);
+    const std::uint16_t c = Crc16(b.data() + 6, length);
+    b[b.size() - 2] = static_cast<std::uint8_t>(c & 0xFFU);
+    b[b.size() - 1] = static_cast<std::uint8_t>(c >> 8U);
+    return b;
+  };
+  struct Case {
+    std::vector<std::uint8_t> reply;
+    std::size_t offset;
+    std::string reason_part;
+  };
+  std::vector<std::uint8_t> body_flip = good;
+  body_flip[20] ^= 0x01U;
+  std::vector<std::uint8_t> header_flip = good;
+  header_flip[2] ^= 0x01U;
+  std::vector<std::uint8_t> start = good;
+  start[0] = 0xC5U;
+  std::vector<std::uint8_t> nan = good;
+  nan[9 + 16] = 0x00;  // Tx = NaN
+  nan[9 + 17] = 0x00;
+  nan[9 + 18] = 0xC0;
+  nan[9 + 19] = 0x7F;
+  std::vector<std::uint8_t> status = good;
+  status[8] = 0x08U;
+  std::vector<std::uint8_t> q_scaled = good;
+  q_scaled[9 + 3] = 0x40U;  // Q0 = 2.0
+  std::vector<std::uint8_t> short_body(good.begin(), good.begin() + 6 + 20);
+  short_body.push_back(0);
+  short_body.push_back(0);
+  std::vector<std::uint8_t> extra = good;
+  extra.insert(extra.end() - 2, 0x00U);
+  const std::vector<Case> cases = {
+      {body_flip, 51, "body CRC mismatch"},
+      {header_flip, 4, "header CRC mismatch"},
+      {start, 0, "does not start with C4 A5"},
+      {reseal(nan), 25, "value is not finite"},
+      {reseal(status), 8, "unknown handle status 8"},
+      {reseal(q_scaled), 9, "not a unit quaternion"},
+      {reseal(short_body), 9, "body ends inside a transform"},
+      {reseal(extra), 49, "exactly the 2-byte system status"},
+      {std::vector<std::uint8_t>(good.begin(), good.begin() + 5), 5, "shorter than its 8-byte frame"},
+      {std::vector<std::uint8_t>(good.begin(), good.end() - 1), 2, "does not match the reply"},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.reason_part);
+    const ProtocolResult<NdiTrackingReply> sut = ParseBxReply(c.reply);
+    ASSERT_FALSE(sut.has_value());
+    EXPECT_EQ(sut.error().offset, c.offset);
+    EXPECT_NE(sut.error().reason.find(c.reason_part), std::string::npos) << sut.error().reason;
+  }
+  const std::string error_text = "ERROR0D";
+  char crc[5];
+  std::snprintf(crc, sizeof(crc), "%04X", CrcOfText(error_text));
+  const std::string error_reply = error_text + crc + "\r";
+  const ProtocolResult<NdiTrackingReply> err = ParseBxReply(std::vector<std::uint8_t>(error_reply.begin(), error_reply.end()));
+  ASSERT_FALSE(err.has_value());
+  EXPECT_NE(err.error().reason.find("tracker replied ERROR0D"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace sawcal::hw
