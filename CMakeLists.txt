@@ -87,7 +87,7 @@ target_link_libraries(sawcal_io PUBLIC sawcal_pipeline PRIVATE nlohmann_json::nl
 
 # Simulated world and session generator.
 sawcal_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp)
-sawcal_library(sawcal_hw src/hw/ndi_protocol.cpp)
+sawcal_library(sawcal_hw src/hw/ndi_protocol.cpp src/hw/ndi_tracker.cpp)
 target_link_libraries(sawcal_hw PUBLIC sawcal_core)
 target_link_libraries(sawcal_sim PUBLIC sawcal_core PRIVATE nlohmann_json::nlohmann_json)
 

@@ -125,7 +125,7 @@ ProtocolResult<Pose> MakeToolPose(const double q[4], const Vec3& t, double tol, 
 
 /// "ERRORxx" + CRC + CR, either command.
 ProtocolResult<NdiTrackingReply> ErrorReply(const std::string& text) {
-  return Fail(0U, "tracker replied " + text.substr(0U, 7U));
+  return tl::make_unexpected(ProtocolError{0U, "tracker replied " + text.substr(0U, 7U), true});
 }
 
 /// Checks the CR and the 4-hex CRC at the end of a text reply; returns the text before the CRC.

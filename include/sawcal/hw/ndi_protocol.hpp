@@ -62,6 +62,7 @@ struct NdiTrackingReply {
 struct ProtocolError {
   std::size_t offset{0U};  ///< byte offset in the reply where the problem is
   std::string reason;
+  bool device_error{false};  ///< true: a well-formed "ERRORxx" reply from the device
 };
 
 template <typename T>

@@ -1,0 +1,56 @@
+// sawcal — a Tracker over the NDI Combined API (Polaris class) on any byte
+// transport (serial, TCP, or a simulated one in tests): sends TX or BX with reply
+// option 0x0001, reads one whole reply within the timeout, checks it with
+// ParseTxReply / ParseBxReply (ndi_protocol.hpp), and maps port handles to the
+// integrator's tool names. Tracking must already have been started (TSTART);
+// initialisation of the device is the integrator's driver's business.
+#ifndef SAWCAL_HW_NDI_TRACKER_HPP
+#define SAWCAL_HW_NDI_TRACKER_HPP
+
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "sawcal/hw/ndi_protocol.hpp"
+#include "sawcal/hw/tracker.hpp"
+
+namespace sawcal::hw {
+
+/// A byte link to a device. Read returns at least one byte, or fails with
+/// kTimeout when none arrived within the timeout, or kDisconnected.
+class ByteTransport {
+ public:
+  ByteTransport() = default;
+  ByteTransport(const ByteTransport&) = delete;
+  ByteTransport& operator=(const ByteTransport&) = delete;
+  ByteTransport(ByteTransport&&) = delete;
+  ByteTransport& operator=(ByteTransport&&) = delete;
+  virtual ~ByteTransport() = default;
+  [[nodiscard]] virtual DeviceResult<bool> Write(const std::vector<std::uint8_t>& bytes, Timeout timeout) = 0;
+  [[nodiscard]] virtual DeviceResult<std::vector<std::uint8_t>> Read(std::size_t max_bytes, Timeout timeout) = 0;
+};
+
+enum class NdiReplyFormat : std::uint8_t { kText, kBinary };
+
+/// The command bytes: "TX:0001" or "BX:0001", its CRC-16 in 4 hex digits, CR.
+[[nodiscard]] std::vector<std::uint8_t> NdiTrackingCommand(NdiReplyFormat format);
+
+class NdiTracker final : public Tracker {
+ public:
+  /// `tools` maps port handles to tool names; handles not listed are ignored.
+  NdiTracker(ByteTransport& transport, NdiReplyFormat format, std::map<std::uint8_t, std::string> tools);
+  // [impl->req~hw.ndi-tracker~1]
+  [[nodiscard]] DeviceResult<TrackerFrame> ReadFrame(Timeout timeout) override;
+
+ private:
+  DeviceResult<std::vector<std::uint8_t>> ReadReply(std::chrono::steady_clock::time_point deadline);
+  ByteTransport& transport_;
+  NdiReplyFormat format_;
+  std::map<std::uint8_t, std::string> tools_;
+};
+
+}  // namespace sawcal::hw
+
+#endif  // SAWCAL_HW_NDI_TRACKER_HPP

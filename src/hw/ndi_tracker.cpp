@@ -1,0 +1,108 @@
+#include "sawcal/hw/ndi_tracker.hpp"
+
+#include <cstdio>
+#include <utility>
+
+namespace sawcal::hw {
+namespace {
+
+/// Longest reply accepted: far above any TX/BX reply with the handles a Polaris has.
+constexpr std::size_t kMaxReplyBytes = std::size_t{64U} * 1024U;
+
+tl::unexpected<DeviceError> DeviceFail(DeviceErrorKind kind, const std::string& reason) {
+  return tl::make_unexpected(DeviceError{kind, reason});
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> NdiTrackingCommand(NdiReplyFormat format) {
+  const std::string text = (format == NdiReplyFormat::kText) ? "TX:0001" : "BX:0001";
+  std::vector<std::uint8_t> bytes(text.begin(), text.end());
+  char crc[5];
+  std::snprintf(crc, sizeof(crc), "%04X", static_cast<unsigned>(Crc16(bytes.data(), bytes.size())));
+  bytes.insert(bytes.end(), crc, crc + 4);
+  bytes.push_back(static_cast<std::uint8_t>('\r'));
+  return bytes;
+}
+
+NdiTracker::NdiTracker(ByteTransport& transport, NdiReplyFormat format, std::map<std::uint8_t, std::string> tools)
+    : transport_(transport), format_(format), tools_(std::move(tools)) {}
+
+DeviceResult<std::vector<std::uint8_t>> NdiTracker::ReadReply(std::chrono::steady_clock::time_point deadline) {
+  std::vector<std::uint8_t> reply;
+  // A text reply (TX, or any "ERROR") ends with CR; a binary one is 6 + length + 2 bytes.
+  const auto complete = [&]() {
+    if (reply.empty()) {
+      return false;
+    }
+    if ((format_ == NdiReplyFormat::kText) || (reply[0] != 0xC4U)) {
+      return reply.back() == static_cast<std::uint8_t>('\r');
+    }
+    if (reply.size() < 6U) {
+      return false;
+    }
+    const std::size_t length = static_cast<std::size_t>(reply[2]) | (static_cast<std::size_t>(reply[3]) << 8U);
+    return reply.size() >= length + 8U;
+  };
+  while (!complete()) {
+    const auto now = std::chrono::steady_clock::now();
+    if (now >= deadline) {
+      return DeviceFail(DeviceErrorKind::kTimeout, "tracker reply incomplete after the timeout (" +
+                                                       std::to_string(reply.size()) + " bytes received)");
+    }
+    if (reply.size() >= kMaxReplyBytes) {
+      return DeviceFail(DeviceErrorKind::kProtocol, "tracker reply longer than " + std::to_string(kMaxReplyBytes) +
+                                                        " bytes without an end");
+    }
+    const DeviceResult<std::vector<std::uint8_t>> chunk =
+        transport_.Read(kMaxReplyBytes - reply.size(), std::chrono::duration_cast<Timeout>(deadline - now));
+    if (!chunk) {
+      return tl::make_unexpected(chunk.error());
+    }
+    reply.insert(reply.end(), chunk->begin(), chunk->end());
+  }
+  return reply;
+}
+
+DeviceResult<TrackerFrame> NdiTracker::ReadFrame(Timeout timeout) {
+  // [impl->req~hw.ndi-tracker~1]
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  const DeviceResult<bool> sent = transport_.Write(NdiTrackingCommand(format_), timeout);
+  if (!sent) {
+    return tl::make_unexpected(sent.error());
+  }
+  const DeviceResult<std::vector<std::uint8_t>> bytes = ReadReply(deadline);
+  if (!bytes) {
+    return tl::make_unexpected(bytes.error());
+  }
+  const ProtocolResult<NdiTrackingReply> reply = (format_ == NdiReplyFormat::kText)
+                                                     ? ParseTxReply(std::string(bytes->begin(), bytes->end()))
+                                                     : ParseBxReply(*bytes);
+  if (!reply) {
+    const DeviceErrorKind kind = reply.error().device_error ? DeviceErrorKind::kDevice : DeviceErrorKind::kProtocol;
+    return DeviceFail(kind, "tracker reply byte " + std::to_string(reply.error().offset) + ": " + reply.error().reason);
+  }
+  TrackerFrame frame;
+  frame.received = std::chrono::steady_clock::now();
+  for (const NdiToolReading& t : reply->tools) {
+    if (t.state == ToolState::kValid || t.state == ToolState::kMissing) {
+      frame.frame_number = t.frame;
+      break;
+    }
+  }
+  for (const auto& [handle, name] : tools_) {
+    ToolPose pose;
+    pose.name = name;
+    for (const NdiToolReading& t : reply->tools) {
+      if ((t.handle == handle) && (t.state == ToolState::kValid)) {
+        pose.visible = true;
+        pose.tracker_T_tool = t.tracker_T_tool;
+        pose.quality_mm = t.rms_error_mm;
+      }
+    }
+    frame.tools.push_back(pose);
+  }
+  return frame;
+}
+
+}  // namespace sawcal::hw
