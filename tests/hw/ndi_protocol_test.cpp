@@ -3,6 +3,7 @@
 // ndi_combined_api_tx_bx_crc.json — PlusToolkit/ndicapi @652d9ea (layouts and CRC as
 // ndicapi implements them; the CRC vectors are strings from public code; the example
 // replies were constructed from the layouts, not captured from a device).
+#include <cstring>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -90,6 +91,11 @@ TEST(NdiProtocolTest, GivenTheExampleTxReply_WhenParsing_ThenPoseMissingToolStat
   EXPECT_EQ(more->tools[1].state, ToolState::kDisabled);
   EXPECT_EQ(more->tools[2].state, ToolState::kUnoccupied);
   EXPECT_EQ(more->system_status, 4U);
+  // Lower-case hex is hex too.
+  const ProtocolResult<NdiTrackingReply> lower = ParseTxReply(Resealed("0101MISSING000000310000abcd\n000aXXXX\r"));
+  ASSERT_TRUE(lower.has_value()) << lower.error().reason;
+  EXPECT_EQ(lower->tools[0].frame, 0xABCDU);
+  EXPECT_EQ(lower->system_status, 0xAU);
 }
 
 // [utest->req~hw.ndi-protocol~1]
@@ -138,6 +144,14 @@ TEST(NdiProtocolTest, GivenCorruptedTxReplies_WhenParsing_ThenErrorWithOffsetAnd
       {Resealed("00000012XXXX\r"), 6, "unexpected characters after the system status"},
       {Resealed("ERROR0DXXXX\r"), 0, "tracker replied ERROR0D"},
       {"00000Z9A\r", 5, "CRC: expected a hex digit"},
+      {Resealed("0101+1000XXXX\r"), 4, "transform quaternion: reply ends early"},
+      {Resealed("0101MISSING0000003100000001X0000XXXX\r"), 27, "expected a line feed after the handle"},
+      {Resealed("01ZZMISSING0000003100000001\n0000XXXX\r"), 2, "handle: expected a hex digit"},
+      {Resealed("0101+10000+00000+00000+00000*012345-002010-150000+0012300000031\n0000XXXX\r"), 28,
+       "transform translation: expected '+' or '-'"},
+      {Resealed("0101+10000+00000+00000+00000+012345-002010-150000*0012300000031\n0000XXXX\r"), 49,
+       "transform error: expected '+' or '-'"},
+      {Resealed("00ZZZZXXXX\r"), 2, "system status: expected a hex digit"},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.reply);
@@ -202,6 +216,44 @@ TEST(NdiProtocolTest, GivenCorruptedBxReplies_WhenParsing_ThenErrorWithOffsetAnd
       {std::vector<std::uint8_t>(good.begin(), good.end() - 1), 2, "does not match the reply"},
   };
   for (const Case& c : cases) {
+    SCOPED_TRACE(c.reason_part);
+    const ProtocolResult<NdiTrackingReply> sut = ParseBxReply(c.reply);
+    ASSERT_FALSE(sut.has_value());
+    EXPECT_EQ(sut.error().offset, c.offset);
+    EXPECT_NE(sut.error().reason.find(c.reason_part), std::string::npos) << sut.error().reason;
+  }
+  // Bodies built by hand: a disabled and a missing handle, and truncations.
+  const auto frame = [&](const std::vector<std::uint8_t>& body) {
+    std::vector<std::uint8_t> b = {0xC4U, 0xA5U, 0U, 0U, 0U, 0U};
+    b.insert(b.end(), body.begin(), body.end());
+    b.push_back(0U);
+    b.push_back(0U);
+    return reseal(b);
+  };
+  const ProtocolResult<NdiTrackingReply> states =
+      ParseBxReply(frame({0x02U, 0x03U, 0x04U, 0x05U, 0x02U, 0x31U, 0, 0, 0, 0x07U, 0, 0, 0, 0x09U, 0x00U}));
+  ASSERT_TRUE(states.has_value()) << states.error().reason;
+  ASSERT_EQ(states->tools.size(), 2U);
+  EXPECT_EQ(states->tools[0].handle, 3U);
+  EXPECT_EQ(states->tools[0].state, ToolState::kDisabled);
+  EXPECT_EQ(states->tools[1].state, ToolState::kMissing);
+  EXPECT_EQ(states->tools[1].port_status, 0x31U);
+  EXPECT_EQ(states->tools[1].frame, 7U);
+  EXPECT_EQ(states->system_status, 9U);
+  std::vector<std::uint8_t> far_body(good.begin() + 6, good.end() - 2);  // Tx = 20000 mm: beyond 10 m
+  const float far_x = 20000.0F;
+  std::uint32_t bits = 0U;
+  std::memcpy(&bits, &far_x, sizeof(bits));
+  for (std::size_t i = 0; i < 4; ++i) {
+    far_body[3 + 16 + i] = static_cast<std::uint8_t>((bits >> (8U * i)) & 0xFFU);
+  }
+  const std::vector<Case> built = {
+      {frame({}), 6, "body ends before the handle count"},
+      {frame({0x01U, 0x05U}), 7, "body ends inside a handle"},
+      {frame({0x01U, 0x02U, 0x02U, 0x00U, 0x00U}), 9, "body ends inside port status and frame number"},
+      {frame(far_body), 9, "transform: "},
+  };
+  for (const Case& c : built) {
     SCOPED_TRACE(c.reason_part);
     const ProtocolResult<NdiTrackingReply> sut = ParseBxReply(c.reply);
     ASSERT_FALSE(sut.has_value());
