@@ -86,10 +86,10 @@ sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/rep
 target_link_libraries(sawcal_io PUBLIC sawcal_pipeline PRIVATE nlohmann_json::nlohmann_json)
 
 # Simulated world and session generator.
-sawcal_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp)
+sawcal_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp src/sim/sim_tracker.cpp src/sim/sim_arm.cpp)
 sawcal_library(sawcal_hw src/hw/ndi_protocol.cpp src/hw/ndi_tracker.cpp)
 target_link_libraries(sawcal_hw PUBLIC sawcal_core)
-target_link_libraries(sawcal_sim PUBLIC sawcal_core PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(sawcal_sim PUBLIC sawcal_core sawcal_hw PRIVATE nlohmann_json::nlohmann_json)
 
 # Command line (in-process entry point RunCli).
 sawcal_library(sawcal_cli src/cli/cli.cpp)

@@ -1,0 +1,137 @@
+#include "sawcal/sim/sim_arm.hpp"
+
+#include <cmath>
+#include <utility>
+
+#include <Eigen/Cholesky>
+
+namespace sawcal::sim {
+namespace {
+
+using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+
+/// Flange-frame error of `current` against `target`: (Log of the rotation, mm / 100),
+/// so that 1° and 1.7 mm weigh about the same in the least squares.
+Vec6 PoseError(const Pose& current, const Pose& target) {
+  const Pose delta = current.inverse(Eigen::Isometry) * target;
+  Vec6 e;
+  e.head<3>() = RotationLog(delta.linear());
+  e.tail<3>() = delta.translation() / 100.0;
+  return e;
+}
+
+/// Forward kinematics without the limit check (the solver may step outside
+/// and come back; the result is checked against the limits at the end).
+Pose Fk(const ArmModel& arm, const JointVector& q) {
+  ArmModel free = arm;
+  for (DhLink& l : free.links) {
+    l.min_rad = -1.0e9;
+    l.max_rad = 1.0e9;
+  }
+  return *ForwardKinematics(free, q);
+}
+
+bool Within(const ArmModel& arm, const JointVector& q) {
+  for (std::size_t i = 0U; i < kArmJoints; ++i) {
+    if ((q[i] < arm.links[i].min_rad) || (q[i] > arm.links[i].max_rad)) {
+      return false;
+    }
+  }
+  return true;
+}
+
+/// Damped least squares from q (numerical Jacobian); true when converged.
+bool Solve(const ArmModel& arm, const Pose& target, JointVector& q) {
+  for (int iter = 0; iter < 200; ++iter) {
+    const Vec6 e = PoseError(Fk(arm, q), target);
+    if ((e.head<3>().norm() < 1.0e-10) && (e.tail<3>().norm() < 1.0e-9)) {
+      return true;
+    }
+    Mat6 j;
+    for (std::size_t k = 0U; k < kArmJoints; ++k) {
+      JointVector dq = q;
+      dq[k] += 1.0e-7;
+      j.col(static_cast<Eigen::Index>(k)) = (PoseError(Fk(arm, q), target) - PoseError(Fk(arm, dq), target)) / 1.0e-7;
+    }
+    const Vec6 step = (j.transpose() * j + 1.0e-6 * Mat6::Identity()).ldlt().solve(j.transpose() * e);
+    for (std::size_t k = 0U; k < kArmJoints; ++k) {
+      q[k] += step(static_cast<Eigen::Index>(k));
+      q[k] = std::remainder(q[k], 2.0 * 3.14159265358979323846);  // keep angles in (−π, π]
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
+Result<JointVector> InverseKinematics(const ArmModel& arm, const Pose& base_T_flange, const JointVector& seed_q,
+                                      std::size_t restarts, Random& rng) {
+  // [impl->req~sim.arm~1]
+  JointVector q = seed_q;
+  for (std::size_t attempt = 0U; attempt <= restarts; ++attempt) {
+    if (attempt > 0U) {
+      for (std::size_t i = 0U; i < kArmJoints; ++i) {
+        q[i] = rng.Uniform(arm.links[i].min_rad, arm.links[i].max_rad);  // one draw per statement
+      }
+    }
+    if (Solve(arm, base_T_flange, q) && Within(arm, q)) {
+      const Pose reached = Fk(arm, q);
+      if (((reached.translation() - base_T_flange.translation()).norm() < 1.0e-6) &&
+          (RotationAngle(reached.linear().transpose() * base_T_flange.linear()) < 1.0e-9)) {
+        return q;
+      }
+    }
+  }
+  return make_unexpected(MakeError(ErrorCode::kInvalidArgument, "pose unreachable"));
+}
+
+SimulatedArm::SimulatedArm(ArmModel arm, SimArmOptions options)
+    : arm_(std::move(arm)), options_(std::move(options)), rng_(options_.seed), q_(options_.start) {}
+
+bool SimulatedArm::Disconnected() const { return disconnected_; }
+
+hw::DeviceResult<hw::FlangeSample> SimulatedArm::ReadFlange(hw::Timeout /*timeout*/) {
+  // [impl->req~sim.arm~1]
+  if (Disconnected()) {
+    return tl::make_unexpected(hw::DeviceError{hw::DeviceErrorKind::kDisconnected, "simulated arm disconnected"});
+  }
+  clock_ += options_.period;
+  hw::FlangeSample s;
+  s.base_T_flange = Perturb(Fk(arm_, q_), options_.sigma_rad, options_.sigma_mm, rng_);
+  s.stamp = clock_;
+  return s;
+}
+
+hw::DeviceResult<bool> SimulatedArm::MoveTo(const Pose& base_T_flange, hw::Timeout /*timeout*/) {
+  disconnected_ = disconnected_ || (options_.disconnect_at && (moves_ >= *options_.disconnect_at));
+  if (Disconnected()) {
+    return tl::make_unexpected(hw::DeviceError{hw::DeviceErrorKind::kDisconnected, "simulated arm disconnected"});
+  }
+  const std::size_t index = moves_;
+  ++moves_;
+  for (const std::size_t refused : options_.refuse_moves) {
+    if (refused == index) {
+      status_ = {hw::ArmState::kIdle, "move " + std::to_string(index) + " refused by the controller"};
+      return tl::make_unexpected(hw::DeviceError{hw::DeviceErrorKind::kDevice, status_.message});
+    }
+  }
+  const Result<JointVector> q = InverseKinematics(arm_, base_T_flange, q_, 8U, rng_);
+  if (!q) {
+    status_ = {hw::ArmState::kIdle, "pose unreachable"};
+    return tl::make_unexpected(hw::DeviceError{hw::DeviceErrorKind::kDevice, "pose unreachable"});
+  }
+  q_ = *q;
+  clock_ += options_.move_time;
+  status_ = {hw::ArmState::kIdle, "at target"};
+  return true;
+}
+
+hw::DeviceResult<hw::ArmStatus> SimulatedArm::Status(hw::Timeout /*timeout*/) {
+  if (Disconnected()) {
+    return tl::make_unexpected(hw::DeviceError{hw::DeviceErrorKind::kDisconnected, "simulated arm disconnected"});
+  }
+  return status_;
+}
+
+}  // namespace sawcal::sim
