@@ -91,9 +91,14 @@ sawcal_library(sawcal_hw src/hw/ndi_protocol.cpp src/hw/ndi_tracker.cpp)
 target_link_libraries(sawcal_hw PUBLIC sawcal_core)
 target_link_libraries(sawcal_sim PUBLIC sawcal_core sawcal_hw PRIVATE nlohmann_json::nlohmann_json)
 
+# The paper's simulation experiments (Monte Carlo on worker threads) and their PNG plots.
+find_package(Threads REQUIRED)
+sawcal_library(sawcal_experiment src/sim/experiment.cpp src/sim/plot.cpp)
+target_link_libraries(sawcal_experiment PUBLIC sawcal_sim sawcal_refine PRIVATE Threads::Threads)
+
 # Command line (in-process entry point RunCli).
 sawcal_library(sawcal_cli src/cli/cli.cpp)
-target_link_libraries(sawcal_cli PUBLIC sawcal_io sawcal_sim PRIVATE CLI11::CLI11)
+target_link_libraries(sawcal_cli PUBLIC sawcal_io sawcal_sim sawcal_experiment PRIVATE CLI11::CLI11)
 
 add_executable(sawcal tools/sawcal/main.cpp)
 target_link_libraries(sawcal PRIVATE sawcal_cli sawcal_warnings sawcal_instrumentation)
@@ -112,7 +117,7 @@ if(SAWCAL_BUILD_BENCHMARKS)
 endif()
 
 # Installation and the CMake package (find_package(sawcal)).
-install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim sawcal_hw sawcal_cli
+install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim sawcal_hw sawcal_experiment sawcal_cli
         EXPORT sawcalTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -9,6 +9,7 @@ add_executable(sawcal_unit_tests
   core/geometry_test.cpp core/pivot_test.cpp core/hand_eye_test.cpp core/tooth_point_test.cpp
   core/saw_frame_test.cpp io/session_test.cpp pipeline/calibration_test.cpp cli/cli_test.cpp
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
+  sim/experiment_test.cpp sim/plot_test.cpp
   external/external_data_test.cpp
   refine/hand_eye_refine_test.cpp hw/ndi_protocol_test.cpp hw/ndi_tracker_test.cpp)
 # Tests of internal I/O helpers include src/io/json_values.hpp.
@@ -46,6 +47,11 @@ add_test(NAME example_calibrates
   COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DPYTHON=${Python3_EXECUTABLE}
           -DSOURCE=${PROJECT_SOURCE_DIR} -DOUT=${PROJECT_BINARY_DIR}/example-check
           -P ${PROJECT_SOURCE_DIR}/tests/example_calibrates.cmake)
+# Every experiment from the command line; the plots read back by Python's zlib.
+add_test(NAME simulate_smoke
+  COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DPYTHON=${Python3_EXECUTABLE}
+          -DSOURCE=${PROJECT_SOURCE_DIR} -DOUT=${PROJECT_BINARY_DIR}/simulate-smoke
+          -P ${PROJECT_SOURCE_DIR}/tests/simulate_smoke.cmake)
 # The traceability tool's own gates (each can fail).
 add_test(NAME trace_tool_selftest
   COMMAND ${Python3_EXECUTABLE} -m unittest discover -s ${PROJECT_SOURCE_DIR}/tools/tests -v)

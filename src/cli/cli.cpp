@@ -4,6 +4,7 @@
 #include <array>
 #include <cerrno>
 #include <cstdlib>
+#include <filesystem>
 #include <functional>
 #include <optional>
 #include <sstream>
@@ -12,6 +13,7 @@
 
 #include "sawcal/calibration.hpp"
 #include "sawcal/io.hpp"
+#include "sawcal/sim/experiment.hpp"
 #include "sawcal/sim/session_generator.hpp"
 
 namespace sawcal {
@@ -93,6 +95,57 @@ InputResult<Vec3> ParsePointArgument(const std::string& text, const std::string&
     return tl::make_unexpected(InputError{flag, Describe(valid.error())});
   }
   return p;
+}
+
+/// `sawcal simulate`: each experiment's table on stdout, NAME.csv and NAME.png in `dir`.
+int RunSimulation(const std::string& name, const sim::ExperimentOptions& options, const std::string& dir,
+                  const Output& output, std::ostream& out) {
+  // [impl->req~cli.simulate~1]
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) {
+    return output.IoFailure("cannot create directory '" + dir + "': " + ec.message());
+  }
+  for (const sim::Experiment e : sim::kAllExperiments) {
+    const std::string e_name = sim::ExperimentName(e);
+    if ((name != "all") && (name != e_name)) {
+      continue;
+    }
+    sim::ExperimentOptions o = options;
+    const std::size_t largest =
+        (e == sim::Experiment::kFig6b) ? o.world.tooth_stations : o.world.hand_eye_stations;
+    o.station_sweep.erase(std::remove_if(o.station_sweep.begin(), o.station_sweep.end(),
+                                         [largest](std::size_t n) { return n > largest; }),
+                          o.station_sweep.end());
+    if (o.station_sweep.empty() || (o.station_sweep.back() != largest)) {
+      o.station_sweep.push_back(largest);
+    }
+    const sim::ExperimentResult result = sim::RunExperiment(e, o);
+    out << sim::ExperimentTable(result) << "\n";
+    const std::string base = (std::filesystem::path(dir) / e_name).string();
+    for (const auto& [path, text] : {std::pair<std::string, std::string>{base + ".csv", sim::ExperimentCsv(result)},
+                                     std::pair<std::string, std::string>{base + ".png", sim::ExperimentPlot(result)}}) {
+      const std::optional<std::string> failure = WriteFileAtomically(path, text);
+      if (failure) {
+        return output.IoFailure(*failure);
+      }
+    }
+  }
+  if ((name == "all") || (name == "blade")) {
+    // Cheap draws: 100 per Monte Carlo trial.
+    const std::vector<sim::BladeRow> rows =
+        sim::RunBladeSensitivity({1.0, 2.0, 5.0, 10.0, 20.0}, {0.05, 0.1, 0.25}, options.trials * 100U, options.seed);
+    out << sim::BladeTable(rows) << "\n";
+    const std::string base = (std::filesystem::path(dir) / "blade").string();
+    for (const auto& [path, text] : {std::pair<std::string, std::string>{base + ".csv", sim::BladeCsv(rows)},
+                                     std::pair<std::string, std::string>{base + ".png", sim::BladePlot(rows)}}) {
+      const std::optional<std::string> failure = WriteFileAtomically(path, text);
+      if (failure) {
+        return output.IoFailure(*failure);
+      }
+    }
+  }
+  return kExitOk;
 }
 
 }  // namespace
@@ -179,6 +232,60 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   simulate->add_option("-o,--output", result_path, "Session file to write")->required();
   simulate->add_option("--truth", truth_path, "Truth file to write")->required();
 
+  std::string experiment_name;
+  std::string out_dir = ".";
+  std::string dr_unit = "deg";
+  std::string noise_kind = "paper";
+  sim::ExperimentOptions experiment;
+  double exp_tracker_sigma_deg = 0.1;
+  double exp_robot_sigma_deg = 0.0;
+  bool robot_noise = false;
+  experiment.noise.manifold.tracker_sigma_mm = 0.1;
+  CLI::App* sim_cmd = app.add_subcommand("simulate", "Run the paper's simulation experiments: tables, CSV and PNG plots");
+  sim_cmd->add_option("--experiment", experiment_name, "Experiment to run")
+      ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "all"}))
+      ->required();
+  sim_cmd->add_option("--trials", experiment.trials, "Monte Carlo trials")
+      ->check(CLI::Range(1, 100000))->capture_default_str();
+  sim_cmd->add_option("--seed", experiment.seed, "Random seed")->capture_default_str();
+  sim_cmd->add_option("--out", out_dir, "Directory for NAME.csv and NAME.png (created if missing)")
+      ->capture_default_str();
+  sim_cmd->add_option("--threads", experiment.threads, "Worker threads (0: one per core)")
+      ->check(CLI::Range(0, 256))->capture_default_str();
+  sim_cmd->add_option("--noise", noise_kind, "Noise model: the paper's (gain d) or on-manifold (sigmas)")
+      ->check(CLI::IsMember({"paper", "manifold"}))->capture_default_str();
+  sim_cmd->add_option("--gain", experiment.noise.gain, "Noise gain d (tables, fig6a, fig6b)")
+      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  sim_cmd->add_option("--dr-unit", dr_unit, "Paper model: unit of the rotation perturbation dr")
+      ->check(CLI::IsMember({"deg", "rad"}))->capture_default_str();
+  sim_cmd->add_option("--tracker-sigma-mm", experiment.noise.manifold.tracker_sigma_mm,
+                      "On-manifold model at d = 0.05: tracker translation sigma, mm per axis")
+      ->check(CLI::Range(0.0, 100.0))->capture_default_str();
+  sim_cmd->add_option("--tracker-sigma-deg", exp_tracker_sigma_deg,
+                      "On-manifold model at d = 0.05: tracker rotation sigma, degrees per axis")
+      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+  sim_cmd->add_option("--robot-sigma-mm", experiment.noise.manifold.robot_sigma_mm,
+                      "On-manifold model at d = 0.05: robot translation sigma, mm per axis")
+      ->check(CLI::Range(0.0, 100.0))->capture_default_str();
+  sim_cmd->add_option("--robot-sigma-deg", exp_robot_sigma_deg,
+                      "On-manifold model at d = 0.05: robot rotation sigma, degrees per axis")
+      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+  sim_cmd->add_option("--tooth-noise-scale", experiment.noise.tooth_scale,
+                      "Noise of the tooth samples' probe poses relative to the marker poses' (0: none)")
+      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+  sim_cmd->add_flag("--robot-noise", robot_noise, "Paper model: perturb the robot's flange poses too");
+  sim_cmd->add_option("--hand-eye-stations", experiment.world.hand_eye_stations,
+                      "Hand-eye stations (and the largest of fig6a's sweep)")
+      ->check(CLI::Range(5, 1000))->capture_default_str();
+  sim_cmd->add_option("--tooth-stations", experiment.world.tooth_stations,
+                      "Stations per tooth point (and the largest of fig6b's sweep)")
+      ->check(CLI::Range(5, 1000))->capture_default_str();
+
+  double tooth_tilt_deg = 180.0;
+  sim_cmd->add_option("--tooth-tilt-deg", tooth_tilt_deg,
+                      "Largest turn of the flange between the stations of one tooth point, degrees")
+      ->check(CLI::Range(1.0, 180.0))->capture_default_str();
+
   std::vector<std::string> reversed(args.rbegin(), args.rend());
   try {
     app.parse(reversed);
@@ -236,6 +343,19 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
       return rc;
     }
     return output.Deliver(sim::TruthToJson(generated.truth, gen), truth_path);
+  }
+
+  if (sim_cmd->parsed()) {
+    experiment.noise.kind = (noise_kind == "manifold") ? sim::NoiseKind::kManifold : sim::NoiseKind::kPaper;
+    experiment.noise.rotation_unit_rad = (dr_unit == "rad") ? 1.0 : ToRadians(1.0);
+    experiment.noise.manifold.tracker_sigma_rad = ToRadians(exp_tracker_sigma_deg);
+    experiment.noise.manifold.robot_sigma_rad = ToRadians(exp_robot_sigma_deg);
+    experiment.world.tooth_tilt_max_rad = ToRadians(tooth_tilt_deg);
+    experiment.noise.robot =
+        (experiment.noise.kind == sim::NoiseKind::kPaper)
+            ? robot_noise
+            : ((experiment.noise.manifold.robot_sigma_mm > 0.0) || (experiment.noise.manifold.robot_sigma_rad > 0.0));
+    return RunSimulation(experiment_name, experiment, out_dir, output, out);
   }
 
   Session session;

@@ -81,6 +81,18 @@ Vec3 Random::UniformVec(const Vec3& lo, const Vec3& hi) {
   return Vec3(x, y, z);
 }
 
+void DrawProbeAndSaw(Random& rng, WorldTruth& truth) {
+  truth.probe_p_tip = rng.UniformVec(Vec3(-5.0, -5.0, 120.0), Vec3(5.0, 5.0, 180.0));
+  const double a = rng.Uniform(2.0, 5.0);
+  const double b = rng.Uniform(2.0, 5.0);
+  const double h = rng.Uniform(2.0, 4.0);
+  const Mat3 saw_rotation = rng.RandomRotation();
+  truth.flange_T_saw = MakePose(saw_rotation, rng.UniformVec(Vec3(-30.0, -30.0, 150.0), Vec3(30.0, 30.0, 250.0)));
+  truth.flange_p[0] = truth.flange_T_saw * Vec3(0.0, 0.0, 0.0);
+  truth.flange_p[1] = truth.flange_T_saw * Vec3(a, 0.0, -h);
+  truth.flange_p[2] = truth.flange_T_saw * Vec3(-b, 0.0, -h);
+}
+
 Pose Perturb(const Pose& pose, double sigma_rad, double sigma_mm, Random& rng) {
   const Vec3 omega = rng.NormalVec(sigma_rad);
   const Vec3 eps = rng.NormalVec(sigma_mm);
@@ -100,15 +112,7 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
   truth.base_T_tracker = MakePose(tracker_rotation, tracker_dir * tracker_distance);
   const Mat3 marker_rotation = rng.RandomRotation();
   truth.flange_T_marker = MakePose(marker_rotation, rng.UniformVec(Vec3(-40.0, -40.0, 60.0), Vec3(40.0, 40.0, 100.0)));
-  truth.probe_p_tip = rng.UniformVec(Vec3(-5.0, -5.0, 120.0), Vec3(5.0, 5.0, 180.0));
-  const double a = rng.Uniform(2.0, 5.0);
-  const double b = rng.Uniform(2.0, 5.0);
-  const double h = rng.Uniform(2.0, 4.0);
-  const Mat3 saw_rotation = rng.RandomRotation();
-  truth.flange_T_saw = MakePose(saw_rotation, rng.UniformVec(Vec3(-30.0, -30.0, 150.0), Vec3(30.0, 30.0, 250.0)));
-  truth.flange_p[0] = truth.flange_T_saw * Vec3(0.0, 0.0, 0.0);
-  truth.flange_p[1] = truth.flange_T_saw * Vec3(a, 0.0, -h);
-  truth.flange_p[2] = truth.flange_T_saw * Vec3(-b, 0.0, -h);
+  DrawProbeAndSaw(rng, truth);
 
   const Pose tracker_T_base = truth.base_T_tracker.inverse(Eigen::Isometry);
   // Tool pointing down (flange z along −base z), then tilted.

@@ -276,7 +276,7 @@ TEST(CliTest, GivenHelpFlag_WhenRunningAnySubcommand_ThenUsageOnStdoutAndExit0) 
   Trace("req~cli.commands~1");
   for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
            {"--help"}, {"calibrate", "--help"}, {"pivot", "--help"}, {"hand-eye", "--help"},
-           {"frame", "--help"}, {"simulate-session", "--help"}, {"-h"}}) {
+           {"frame", "--help"}, {"simulate-session", "--help"}, {"simulate", "--help"}, {"-h"}}) {
     const CliRun run = RunSawcal(args);
     EXPECT_EQ(run.exit_code, kExitOk) << args[0];
     EXPECT_NE(run.out.find("sawcal"), std::string::npos);
@@ -330,6 +330,97 @@ TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
   EXPECT_EQ(sim.exit_code, kExitIoError);
   const CliRun sim_truth = RunSawcal({"simulate-session", "-o", dir.Path("s.json"), "--truth", dir.Path("none/t.json")});
   EXPECT_EQ(sim_truth.exit_code, kExitIoError);
+}
+
+// [utest->req~cli.simulate~1]
+TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAndPngInTheFolder) {
+  Trace("req~cli.simulate~1");
+  const ScratchDir dir;
+  const std::string out = dir.Path("runs/first");  // created when missing
+  const CliRun run = RunSawcal({"simulate", "--experiment", "all", "--trials", "2", "--seed", "5", "--out", out,
+                                "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "2"});
+  ASSERT_EQ(run.exit_code, kExitOk) << run.err;
+  EXPECT_TRUE(run.err.empty()) << run.err;
+  for (const char* name : {"table1", "table2", "fig6a", "fig6b", "fig7", "blade"}) {
+    EXPECT_NE(run.out.find(std::string(name) + ":"), std::string::npos) << name;
+    const std::string csv = test::ReadFile(out + "/" + name + ".csv");
+    EXPECT_EQ(csv.rfind("experiment,", 0), 0U) << name;
+    EXPECT_NE(csv.find("\n" + std::string(name) + ","), std::string::npos) << name;
+    EXPECT_EQ(test::ReadFile(out + "/" + name + ".png").substr(1, 3), "PNG") << name;
+  }
+  // fig6a sweeps up to the hand-eye station count given (5, 10).
+  const std::string fig6a = test::ReadFile(out + "/fig6a.csv");
+  EXPECT_NE(fig6a.find(",he_stations,10,"), std::string::npos);
+  EXPECT_EQ(fig6a.find(",he_stations,15,"), std::string::npos);
+  // One experiment writes only its own files; the same seed gives the same CSV.
+  const std::string second = dir.Path("second");
+  const CliRun one = RunSawcal({"simulate", "--experiment", "table2", "--trials", "2", "--seed", "5", "--out", second,
+                                "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "1"});
+  ASSERT_EQ(one.exit_code, kExitOk) << one.err;
+  EXPECT_EQ(test::ReadFile(second + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
+  EXPECT_FALSE(test::FileExists(second + "/table1.csv"));
+  // The noise options change the numbers.
+  const std::string third = dir.Path("third");
+  const CliRun rad = RunSawcal({"simulate", "--experiment", "table2", "--trials", "2", "--seed", "5", "--out", third,
+                                "--hand-eye-stations", "10", "--tooth-stations", "6", "--dr-unit", "rad"});
+  ASSERT_EQ(rad.exit_code, kExitOk) << rad.err;
+  EXPECT_NE(test::ReadFile(third + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
+}
+
+// [utest->req~cli.simulate~1] [utest->req~cli.exit-codes~1]
+TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles) {
+  Trace("req~cli.simulate~1,req~cli.exit-codes~1");
+  const ScratchDir dir;
+  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+           {"simulate"}, {"simulate", "--experiment", "table9"}, {"simulate", "--experiment", "all", "--trials", "0"},
+           {"simulate", "--experiment", "fig7", "--dr-unit", "grad"},
+           {"simulate", "--experiment", "fig7", "--hand-eye-stations", "2"}}) {
+    std::vector<std::string> with_out = args;
+    with_out.insert(with_out.end(), {"--out", dir.Path("x")});
+    const CliRun run = RunSawcal(with_out);
+    EXPECT_EQ(run.exit_code, kExitUsage) << with_out.size();
+    EXPECT_TRUE(run.out.empty());
+    EXPECT_EQ(run.err.rfind("sawcal: error: ", 0), 0U) << run.err;
+  }
+  EXPECT_TRUE(dir.Files().empty());
+  // --out names an existing file: the folder cannot be made.
+  const std::string file = dir.Write("plain", "x");
+  const CliRun blocked = RunSawcal({"simulate", "--experiment", "table1", "--trials", "1", "--out", file});
+  EXPECT_EQ(blocked.exit_code, kExitIoError);
+  EXPECT_NE(blocked.err.find("cannot create directory"), std::string::npos) << blocked.err;
+  EXPECT_EQ(dir.Files().size(), 1U);
+  // A result path taken by a folder: the write fails, exit 3.
+  for (const char* name : {"table1", "blade"}) {
+    const std::string out = dir.Path(std::string("taken-") + name);
+    std::filesystem::create_directories(out + "/" + name + ".csv");
+    const CliRun taken = RunSawcal({"simulate", "--experiment", name, "--trials", "1", "--out", out,
+                                    "--hand-eye-stations", "5", "--tooth-stations", "5"});
+    EXPECT_EQ(taken.exit_code, kExitIoError) << name << ": " << taken.err;
+  }
+}
+
+// [utest->req~cli.simulate~1]
+TEST(CliTest, GivenTheOnManifoldModelWithRobotNoise_WhenSimulating_ThenTheHandEyeErrorGrows) {
+  Trace("req~cli.simulate~1");
+  const ScratchDir dir;
+  const std::vector<std::string> base = {"simulate", "--experiment", "table1", "--trials", "3", "--noise",
+                                         "manifold", "--hand-eye-stations", "10", "--tooth-stations", "5"};
+  std::vector<std::string> quiet = base;
+  quiet.insert(quiet.end(), {"--out", dir.Path("a")});
+  std::vector<std::string> noisy = base;
+  noisy.insert(noisy.end(), {"--out", dir.Path("b"), "--robot-sigma-mm", "1", "--robot-sigma-deg", "0.5"});
+  ASSERT_EQ(RunSawcal(quiet).exit_code, kExitOk);
+  ASSERT_EQ(RunSawcal(noisy).exit_code, kExitOk);
+  const auto park_refined_mm = [](const std::string& csv) {
+    const std::size_t at = csv.find("table1,park,yes,");
+    std::string line = csv.substr(at, csv.find('\n', at) - at);
+    for (int i = 0; i < 16; ++i) {
+      line = line.substr(line.find(',') + 1U);
+    }
+    return std::stod(line.substr(0, line.find(',')));
+  };
+  EXPECT_GT(park_refined_mm(test::ReadFile(dir.Path("b") + "/table1.csv")),
+            2.0 * park_refined_mm(test::ReadFile(dir.Path("a") + "/table1.csv")));
 }
 
 // [utest->req~cli.commands~1] [utest->req~sim.session-generator~1]

@@ -95,6 +95,10 @@ class Random {
   bool has_spare_{false};
 };
 
+/// Draws the probe tip and the saw (flange_T_saw and the three teeth, as in the
+/// header comment) into `truth`, in a fixed order of draws.
+void DrawProbeAndSaw(Random& rng, WorldTruth& truth);
+
 /// Applies the on-manifold noise model to a pose.
 // [impl->req~sim.noise-model~1]
 [[nodiscard]] Pose Perturb(const Pose& pose, double sigma_rad, double sigma_mm, Random& rng);
