@@ -82,11 +82,12 @@ sawcal_library(sawcal_pipeline src/pipeline/calibration.cpp)
 target_link_libraries(sawcal_pipeline PUBLIC sawcal_core sawcal_refine)
 
 # I/O boundary: JSON exceptions stop here.
-sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/report_json.cpp)
-target_link_libraries(sawcal_io PUBLIC sawcal_pipeline PRIVATE nlohmann_json::nlohmann_json)
+sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/report_json.cpp src/io/fault_script_io.cpp)
+target_link_libraries(sawcal_io PUBLIC sawcal_pipeline sawcal_sim PRIVATE nlohmann_json::nlohmann_json)
 
 # Simulated world and session generator.
-sawcal_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp src/sim/sim_tracker.cpp src/sim/sim_arm.cpp)
+sawcal_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp src/sim/sim_tracker.cpp src/sim/sim_arm.cpp
+  src/sim/sim_world.cpp)
 sawcal_library(sawcal_hw src/hw/ndi_protocol.cpp src/hw/ndi_tracker.cpp)
 target_link_libraries(sawcal_hw PUBLIC sawcal_core)
 target_link_libraries(sawcal_sim PUBLIC sawcal_core sawcal_hw PRIVATE nlohmann_json::nlohmann_json)
@@ -96,9 +97,13 @@ find_package(Threads REQUIRED)
 sawcal_library(sawcal_experiment src/sim/experiment.cpp src/sim/plot.cpp)
 target_link_libraries(sawcal_experiment PUBLIC sawcal_sim sawcal_refine PRIVATE Threads::Threads)
 
+# Guided acquisition: the state machine and workflow over the hw interfaces.
+sawcal_library(sawcal_acquire src/acquire/acquisition.cpp)
+target_link_libraries(sawcal_acquire PUBLIC sawcal_hw sawcal_io)
+
 # Command line (in-process entry point RunCli).
 sawcal_library(sawcal_cli src/cli/cli.cpp)
-target_link_libraries(sawcal_cli PUBLIC sawcal_io sawcal_sim sawcal_experiment PRIVATE CLI11::CLI11)
+target_link_libraries(sawcal_cli PUBLIC sawcal_io sawcal_sim sawcal_experiment sawcal_acquire PRIVATE CLI11::CLI11)
 
 add_executable(sawcal tools/sawcal/main.cpp)
 target_link_libraries(sawcal PRIVATE sawcal_cli sawcal_warnings sawcal_instrumentation)
@@ -117,7 +122,7 @@ if(SAWCAL_BUILD_BENCHMARKS)
 endif()
 
 # Installation and the CMake package (find_package(sawcal)).
-install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim sawcal_hw sawcal_experiment sawcal_cli
+install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim sawcal_hw sawcal_experiment sawcal_acquire sawcal_cli
         EXPORT sawcalTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -9,7 +9,7 @@ add_executable(sawcal_unit_tests
   core/geometry_test.cpp core/pivot_test.cpp core/hand_eye_test.cpp core/tooth_point_test.cpp
   core/saw_frame_test.cpp io/session_test.cpp pipeline/calibration_test.cpp cli/cli_test.cpp
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
-  sim/experiment_test.cpp sim/plot_test.cpp
+  sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp io/fault_script_test.cpp
   external/external_data_test.cpp
   refine/hand_eye_refine_test.cpp hw/ndi_protocol_test.cpp hw/ndi_tracker_test.cpp)
 # Tests of internal I/O helpers include src/io/json_values.hpp.

@@ -23,6 +23,9 @@ namespace sawcal {
 constexpr int kExitOk = 0;
 constexpr int kExitInvalidInput = 2;
 constexpr int kExitIoError = 3;
+/// `acquire`: a device was lost or a phase could not be completed; the session
+/// file holds the samples accepted so far (run again to resume).
+constexpr int kExitDeviceFailure = 4;
 constexpr int kExitUsage = 64;
 
 /// Runs the command line. `args` excludes the program name.

@@ -10,6 +10,7 @@
 
 #include "sawcal/calibration.hpp"
 #include "sawcal/session.hpp"
+#include "sawcal/sim/fault_script.hpp"
 
 namespace sawcal {
 
@@ -33,6 +34,16 @@ namespace sawcal {
 // [impl->req~cli.atomic-output~1]
 [[nodiscard]] std::optional<std::string> WriteFileAtomically(const std::string& path,
                                                              const std::string& text);
+
+constexpr const char* kFaultSchema = "sawcal.faults.v1";
+
+/// Parses a fault script for the simulated devices (schema sawcal.faults.v1):
+/// {"schema", "tracker": [{"kind": hide|drop|stale|nan|disconnect, "tool"?,
+/// "first_frame", "last_frame"?}], "arm": {"refuse_moves": [i…],
+/// "disconnect_at_move": i}, "operator": {"wobble_frames": n}}; every key but
+/// schema optional, unknown keys refused, with the JSON path of the offence.
+// [impl->req~acquire.fault-script~1]
+[[nodiscard]] InputResult<sim::FaultScript> ParseFaultScript(const std::string& text);
 
 /// Result documents (schema sawcal.result.v1), pretty-printed JSON with full
 /// double precision. Pinned keys: base_T_tracker, flange_T_marker, probe_tip,

@@ -11,10 +11,12 @@
 
 #include <CLI/CLI.hpp>
 
+#include "sawcal/acquire/acquisition.hpp"
 #include "sawcal/calibration.hpp"
 #include "sawcal/io.hpp"
 #include "sawcal/sim/experiment.hpp"
 #include "sawcal/sim/session_generator.hpp"
+#include "sawcal/sim/sim_world.hpp"
 
 namespace sawcal {
 namespace {
@@ -32,6 +34,12 @@ class Output {
   int IoFailure(const std::string& what) const {
     err_ << "sawcal: error: " << what << "\n";
     return kExitIoError;
+  }
+
+  int DeviceFailure(const std::string& what, std::size_t refusals) const {
+    err_ << "sawcal: error: acquisition stopped: " << what << " (" << refusals
+         << " refusals logged; the session holds the samples accepted so far)\n";
+    return kExitDeviceFailure;
   }
 
   /// Writes `text` to stdout, or atomically to `path` when it is non-empty.
@@ -145,6 +153,63 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
       }
     }
   }
+  return kExitOk;
+}
+
+/// `sawcal acquire --simulated`: the workflow against a simulated world.
+int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
+               const acquire::AcquisitionOptions& acquisition, const std::string& truth_path, const Output& output,
+               std::ostream& out) {
+  // [impl->req~cli.acquire~1]
+  if (!faults_path.empty()) {
+    const InputResult<std::string> text = ReadTextFile(faults_path, kMaxSessionBytes);
+    if (!text) {
+      return output.IoFailure(text.error().reason);
+    }
+    const InputResult<sim::FaultScript> script = ParseFaultScript(*text);
+    if (!script) {
+      return output.InputFailure(InputError{"--faults " + script.error().path, script.error().reason});
+    }
+    world.faults = *script;
+  }
+  Session resume;
+  if (std::filesystem::exists(acquisition.session_path)) {
+    const int load = LoadSession(acquisition.session_path, output, resume);
+    if (load != kExitOk) {
+      return load;
+    }
+    out << "resuming from " << acquisition.session_path << "\n";
+  }
+  const Result<std::unique_ptr<sim::SimulatedWorld>> created = sim::SimulatedWorld::Create(world);
+  if (!created) {
+    return output.InputFailure(InputError{"--seed", Describe(created.error())});  // LCOV_EXCL_LINE only for home options the command line does not offer (SimWorldTest)
+  }
+  sim::SimulatedWorld& w = **created;
+  if (!truth_path.empty()) {
+    sim::GeneratorOptions described;
+    described.seed = world.seed;
+    described.noise.tracker_sigma_mm = world.tracker_sigma_mm;
+    described.noise.tracker_sigma_rad = world.tracker_sigma_rad;
+    const int rc = output.Deliver(sim::TruthToJson(w.Truth(), described), truth_path);
+    if (rc != kExitOk) {
+      return rc;
+    }
+  }
+  acquire::AcquisitionOptions options = acquisition;
+  options.tracker_latency = world.tracker_latency;
+  const acquire::AcquisitionReport report =
+      acquire::Acquire(w.Arm(), w.Tracker(), w.Person(), acquire::PlanStations(w.Home(), acquire::PlanOptions{}),
+                       options, resume);
+  if (report.write_failed) {
+    return output.IoFailure(report.error);
+  }
+  if (report.final_state != acquire::State::kDone) {
+    return output.DeviceFailure(report.error, report.rejections.size());
+  }
+  out << "acquired: " << report.session.hand_eye->size() << " hand-eye stations, " << report.session.pivot->size()
+      << " pivot samples, " << (*report.session.teeth)[0].size() << "/" << (*report.session.teeth)[1].size() << "/"
+      << (*report.session.teeth)[2].size() << " tooth stations; " << report.rejections.size()
+      << " refusals logged; session in " << options.session_path << "\n";
   return kExitOk;
 }
 
@@ -286,6 +351,32 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
                       "Largest turn of the flange between the stations of one tooth point, degrees")
       ->check(CLI::Range(1.0, 180.0))->capture_default_str();
 
+  bool simulated = false;
+  std::string faults_path;
+  std::string acquire_truth;
+  std::uint64_t acquire_seed = 1U;
+  acquire::AcquisitionOptions acquisition;
+  double acq_sigma_mm = 0.1;
+  double acq_sigma_deg = 0.1;
+  bool quiet = false;
+  CLI::App* acquire_cmd = app.add_subcommand("acquire", "Record a session with the guided workflow (simulated devices)");
+  acquire_cmd->add_flag("--simulated", simulated, "Use the simulated arm, tracker and operator")->required();
+  acquire_cmd->add_option("--seed", acquire_seed, "Seed of the simulated world")->capture_default_str();
+  acquire_cmd->add_option("--faults", faults_path, "Fault script (sawcal.faults.v1) for the simulated devices");
+  acquire_cmd->add_option("-o,--output", result_path, "Session file (written after each accepted sample; resumed "
+                                                      "when it exists)")
+      ->required();
+  acquire_cmd->add_option("--truth", acquire_truth, "Also write the simulated world's truth here");
+  acquire_cmd->add_option("--hand-eye-stations", acquisition.hand_eye_stations, "Hand-eye stations to record")
+      ->check(CLI::Range(3, 40))->capture_default_str();
+  acquire_cmd->add_option("--tooth-stations", acquisition.tooth_stations, "Stations per tooth point to record")
+      ->check(CLI::Range(3, 20))->capture_default_str();
+  acquire_cmd->add_option("--tracker-sigma-mm", acq_sigma_mm, "Simulated tracker noise, mm per axis")
+      ->check(CLI::Range(0.0, 5.0))->capture_default_str();
+  acquire_cmd->add_option("--tracker-sigma-deg", acq_sigma_deg, "Simulated tracker noise, degrees per axis")
+      ->check(CLI::Range(0.0, 2.0))->capture_default_str();
+  acquire_cmd->add_flag("--quiet", quiet, "No progress lines");
+
   std::vector<std::string> reversed(args.rbegin(), args.rend());
   try {
     app.parse(reversed);
@@ -356,6 +447,23 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
             ? robot_noise
             : ((experiment.noise.manifold.robot_sigma_mm > 0.0) || (experiment.noise.manifold.robot_sigma_rad > 0.0));
     return RunSimulation(experiment_name, experiment, out_dir, output, out);
+  }
+
+  if (acquire_cmd->parsed()) {
+    (void)simulated;  // required: real devices are integrated through the library's hw interfaces
+    sim::SimWorldOptions world;
+    world.seed = acquire_seed;
+    world.tracker_sigma_mm = acq_sigma_mm;
+    world.tracker_sigma_rad = ToRadians(acq_sigma_deg);
+    acquisition.session_path = result_path;
+    if (!quiet) {
+      acquisition.progress = [&out](const std::string& line) {
+        if (!line.empty()) {
+          out << line << "\n";
+        }
+      };
+    }
+    return RunAcquire(world, faults_path, acquisition, acquire_truth, output, out);
   }
 
   Session session;

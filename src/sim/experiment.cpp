@@ -34,18 +34,6 @@ std::uint64_t TrialSeed(std::uint64_t seed, std::size_t trial) {
   return SplitMix(SplitMix(seed) + static_cast<std::uint64_t>(trial));
 }
 
-/// A rotation whose z axis is `z` (unit), rolled by `roll` about it.
-Mat3 FrameWithZ(const Vec3& z, double roll) {
-  const Vec3 helper = (std::abs(z.x()) < 0.9) ? Vec3::UnitX() : Vec3::UnitY();
-  const Vec3 x0 = (helper - z * z.dot(helper)).normalized();
-  const Vec3 y0 = z.cross(x0);
-  Mat3 r;
-  r.col(0) = std::cos(roll) * x0 + std::sin(roll) * y0;
-  r.col(1) = z.cross(r.col(0));
-  r.col(2) = z;
-  return r;
-}
-
 double AngleBetween(const Vec3& a, const Vec3& b) {
   return std::atan2(a.cross(b).norm(), a.dot(b));
 }
@@ -108,15 +96,7 @@ Result<Trial> GenerateTrial(const WorldOptions& options, std::uint64_t seed) {
   Random rng(seed);
   Trial trial;
   WorldTruth& truth = trial.truth;
-  // One draw per statement (see Random::RandomRotation).
-  const Vec3 tracker_position = rng.UniformVec(Vec3(1500.0, -400.0, 700.0), Vec3(2100.0, 400.0, 1300.0));
-  const Vec3 aim = (Vec3(300.0, 0.0, 400.0) - tracker_position).normalized();
-  const Mat3 aim_tilt = rng.RandomTilt(ToRadians(10.0));
-  const double roll = rng.Uniform(0.0, 2.0 * kPi);
-  truth.base_T_tracker = MakePose(FrameWithZ(aim_tilt * aim, roll), tracker_position);
-  const Mat3 marker_tilt = rng.RandomTilt(ToRadians(30.0));
-  truth.flange_T_marker = MakePose(marker_tilt, rng.UniformVec(Vec3(-40.0, -40.0, 40.0), Vec3(40.0, 40.0, 100.0)));
-  DrawProbeAndSaw(rng, truth);
+  DrawArmWorld(rng, truth);
 
   const Result<std::vector<ReachableStation>> he =
       ReachableVisibleStations(options.arm, truth.base_T_tracker, truth.flange_T_marker, options.cone,

@@ -81,6 +81,29 @@ Vec3 Random::UniformVec(const Vec3& lo, const Vec3& hi) {
   return Vec3(x, y, z);
 }
 
+Mat3 RotationWithZ(const Vec3& z, double roll) {
+  const Vec3 helper = (std::abs(z.x()) < 0.9) ? Vec3::UnitX() : Vec3::UnitY();
+  const Vec3 x0 = (helper - z * z.dot(helper)).normalized();
+  const Vec3 y0 = z.cross(x0);
+  Mat3 r;
+  r.col(0) = std::cos(roll) * x0 + std::sin(roll) * y0;
+  r.col(1) = z.cross(r.col(0));
+  r.col(2) = z;
+  return r;
+}
+
+void DrawArmWorld(Random& rng, WorldTruth& truth) {
+  // One draw per statement (see Random::RandomRotation).
+  const Vec3 tracker_position = rng.UniformVec(Vec3(1500.0, -400.0, 700.0), Vec3(2100.0, 400.0, 1300.0));
+  const Vec3 aim = (Vec3(300.0, 0.0, 400.0) - tracker_position).normalized();
+  const Mat3 aim_tilt = rng.RandomTilt(ToRadians(10.0));
+  const double roll = rng.Uniform(0.0, kTwoPi);
+  truth.base_T_tracker = MakePose(RotationWithZ(aim_tilt * aim, roll), tracker_position);
+  const Mat3 marker_tilt = rng.RandomTilt(ToRadians(30.0));
+  truth.flange_T_marker = MakePose(marker_tilt, rng.UniformVec(Vec3(-40.0, -40.0, 40.0), Vec3(40.0, 40.0, 100.0)));
+  DrawProbeAndSaw(rng, truth);
+}
+
 void DrawProbeAndSaw(Random& rng, WorldTruth& truth) {
   truth.probe_p_tip = rng.UniformVec(Vec3(-5.0, -5.0, 120.0), Vec3(5.0, 5.0, 180.0));
   const double a = rng.Uniform(2.0, 5.0);

@@ -99,7 +99,7 @@ hw::DeviceResult<hw::FlangeSample> SimulatedArm::ReadFlange(hw::Timeout /*timeou
   clock_ += options_.period;
   hw::FlangeSample s;
   s.base_T_flange = Perturb(Fk(arm_, q_), options_.sigma_rad, options_.sigma_mm, rng_);
-  s.stamp = clock_;
+  s.stamp = (options_.clock != nullptr) ? options_.clock->now : clock_;
   return s;
 }
 
@@ -123,6 +123,9 @@ hw::DeviceResult<bool> SimulatedArm::MoveTo(const Pose& base_T_flange, hw::Timeo
   }
   q_ = *q;
   clock_ += options_.move_time;
+  if (options_.clock != nullptr) {
+    options_.clock->now += options_.move_time;
+  }
   status_ = {hw::ArmState::kIdle, "at target"};
   return true;
 }

@@ -38,7 +38,12 @@ hw::DeviceResult<hw::TrackerFrame> SimulatedTracker::ReadFrame(hw::Timeout /*tim
   }
   hw::TrackerFrame out;
   out.frame_number = frame;
-  out.received = start_ + options_.period * frame + options_.latency;
+  if (options_.clock != nullptr) {
+    options_.clock->now += options_.period;
+    out.received = options_.clock->now + options_.latency;
+  } else {
+    out.received = start_ + options_.period * frame + options_.latency;
+  }
   for (const auto& [name, truth] : truth_) {
     hw::ToolPose tool;
     tool.name = name;

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "sawcal/cli.hpp"
+#include "sawcal/io.hpp"
 #include "support/session_fixture.hpp"
 #include "support/test_support.hpp"
 
@@ -276,7 +277,7 @@ TEST(CliTest, GivenHelpFlag_WhenRunningAnySubcommand_ThenUsageOnStdoutAndExit0) 
   Trace("req~cli.commands~1");
   for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
            {"--help"}, {"calibrate", "--help"}, {"pivot", "--help"}, {"hand-eye", "--help"},
-           {"frame", "--help"}, {"simulate-session", "--help"}, {"simulate", "--help"}, {"-h"}}) {
+           {"frame", "--help"}, {"simulate-session", "--help"}, {"simulate", "--help"}, {"acquire", "--help"}, {"-h"}}) {
     const CliRun run = RunSawcal(args);
     EXPECT_EQ(run.exit_code, kExitOk) << args[0];
     EXPECT_NE(run.out.find("sawcal"), std::string::npos);
@@ -421,6 +422,99 @@ TEST(CliTest, GivenTheOnManifoldModelWithRobotNoise_WhenSimulating_ThenTheHandEy
   };
   EXPECT_GT(park_refined_mm(test::ReadFile(dir.Path("b") + "/table1.csv")),
             2.0 * park_refined_mm(test::ReadFile(dir.Path("a") + "/table1.csv")));
+}
+
+/// |result teeth.p1 − truth teeth.p1| in mm.
+double TcpError(const std::string& result_path, const std::string& truth_path) {
+  const json result = json::parse(test::ReadFile(result_path));
+  const json truth = json::parse(test::ReadFile(truth_path));
+  Vec3 a;
+  Vec3 b;
+  for (Eigen::Index i = 0; i < 3; ++i) {
+    a(i) = result["teeth"]["p1"]["flange_p"][static_cast<std::size_t>(i)].get<double>();
+    b(i) = truth["teeth"]["p1"]["flange_p"][static_cast<std::size_t>(i)].get<double>();
+  }
+  return (a - b).norm();
+}
+
+// [utest->req~cli.acquire~1] [utest->req~acquire.workflow~1]
+TEST(CliTest, GivenSimulatedDevices_WhenAcquiringThenCalibrating_ThenProgressShownAndTheSawPoseRecovered) {
+  Trace("req~cli.acquire~1,req~acquire.workflow~1");
+  const ScratchDir dir;
+  const CliRun run = RunSawcal({"acquire", "--simulated", "--seed", "21", "-o", dir.Path("s.json"), "--truth",
+                                dir.Path("t.json")});
+  ASSERT_EQ(run.exit_code, kExitOk) << run.err;
+  EXPECT_NE(run.out.find("[hand-eye 1/30]"), std::string::npos);
+  EXPECT_NE(run.out.find("[pivot]"), std::string::npos);
+  EXPECT_NE(run.out.find("[tooth p3 15/15]"), std::string::npos);
+  EXPECT_NE(run.out.find("acquired: 30 hand-eye stations"), std::string::npos) << run.out;
+  const json truth = json::parse(test::ReadFile(dir.Path("t.json")));
+  for (const char* key : {"base_T_tracker", "flange_T_marker", "probe_tip", "flange_T_saw"}) {
+    EXPECT_TRUE(truth.contains(key)) << key;
+  }
+  const CliRun calibrated = RunSawcal({"calibrate", dir.Path("s.json"), "-o", dir.Path("r.json")});
+  ASSERT_EQ(calibrated.exit_code, kExitOk) << calibrated.err;
+  EXPECT_LT(TcpError(dir.Path("r.json"), dir.Path("t.json")), 1.0);
+  // With a fault script: refusals are shown and the result is as good.
+  const std::string faults = dir.Write("faults.json", R"({"schema": "sawcal.faults.v1",
+      "tracker": [{"kind": "hide", "tool": "marker", "first_frame": 3, "last_frame": 9},
+                  {"kind": "stale", "first_frame": 12, "last_frame": 14}],
+      "arm": {"refuse_moves": [7]}, "operator": {"wobble_frames": 30}})");
+  const CliRun faulty = RunSawcal({"acquire", "--simulated", "--seed", "21", "--faults", faults, "-o",
+                                   dir.Path("f.json"), "--truth", dir.Path("ft.json")});
+  ASSERT_EQ(faulty.exit_code, kExitOk) << faulty.err;
+  EXPECT_NE(faulty.out.find("marker not visible"), std::string::npos);
+  EXPECT_NE(faulty.out.find("stale frame"), std::string::npos);
+  EXPECT_NE(faulty.out.find("move refused: move 7 refused by the controller"), std::string::npos);
+  ASSERT_EQ(RunSawcal({"calibrate", dir.Path("f.json"), "-o", dir.Path("fr.json")}).exit_code, kExitOk);
+  EXPECT_LT(TcpError(dir.Path("fr.json"), dir.Path("ft.json")), 1.0);
+  const CliRun quiet = RunSawcal({"acquire", "--simulated", "--seed", "22", "--quiet", "-o", dir.Path("q.json")});
+  EXPECT_EQ(quiet.exit_code, kExitOk);
+  EXPECT_EQ(quiet.out.find("[hand-eye"), std::string::npos);
+}
+
+// [utest->req~cli.acquire~1] [utest->req~acquire.resume~1]
+TEST(CliTest, GivenAPulledCable_WhenAcquiring_ThenExit4WithAValidPartialSessionAndTheNextRunResumes) {
+  Trace("req~cli.acquire~1,req~acquire.resume~1");
+  const ScratchDir dir;
+  const std::string faults =
+      dir.Write("faults.json", R"({"schema": "sawcal.faults.v1", "arm": {"disconnect_at_move": 20}})");
+  const CliRun lost = RunSawcal({"acquire", "--simulated", "--seed", "23", "--faults", faults, "-o", dir.Path("s.json")});
+  EXPECT_EQ(lost.exit_code, kExitDeviceFailure);
+  EXPECT_EQ(lost.err.rfind("sawcal: error: acquisition stopped: arm: simulated arm disconnected", 0), 0U) << lost.err;
+  const InputResult<Session> partial = ParseSession(test::ReadFile(dir.Path("s.json")));
+  ASSERT_TRUE(partial.has_value());
+  EXPECT_LT(partial->hand_eye->size(), 30U);
+  EXPECT_GT(partial->hand_eye->size(), 0U);
+  const CliRun resumed = RunSawcal({"acquire", "--simulated", "--seed", "23", "-o", dir.Path("s.json")});
+  ASSERT_EQ(resumed.exit_code, kExitOk) << resumed.err;
+  EXPECT_EQ(resumed.out.rfind("resuming from ", 0), 0U);
+  EXPECT_EQ(RunSawcal({"calibrate", dir.Path("s.json")}).exit_code, kExitOk);
+}
+
+// [utest->req~cli.acquire~1] [utest->req~cli.exit-codes~1]
+TEST(CliTest, GivenBadAcquireInputs_WhenRunning_ThenTheDistinctExitCodeAndTheOffendingField) {
+  Trace("req~cli.acquire~1,req~cli.exit-codes~1");
+  const ScratchDir dir;
+  const CliRun no_sim = RunSawcal({"acquire", "-o", dir.Path("s.json")});
+  EXPECT_EQ(no_sim.exit_code, kExitUsage);
+  const std::string bad = dir.Write("bad.json", R"({"schema": "sawcal.faults.v1", "tracker": [{"kind": "melt", "first_frame": 1}]})");
+  const CliRun refused = RunSawcal({"acquire", "--simulated", "--faults", bad, "-o", dir.Path("s.json")});
+  EXPECT_EQ(refused.exit_code, kExitInvalidInput);
+  EXPECT_EQ(refused.err.rfind("sawcal: error: --faults tracker[0].kind: ", 0), 0U) << refused.err;
+  const CliRun missing = RunSawcal({"acquire", "--simulated", "--faults", dir.Path("none.json"), "-o", dir.Path("s.json")});
+  EXPECT_EQ(missing.exit_code, kExitIoError);
+  EXPECT_FALSE(test::FileExists(dir.Path("s.json")));
+  const std::string broken = dir.Write("broken.json", "{\"schema\": ");
+  const CliRun resume_bad = RunSawcal({"acquire", "--simulated", "-o", broken});
+  EXPECT_EQ(resume_bad.exit_code, kExitInvalidInput);
+  EXPECT_EQ(test::ReadFile(broken), "{\"schema\": ");  // left as it was
+  const CliRun truth_bad = RunSawcal({"acquire", "--simulated", "-o", dir.Path("s2.json"), "--truth",
+                                      dir.Path("no/dir/t.json")});
+  EXPECT_EQ(truth_bad.exit_code, kExitIoError);
+  const CliRun session_bad = RunSawcal({"acquire", "--simulated", "-o", dir.Path("no/dir/s.json")});
+  EXPECT_EQ(session_bad.exit_code, kExitIoError);
+  EXPECT_NE(session_bad.err.find("cannot"), std::string::npos) << session_bad.err;
 }
 
 // [utest->req~cli.commands~1] [utest->req~sim.session-generator~1]

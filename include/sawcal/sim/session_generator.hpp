@@ -95,6 +95,16 @@ class Random {
   bool has_spare_{false};
 };
 
+/// A rotation whose z axis is the unit vector `z`, rolled by `roll` (rad) about it.
+[[nodiscard]] Mat3 RotationWithZ(const Vec3& z, double roll);
+
+/// The room of the arm-model worlds (experiment.hpp, sim_world.hpp): the tracker
+/// 1.5–2.1 m in front of the base, ±0.4 m sideways, 0.7–1.3 m high, its z axis
+/// aimed at (300, 0, 400) within 10° and rolled at random; the marker 40–100 mm
+/// out along the flange z axis, ±40 mm sideways, its z axis within 30° of the
+/// flange's; then DrawProbeAndSaw. A fixed order of draws.
+void DrawArmWorld(Random& rng, WorldTruth& truth);
+
 /// Draws the probe tip and the saw (flange_T_saw and the three teeth, as in the
 /// header comment) into `truth`, in a fixed order of draws.
 void DrawProbeAndSaw(Random& rng, WorldTruth& truth);

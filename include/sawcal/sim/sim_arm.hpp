@@ -19,6 +19,7 @@
 
 #include "sawcal/hw/arm.hpp"
 #include "sawcal/sim/arm_model.hpp"
+#include "sawcal/sim/virtual_clock.hpp"
 #include "sawcal/sim/session_generator.hpp"
 
 namespace sawcal::sim {
@@ -32,6 +33,10 @@ struct SimArmOptions {
   std::chrono::microseconds move_time{std::chrono::seconds(2)};
   std::vector<std::size_t> refuse_moves;      ///< indices of MoveTo calls the arm refuses
   std::optional<std::size_t> disconnect_at;   ///< the MoveTo with this index and every call after it: kDisconnected
+  /// Shared world time (sim_world.hpp), or none: then the arm keeps its own clock.
+  /// With it, a move advances the shared clock by `move_time` and a read is
+  /// stamped with the shared time without advancing it.
+  VirtualClock* clock{nullptr};
 };
 
 /// Joint angles whose FK is base_T_flange, starting from `seed_q` and then from

@@ -28,6 +28,7 @@
 
 #include "sawcal/hw/tracker.hpp"
 #include "sawcal/sim/arm_model.hpp"
+#include "sawcal/sim/virtual_clock.hpp"
 #include "sawcal/sim/session_generator.hpp"
 
 namespace sawcal::sim {
@@ -48,6 +49,10 @@ struct SimTrackerOptions {
   std::chrono::microseconds period{16667};  ///< 60 Hz
   std::chrono::microseconds latency{0};
   std::vector<TrackerFault> faults;
+  /// Shared world time (sim_world.hpp), or none: then the tracker keeps its own
+  /// clock. With it, each frame first advances the shared clock by `period`, and
+  /// is received `latency` after that time.
+  VirtualClock* clock{nullptr};
 };
 
 class SimulatedTracker final : public hw::Tracker {

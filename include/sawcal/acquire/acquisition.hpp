@@ -1,0 +1,174 @@
+// sawcal — guided acquisition of a calibration session from an arm, a tracker
+// and an operator (include/sawcal/hw/), as an explicit state machine.
+//
+// States and events: see Next(); every state × event pair has a defined
+// outcome, either a next state or "invalid", and an invalid event is refused
+// (StateMachine::Fire returns false and the state stays). Done and Failed are
+// terminal.
+//
+// Workflow (Acquire):
+//   1. Hand–eye: the arm visits the planned stations in order. A station whose
+//      move is refused is skipped. After a move the arm must settle (status idle
+//      and two flange reads within settle_mm); then tracker frames are read until
+//      one is acceptable — the marker visible, a valid pose, a frame number newer
+//      than any used before (not stale), the tracker's quality figure within
+//      max_quality_mm, and its measurement time (received − tracker_latency)
+//      within max_pair_skew of a flange read taken for it (paired in time) — or
+//      attempts_per_station frames were refused, and the station is skipped.
+//   2. Pivot: the operator pivots the probe; a frame is taken when the probe is
+//      valid and fresh and tilted at least pivot_min_step_deg from the last
+//      sample taken; every pivot_check_every samples (from pivot_min_samples on)
+//      the pivot calibration runs and recording stops when its rotation spread
+//      reaches pivot_min_spread_deg and its RMS residual is within
+//      pivot_max_rms_mm.
+//   3. Teeth: per tooth point, the arm visits the tooth's planned stations; the
+//      operator touches the tooth; a sample is taken when the probe tip (through
+//      the pivot's tip) has an RMS distance from its mean of at most still_mm
+//      over still_frames consecutive valid frames and the means of the window's
+//      two halves lie within still_drift_mm (no slow drift), paired with a flange read taken right after
+//      them that agrees with the arrival read (the arm did not move); the
+//      sample is the mean tip over those frames (tracker_p_tip).
+// Every refused sample is logged with its station and reason. After each
+// accepted sample the whole session is written to session_path atomically
+// (temporary file, then rename), so a crash or a pulled cable loses at most the
+// sample in flight. Given the session read back from that file, Acquire resumes:
+// finished phases are not repeated and planned stations already recorded (within
+// 1 mm and 1°) are not visited again.
+#ifndef SAWCAL_ACQUIRE_ACQUISITION_HPP
+#define SAWCAL_ACQUIRE_ACQUISITION_HPP
+
+#include <array>
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sawcal/hw/arm.hpp"
+#include "sawcal/hw/operator.hpp"
+#include "sawcal/hw/tracker.hpp"
+#include "sawcal/session.hpp"
+
+namespace sawcal::acquire {
+
+enum class State : std::uint8_t {
+  kIdle,
+  kMovingHandEye,
+  kSamplingHandEye,
+  kPivot,
+  kMovingTooth,
+  kSamplingTooth,
+  kDone,
+  kFailed,
+};
+constexpr std::size_t kStateCount = 8U;
+
+enum class Event : std::uint8_t {
+  kStart,             ///< begin (a fresh session)
+  kArrived,           ///< the arm reached the station and settled
+  kMoveRefused,       ///< the arm refused the station: next station
+  kSampleAccepted,    ///< a sample was taken; more are needed in this phase
+  kSampleRejected,    ///< a frame or sample was refused (logged): try again
+  kStationSkipped,    ///< too many refusals at this station: next station
+  kHandEyeComplete,   ///< enough hand–eye stations (also: resume past them)
+  kPivotComplete,     ///< the pivot criteria are met (also: resume past it)
+  kToothComplete,     ///< enough stations for this tooth; another tooth follows
+  kAllTeethComplete,  ///< the third tooth is complete
+  kFault,             ///< a device is lost or a plan is exhausted
+  kAbort,             ///< the user stops
+};
+constexpr std::size_t kEventCount = 12U;
+
+[[nodiscard]] const char* StateName(State s) noexcept;
+[[nodiscard]] const char* EventName(Event e) noexcept;
+
+/// The transition table: the next state, or nothing when `e` is invalid in `s`.
+// [impl->req~acquire.state-machine~1]
+[[nodiscard]] std::optional<State> Next(State s, Event e) noexcept;
+
+class StateMachine {
+ public:
+  [[nodiscard]] State Current() const noexcept { return state_; }
+  /// Applies `e`; an invalid event is refused (false) and the state is unchanged.
+  [[nodiscard]] bool Fire(Event e) noexcept;
+
+ private:
+  State state_{State::kIdle};
+};
+
+struct PlanOptions {
+  std::size_t hand_eye_stations{45U};  ///< planned (more than needed: some are refused)
+  double hand_eye_max_angle_rad{0.6};  ///< ≈ 34°, about axes spread over the sphere
+  double hand_eye_max_offset_mm{120.0};
+  std::size_t tooth_stations{24U};  ///< planned per tooth
+  double tooth_max_angle_rad{0.45};  ///< ≈ 26°
+  double tooth_max_offset_mm{60.0};
+};
+
+struct StationPlan {
+  std::vector<Pose> hand_eye;
+  std::array<std::vector<Pose>, 3> teeth;
+};
+
+/// Stations around `home` (flange frame offsets): rotation axes on a Fibonacci
+/// sphere, angles and offsets from a low-discrepancy sequence, so that any
+/// prefix of the plan is spread out. Deterministic; no device needed.
+// [impl->req~acquire.workflow~1]
+[[nodiscard]] StationPlan PlanStations(const Pose& home, const PlanOptions& options);
+
+struct AcquisitionOptions {
+  std::string session_path;  ///< written after each accepted sample
+  std::string marker_tool{"marker"};
+  std::string probe_tool{"probe"};
+  std::size_t hand_eye_stations{30U};
+  std::size_t tooth_stations{15U};
+  std::size_t attempts_per_station{30U};
+  std::chrono::microseconds tracker_latency{0};
+  std::chrono::microseconds max_pair_skew{std::chrono::milliseconds(20)};
+  double max_quality_mm{0.5};
+  double settle_mm{0.5};
+  double settle_deg{0.1};
+  std::size_t pivot_min_samples{40U};
+  std::size_t pivot_check_every{10U};
+  std::size_t pivot_max_frames{600U};
+  double pivot_min_step_deg{3.0};
+  double pivot_min_spread_deg{8.0};
+  double pivot_max_rms_mm{1.0};
+  std::size_t still_frames{16U};
+  double still_mm{1.0};
+  double still_drift_mm{0.6};
+  std::size_t tooth_max_frames{300U};
+  hw::Timeout timeout{std::chrono::milliseconds(100)};
+  hw::Timeout move_timeout{std::chrono::seconds(30)};
+  /// Called with each progress line (may be empty).
+  std::function<void(const std::string&)> progress;
+};
+
+struct Rejection {
+  std::string phase;  ///< "hand-eye", "pivot", "tooth p2", …
+  std::size_t station{0U};
+  std::string reason;
+};
+
+struct AcquisitionReport {
+  State final_state{State::kIdle};
+  std::string error;  ///< why it failed (empty when done)
+  Session session;    ///< what was accepted (also on disk)
+  std::vector<Rejection> rejections;
+  std::vector<std::string> transitions;  ///< "state --event--> state", in order
+  std::size_t writes{0U};                ///< session files written
+  bool write_failed{false};              ///< it stopped because the session could not be written
+};
+
+/// Runs the workflow (see the header comment), resuming from `resume` (the
+/// session read back from session_path, or an empty Session).
+// [impl->req~acquire.workflow~1] [impl->req~acquire.faults~1] [impl->req~acquire.resume~1]
+[[nodiscard]] AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person,
+                                        const StationPlan& plan, const AcquisitionOptions& options,
+                                        const Session& resume);
+
+}  // namespace sawcal::acquire
+
+#endif  // SAWCAL_ACQUIRE_ACQUISITION_HPP

@@ -1,0 +1,39 @@
+// sawcal — the person at the robot, as the acquisition sees them: it shows an
+// instruction ("pivot the probe", "touch tooth 2 with the probe", "put the probe
+// away") and reads the result from the tracker; it never waits for a key press.
+// The integrator's UI implements it; the simulation's operator follows it.
+#ifndef SAWCAL_HW_OPERATOR_HPP
+#define SAWCAL_HW_OPERATOR_HPP
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+namespace sawcal::hw {
+
+enum class Instruction : std::uint8_t {
+  kPutProbeAway,  ///< the probe is not needed (hand–eye stations, arm moving)
+  kPivot,         ///< seat the probe tip in the pivot dimple and tilt it around
+  kTouchTooth,    ///< hold the probe tip still on tooth `tooth` (0 = p1)
+};
+
+struct Prompt {
+  Instruction instruction{Instruction::kPutProbeAway};
+  std::size_t tooth{0U};
+  std::string text;  ///< what a UI shows
+};
+
+class Operator {
+ public:
+  Operator() = default;
+  Operator(const Operator&) = delete;
+  Operator& operator=(const Operator&) = delete;
+  Operator(Operator&&) = delete;
+  Operator& operator=(Operator&&) = delete;
+  virtual ~Operator() = default;
+  virtual void Show(const Prompt& prompt) = 0;
+};
+
+}  // namespace sawcal::hw
+
+#endif  // SAWCAL_HW_OPERATOR_HPP

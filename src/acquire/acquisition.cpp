@@ -1,0 +1,622 @@
+#include "sawcal/acquire/acquisition.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "sawcal/io.hpp"
+#include "sawcal/pivot.hpp"
+
+namespace sawcal::acquire {
+namespace {
+
+constexpr std::size_t kInvalid = kStateCount;  // marks an invalid transition
+
+// kTable[state][event]: the next state, or kInvalid. Rows follow State, columns Event:
+// Start, Arrived, MoveRefused, SampleAccepted, SampleRejected, StationSkipped,
+// HandEyeComplete, PivotComplete, ToothComplete, AllTeethComplete, Fault, Abort.
+constexpr std::size_t I = kInvalid;
+constexpr std::size_t kMovHe = 1U;
+constexpr std::size_t kSamHe = 2U;
+constexpr std::size_t kPiv = 3U;
+constexpr std::size_t kMovT = 4U;
+constexpr std::size_t kSamT = 5U;
+constexpr std::size_t kDone = 6U;
+constexpr std::size_t kFail = 7U;
+constexpr std::array<std::array<std::size_t, kEventCount>, kStateCount> kTable = {{
+    // Start  Arrived MoveRef Accept  Reject  Skip    HeDone  PivDone TthDone AllDone Fault   Abort
+    {kMovHe, I, I, I, I, I, kPiv, I, I, I, kFail, kFail},                   // Idle
+    {I, kSamHe, kMovHe, I, I, I, I, I, I, I, kFail, kFail},                 // MovingHandEye
+    {I, I, I, kMovHe, kSamHe, kMovHe, kPiv, I, I, I, kFail, kFail},         // SamplingHandEye
+    {I, I, I, kPiv, kPiv, I, I, kMovT, I, I, kFail, kFail},                 // Pivot
+    {I, kSamT, kMovT, I, I, I, I, I, kMovT, kDone, kFail, kFail},           // MovingTooth
+    {I, I, I, kMovT, kSamT, kMovT, I, I, kMovT, kDone, kFail, kFail},       // SamplingTooth
+    {I, I, I, I, I, I, I, I, I, I, I, I},                                   // Done
+    {I, I, I, I, I, I, I, I, I, I, I, I},                                   // Failed
+}};
+
+double AngleDeg(const Pose& a, const Pose& b) {
+  return ToDegrees(RotationAngle(a.linear().transpose() * b.linear()));
+}
+
+bool Near(const Pose& a, const Pose& b, double mm, double deg) {
+  return ((a.translation() - b.translation()).norm() <= mm) && (AngleDeg(a, b) <= deg);
+}
+
+/// One run of the workflow: the devices, the state machine, the session so far.
+class Run {
+ public:
+  Run(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, const AcquisitionOptions& options,
+      const Session& resume)
+      : arm_(arm), tracker_(tracker), person_(person), options_(options) {
+    report_.session = resume;
+    report_.session.setup = HandEyeSetup::kEyeToHand;
+  }
+
+  AcquisitionReport Execute(const StationPlan& plan) {
+    const std::size_t he_done = HandEyeCount();
+    if (he_done >= options_.hand_eye_stations) {
+      Fire(Event::kHandEyeComplete, "resumed: " + std::to_string(he_done) + " hand-eye stations on file");
+    } else {
+      Fire(Event::kStart, "");
+      if (!HandEye(plan.hand_eye)) {
+        return Finish();
+      }
+    }
+    if (!Pivot()) {
+      return Finish();
+    }
+    Teeth(plan.teeth);
+    return Finish();
+  }
+
+ private:
+  // ------------------------------------------------------------ helpers ----
+  void Say(const std::string& line) {
+    if (options_.progress) {
+      options_.progress(line);
+    }
+  }
+
+  void Fire(Event e, const std::string& why) {
+    const State before = machine_.Current();
+    const bool ok = machine_.Fire(e);
+    // Every event the workflow fires is valid by construction; the table test
+    // checks the table itself, and this records the path taken.
+    report_.transitions.push_back(std::string(StateName(before)) + " --" + EventName(e) + "--> " +
+                                  StateName(machine_.Current()) + (ok ? "" : " (refused)"));
+    if (!why.empty()) {
+      Say(why);
+    }
+  }
+
+  void Fail(const std::string& error) {
+    report_.error = error;
+    Fire(Event::kFault, "stopped: " + error);
+  }
+
+  void Reject(const std::string& phase, std::size_t station, const std::string& reason) {
+    report_.rejections.push_back(Rejection{phase, station, reason});
+    Fire(Event::kSampleRejected, "  " + phase + " station " + std::to_string(station) + ": refused: " + reason);
+  }
+
+  bool Save() {
+    const std::optional<std::string> failure =
+        WriteFileAtomically(options_.session_path, SerializeSession(report_.session));
+    if (failure) {
+      report_.write_failed = true;
+      Fail(*failure);
+      return false;
+    }
+    ++report_.writes;
+    return true;
+  }
+
+  AcquisitionReport Finish() {
+    report_.final_state = machine_.Current();
+    return report_;
+  }
+
+  std::size_t HandEyeCount() const {
+    return report_.session.hand_eye ? report_.session.hand_eye->size() : 0U;
+  }
+
+  /// A device error that ends the run (the link is gone), or nothing.
+  static bool Lost(const hw::DeviceError& e) { return e.kind == hw::DeviceErrorKind::kDisconnected; }
+
+  /// Moves to a station and waits until the arm has settled; the arrival read.
+  /// Returns nothing when the station is to be skipped (refused, logged) or the
+  /// run has failed (lost_ set).
+  std::optional<hw::FlangeSample> MoveAndSettle(const Pose& target, const std::string& phase, std::size_t station) {
+    const hw::DeviceResult<bool> moved = arm_.MoveTo(target, options_.move_timeout);
+    if (!moved) {
+      if (Lost(moved.error())) {
+        lost_ = true;
+        Fail("arm: " + moved.error().reason);
+        return std::nullopt;
+      }
+      report_.rejections.push_back(Rejection{phase, station, "move refused: " + moved.error().reason});
+      Fire(Event::kMoveRefused, "  " + phase + " station " + std::to_string(station) +
+                                    ": move refused: " + moved.error().reason);
+      return std::nullopt;
+    }
+    std::optional<hw::FlangeSample> previous;
+    for (std::size_t i = 0U; i < options_.attempts_per_station; ++i) {
+      const hw::DeviceResult<hw::ArmStatus> status = arm_.Status(options_.timeout);
+      const hw::DeviceResult<hw::FlangeSample> read = arm_.ReadFlange(options_.timeout);
+      if (!status || !read) {
+        const hw::DeviceError& e = !status ? status.error() : read.error();
+        if (Lost(e)) {
+          lost_ = true;
+          Fail("arm: " + e.reason);
+          return std::nullopt;
+        }
+        continue;
+      }
+      if (status->state == hw::ArmState::kIdle && previous &&
+          Near(previous->base_T_flange, read->base_T_flange, options_.settle_mm, options_.settle_deg)) {
+        Fire(Event::kArrived, "");
+        return *read;
+      }
+      previous = *read;
+    }
+    report_.rejections.push_back(Rejection{phase, station, "the arm did not settle"});
+    Fire(Event::kArrived, "");
+    Fire(Event::kStationSkipped, "  " + phase + " station " + std::to_string(station) + ": the arm did not settle");
+    return std::nullopt;
+  }
+
+  /// The pose of `tool` in a fresh, valid frame, or the reason it is refused.
+  /// Sets lost_ when the tracker is gone.
+  std::optional<std::pair<hw::TrackerFrame, Pose>> ToolFrame(const std::string& tool, std::string& reason) {
+    const hw::DeviceResult<hw::TrackerFrame> frame = tracker_.ReadFrame(options_.timeout);
+    if (!frame) {
+      if (Lost(frame.error())) {
+        lost_ = true;
+        Fail("tracker: " + frame.error().reason);
+      }
+      reason = "tracker: " + frame.error().reason;
+      return std::nullopt;
+    }
+    if (last_frame_ && (frame->frame_number <= *last_frame_)) {
+      reason = "stale frame (frame number " + std::to_string(frame->frame_number) + " already seen)";
+      return std::nullopt;
+    }
+    last_frame_ = frame->frame_number;
+    const auto it = std::find_if(frame->tools.begin(), frame->tools.end(),
+                                 [&tool](const hw::ToolPose& t) { return t.name == tool; });
+    if ((it == frame->tools.end()) || !it->visible) {
+      reason = tool + " not visible (frame " + std::to_string(frame->frame_number) + ")";
+      return std::nullopt;
+    }
+    const Result<Pose> valid = ValidatePose(it->tracker_T_tool.matrix());
+    if (!valid) {
+      reason = tool + " pose invalid: " + Describe(valid.error());
+      return std::nullopt;
+    }
+    if (!(it->quality_mm <= options_.max_quality_mm)) {
+      reason = tool + " quality " + std::to_string(it->quality_mm) + " mm above the limit " +
+               std::to_string(options_.max_quality_mm) + " mm";
+      return std::nullopt;
+    }
+    return std::make_pair(*frame, *valid);
+  }
+
+  /// Whether the frame's measurement time is within the skew of the flange read.
+  bool Paired(const hw::TrackerFrame& frame, const hw::FlangeSample& flange, std::string& reason) const {
+    const auto measured = frame.received - options_.tracker_latency;
+    const auto skew = (measured > flange.stamp) ? (measured - flange.stamp) : (flange.stamp - measured);
+    if (skew > options_.max_pair_skew) {
+      const std::chrono::duration<double, std::milli> apart = skew;
+      const std::chrono::duration<double, std::milli> limit = options_.max_pair_skew;
+      reason = "robot and tracker readings " + std::to_string(apart.count()) + " ms apart (limit " +
+               std::to_string(limit.count()) + " ms)";
+      return false;
+    }
+    return true;
+  }
+
+  // ----------------------------------------------------------- hand–eye ----
+  bool HandEye(const std::vector<Pose>& plan) {
+    person_.Show(hw::Prompt{hw::Instruction::kPutProbeAway, 0U, "put the probe away: hand-eye stations"});
+    if (!report_.session.hand_eye) {
+      report_.session.hand_eye = std::vector<HandEyeStation>{};
+    }
+    std::vector<HandEyeStation>& stations = *report_.session.hand_eye;
+    for (std::size_t i = 0U; i < plan.size(); ++i) {
+      const bool recorded = std::any_of(stations.begin(), stations.end(), [&](const HandEyeStation& s) {
+        return Near(s.base_T_flange, plan[i], 1.0, 1.0);
+      });
+      if (recorded) {
+        continue;
+      }
+      const std::optional<hw::FlangeSample> arrival = MoveAndSettle(plan[i], "hand-eye", i);
+      if (lost_) {
+        return false;
+      }
+      if (!arrival) {
+        continue;  // MoveRefused / StationSkipped fired; still MovingHandEye
+      }
+      bool taken = false;
+      for (std::size_t a = 0U; (a < options_.attempts_per_station) && !taken; ++a) {
+        const hw::DeviceResult<hw::FlangeSample> flange = arm_.ReadFlange(options_.timeout);
+        if (!flange) {
+          if (Lost(flange.error())) {
+            lost_ = true;
+            Fail("arm: " + flange.error().reason);
+            return false;
+          }
+          Reject("hand-eye", i, "arm: " + flange.error().reason);
+          continue;
+        }
+        std::string reason;
+        const auto tool = ToolFrame(options_.marker_tool, reason);
+        if (lost_) {
+          return false;
+        }
+        if (!tool || !Paired(tool->first, *flange, reason)) {
+          Reject("hand-eye", i, reason);
+          continue;
+        }
+        stations.push_back(HandEyeStation{flange->base_T_flange, tool->second});
+        taken = true;
+        if (!Save()) {
+          return false;
+        }
+        const std::string line = "[hand-eye " + std::to_string(stations.size()) + "/" +
+                                 std::to_string(options_.hand_eye_stations) + "] station " + std::to_string(i) +
+                                 " accepted (frame " + std::to_string(tool->first.frame_number) + ")";
+        if (stations.size() >= options_.hand_eye_stations) {
+          Fire(Event::kHandEyeComplete, line);
+          return true;
+        }
+        Fire(Event::kSampleAccepted, line);
+      }
+      if (!taken) {
+        Fire(Event::kStationSkipped, "  hand-eye station " + std::to_string(i) + ": skipped after " +
+                                         std::to_string(options_.attempts_per_station) + " refused frames");
+      }
+    }
+    Fail("hand-eye plan exhausted: " + std::to_string(stations.size()) + " of " +
+         std::to_string(options_.hand_eye_stations) + " stations recorded");
+    return false;
+  }
+
+  // -------------------------------------------------------------- pivot ----
+  bool Pivot() {
+    if (report_.session.pivot) {
+      const Result<PivotResult> done = CalibratePivot(*report_.session.pivot);
+      if (done && PivotGood(*done)) {
+        tip_ = done->probe_p_tip;
+        Fire(Event::kPivotComplete, "resumed: pivot on file (" + std::to_string(report_.session.pivot->size()) +
+                                        " samples)");
+        return true;
+      }
+    } else {
+      report_.session.pivot = std::vector<Pose>{};
+    }
+    person_.Show(hw::Prompt{hw::Instruction::kPivot, 0U, "seat the probe in the dimple and tilt it around"});
+    std::vector<Pose>& samples = *report_.session.pivot;
+    for (std::size_t f = 0U; f < options_.pivot_max_frames; ++f) {
+      std::string reason;
+      const auto tool = ToolFrame(options_.probe_tool, reason);
+      if (lost_) {
+        return false;
+      }
+      if (!tool) {
+        Reject("pivot", samples.size(), reason);
+        continue;
+      }
+      if (!samples.empty() && (AngleDeg(samples.back(), tool->second) < options_.pivot_min_step_deg)) {
+        continue;  // not a new sample: the probe has hardly turned since the last one
+      }
+      samples.push_back(tool->second);
+      if (!Save()) {
+        return false;
+      }
+      if ((samples.size() >= options_.pivot_min_samples) && (samples.size() % options_.pivot_check_every == 0U)) {
+        const Result<PivotResult> r = CalibratePivot(samples);
+        if (r && PivotGood(*r)) {
+          tip_ = r->probe_p_tip;
+          Fire(Event::kPivotComplete, "[pivot] " + std::to_string(samples.size()) + " samples, spread " +
+                                          std::to_string(ToDegrees(r->rotation_spread_rad)) + " deg, RMS " +
+                                          std::to_string(r->rms_error_mm) + " mm: done");
+          return true;
+        }
+      }
+      Fire(Event::kSampleAccepted, "");
+    }
+    Fail("pivot criteria not met within " + std::to_string(options_.pivot_max_frames) + " frames (" +
+         std::to_string(samples.size()) + " samples)");
+    return false;
+  }
+
+  bool PivotGood(const PivotResult& r) const {
+    return (ToDegrees(r.rotation_spread_rad) >= options_.pivot_min_spread_deg) &&
+           (r.rms_error_mm <= options_.pivot_max_rms_mm);
+  }
+
+  // -------------------------------------------------------------- teeth ----
+  void Teeth(const std::array<std::vector<Pose>, 3>& plan) {
+    if (!report_.session.teeth) {
+      report_.session.teeth = std::array<std::vector<RecordedToothSample>, 3>{};
+    }
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      const std::string phase = "tooth p" + std::to_string(k + 1U);
+      std::vector<RecordedToothSample>& samples = (*report_.session.teeth)[k];
+      if (samples.size() >= options_.tooth_stations) {
+        Fire((k == 2U) ? Event::kAllTeethComplete : Event::kToothComplete,
+             "resumed: " + phase + " on file (" + std::to_string(samples.size()) + " stations)");
+        continue;
+      }
+      if (!Tooth(k, plan[k], phase, samples)) {
+        return;
+      }
+    }
+    person_.Show(hw::Prompt{hw::Instruction::kPutProbeAway, 0U, "done: put the probe away"});
+  }
+
+  bool Tooth(std::size_t k, const std::vector<Pose>& plan, const std::string& phase,
+             std::vector<RecordedToothSample>& samples) {
+    for (std::size_t i = 0U; i < plan.size(); ++i) {
+      const bool recorded = std::any_of(samples.begin(), samples.end(), [&](const RecordedToothSample& s) {
+        return Near(s.base_T_flange, plan[i], 1.0, 1.0);
+      });
+      if (recorded) {
+        continue;
+      }
+      person_.Show(hw::Prompt{hw::Instruction::kPutProbeAway, k, "arm moving"});
+      const std::optional<hw::FlangeSample> arrival = MoveAndSettle(plan[i], phase, i);
+      if (lost_) {
+        return false;
+      }
+      if (!arrival) {
+        continue;
+      }
+      person_.Show(hw::Prompt{hw::Instruction::kTouchTooth, k, "hold the probe tip still on " + phase});
+      std::vector<Vec3> window;
+      bool taken = false;
+      std::string last_reason = "probe not still (RMS spread above the limit)";
+      for (std::size_t f = 0U; (f < options_.tooth_max_frames) && !taken; ++f) {
+        std::string reason;
+        const auto tool = ToolFrame(options_.probe_tool, reason);
+        if (lost_) {
+          return false;
+        }
+        if (!tool) {
+          window.clear();
+          Reject(phase, i, reason);
+          last_reason = reason;
+          continue;
+        }
+        window.push_back(tool->second * tip_);
+        if (window.size() > options_.still_frames) {
+          window.erase(window.begin());
+        }
+        if (window.size() < options_.still_frames) {
+          continue;
+        }
+        Vec3 mean = Vec3::Zero();
+        for (const Vec3& p : window) {
+          mean += p;
+        }
+        mean /= static_cast<double>(window.size());
+        double sq = 0.0;
+        for (const Vec3& p : window) {
+          sq += (p - mean).squaredNorm();
+        }
+        const double spread = std::sqrt(sq / static_cast<double>(window.size()));
+        // A slow drift hides in the spread of a short window; the halves' means show it.
+        const std::size_t half = window.size() / 2U;
+        Vec3 first = Vec3::Zero();
+        Vec3 second = Vec3::Zero();
+        for (std::size_t j = 0U; j < window.size(); ++j) {
+          (j < half ? first : second) += window[j];
+        }
+        first /= static_cast<double>(half);
+        second /= static_cast<double>(window.size() - half);
+        if ((spread > options_.still_mm) || ((second - first).norm() > options_.still_drift_mm)) {
+          continue;  // still moving: wait (not a refused sample yet)
+        }
+        const hw::DeviceResult<hw::FlangeSample> flange = arm_.ReadFlange(options_.timeout);
+        if (!flange) {
+          if (Lost(flange.error())) {
+            lost_ = true;
+            Fail("arm: " + flange.error().reason);
+            return false;
+          }
+          Reject(phase, i, "arm: " + flange.error().reason);
+          window.clear();
+          continue;
+        }
+        if (!Near(flange->base_T_flange, arrival->base_T_flange, options_.settle_mm, options_.settle_deg)) {
+          last_reason = "the arm moved while the tooth was probed";
+          Reject(phase, i, last_reason);
+          window.clear();
+          continue;
+        }
+        if (!Paired(tool->first, *flange, reason)) {
+          last_reason = reason;
+          Reject(phase, i, reason);
+          window.clear();
+          continue;
+        }
+        RecordedToothSample s;
+        s.base_T_flange = flange->base_T_flange;
+        s.tracker_p_tip = mean;
+        samples.push_back(s);
+        taken = true;
+        if (!Save()) {
+          return false;
+        }
+        const std::string line = "[" + phase + " " + std::to_string(samples.size()) + "/" +
+                                 std::to_string(options_.tooth_stations) + "] station " + std::to_string(i) +
+                                 " accepted (still within " + std::to_string(spread) + " mm)";
+        if (samples.size() >= options_.tooth_stations) {
+          Fire((k == 2U) ? Event::kAllTeethComplete : Event::kToothComplete, line);
+          return true;
+        }
+        Fire(Event::kSampleAccepted, line);
+      }
+      if (!taken) {
+        const std::string why = "no still probe within " + std::to_string(options_.tooth_max_frames) +
+                                " frames (last: " + last_reason + ")";
+        report_.rejections.push_back(Rejection{phase, i, why});
+        std::string line = "  " + phase;
+        line += " station " + std::to_string(i) + ": skipped: ";
+        line += why;
+        Fire(Event::kStationSkipped, line);
+      }
+    }
+    Fail(phase + " plan exhausted: " + std::to_string(samples.size()) + " of " +
+         std::to_string(options_.tooth_stations) + " stations recorded");
+    return false;
+  }
+
+  hw::Arm& arm_;
+  hw::Tracker& tracker_;
+  hw::Operator& person_;
+  const AcquisitionOptions& options_;
+  StateMachine machine_;
+  AcquisitionReport report_;
+  std::optional<std::uint32_t> last_frame_;
+  Vec3 tip_{Vec3::Zero()};
+  bool lost_{false};
+};
+
+/// Radical inverse of `index` in base kBase (one coordinate of a Halton
+/// sequence): the digits mirrored behind the point, for spread-out prefixes.
+template <std::size_t kBase>
+double Halton(std::size_t index) {
+  static_assert(kBase >= 2U, "a radix of at least 2");
+  double f = 1.0;
+  double r = 0.0;
+  for (std::size_t i = index; i != 0U;) {
+    const std::size_t quotient = i / kBase;
+    const std::size_t digit = i - quotient * kBase;
+    f /= static_cast<double>(kBase);
+    r += f * static_cast<double>(digit);
+    i = quotient;
+  }
+  return r;
+}
+
+std::vector<Pose> PlanAround(const Pose& home, std::size_t count, double max_angle, double max_offset,
+                             std::size_t phase) {
+  constexpr double kGolden = 2.39996322972865332;  // π (3 − √5)
+  std::vector<Pose> out;
+  for (std::size_t n = 0U; n < count; ++n) {
+    const std::size_t i = n + phase;
+    // Fibonacci sphere axis i of count.
+    const double z = 1.0 - 2.0 * (static_cast<double>(n) + 0.5) / static_cast<double>(count);
+    const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
+    const double phi = kGolden * static_cast<double>(i);
+    const Vec3 axis(r * std::cos(phi), r * std::sin(phi), z);
+    const double angle = max_angle * (0.5 + 0.5 * Halton<2U>(i + 1U));
+    const Vec3 offset(max_offset * (2.0 * Halton<3U>(i + 1U) - 1.0), max_offset * (2.0 * Halton<5U>(i + 1U) - 1.0),
+                      max_offset * (2.0 * Halton<7U>(i + 1U) - 1.0));
+    Pose step = Pose::Identity();
+    step.linear() = RotationExp(axis * angle);
+    step.translation() = offset;
+    out.push_back(home * step);
+  }
+  return out;
+}
+
+}  // namespace
+
+const char* StateName(State s) noexcept {
+  switch (s) {
+    case State::kIdle:
+      return "idle";
+    case State::kMovingHandEye:
+      return "moving-hand-eye";
+    case State::kSamplingHandEye:
+      return "sampling-hand-eye";
+    case State::kPivot:
+      return "pivot";
+    case State::kMovingTooth:
+      return "moving-tooth";
+    case State::kSamplingTooth:
+      return "sampling-tooth";
+    case State::kDone:
+      return "done";
+    case State::kFailed:
+      return "failed";
+  }
+  return "unknown";
+}
+
+const char* EventName(Event e) noexcept {
+  switch (e) {
+    case Event::kStart:
+      return "start";
+    case Event::kArrived:
+      return "arrived";
+    case Event::kMoveRefused:
+      return "move-refused";
+    case Event::kSampleAccepted:
+      return "sample-accepted";
+    case Event::kSampleRejected:
+      return "sample-rejected";
+    case Event::kStationSkipped:
+      return "station-skipped";
+    case Event::kHandEyeComplete:
+      return "hand-eye-complete";
+    case Event::kPivotComplete:
+      return "pivot-complete";
+    case Event::kToothComplete:
+      return "tooth-complete";
+    case Event::kAllTeethComplete:
+      return "all-teeth-complete";
+    case Event::kFault:
+      return "fault";
+    case Event::kAbort:
+      return "abort";
+  }
+  return "unknown";
+}
+
+std::optional<State> Next(State s, Event e) noexcept {
+  // [impl->req~acquire.state-machine~1]
+  const auto si = static_cast<std::size_t>(s);
+  const auto ei = static_cast<std::size_t>(e);
+  if ((si >= kStateCount) || (ei >= kEventCount)) {
+    return std::nullopt;
+  }
+  const std::size_t next = kTable[si][ei];
+  if (next == kInvalid) {
+    return std::nullopt;
+  }
+  return static_cast<State>(next);
+}
+
+bool StateMachine::Fire(Event e) noexcept {
+  const std::optional<State> next = Next(state_, e);
+  if (!next) {
+    return false;
+  }
+  state_ = *next;
+  return true;
+}
+
+StationPlan PlanStations(const Pose& home, const PlanOptions& options) {
+  // [impl->req~acquire.workflow~1]
+  StationPlan plan;
+  plan.hand_eye =
+      PlanAround(home, options.hand_eye_stations, options.hand_eye_max_angle_rad, options.hand_eye_max_offset_mm, 0U);
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    plan.teeth[k] = PlanAround(home, options.tooth_stations, options.tooth_max_angle_rad, options.tooth_max_offset_mm,
+                               7U * (k + 1U));
+  }
+  return plan;
+}
+
+AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, const StationPlan& plan,
+                          const AcquisitionOptions& options, const Session& resume) {
+  // [impl->req~acquire.workflow~1]
+  Run run(arm, tracker, person, options, resume);
+  return run.Execute(plan);
+}
+
+}  // namespace sawcal::acquire

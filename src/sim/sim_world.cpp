@@ -1,0 +1,181 @@
+#include "sawcal/sim/sim_world.hpp"
+
+#include <cmath>
+#include <string>
+#include <utility>
+
+namespace sawcal::sim {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Pose MakePose(const Mat3& r, const Vec3& t) {
+  Pose p = Pose::Identity();
+  p.linear() = r;
+  p.translation() = t;
+  return p;
+}
+
+/// The probe as the operator holds it (see the header comment).
+class SimOperator final : public hw::Operator {
+ public:
+  explicit SimOperator(std::uint64_t seed) : rng_(seed) {}
+  void Show(const hw::Prompt& prompt) override {
+    if ((prompt.instruction == prompt_.instruction) && (prompt.tooth == prompt_.tooth) &&
+        (prompt.instruction != hw::Instruction::kTouchTooth)) {
+      return;  // the same instruction again: carry on
+    }
+    prompt_ = prompt;
+    frames_ = 0U;
+    tilt_ = rng_.RandomTilt(ToRadians(20.0));
+    approach_ = rng_.NormalVec(1.0).normalized() * 15.0;
+    roll_ = rng_.Uniform(0.0, 2.0 * kPi);
+  }
+  const hw::Prompt& Current() const { return prompt_; }
+  std::size_t NextFrame() { return frames_++; }
+  const Mat3& Tilt() const { return tilt_; }
+  const Vec3& Approach() const { return approach_; }
+  double Roll() const { return roll_; }
+
+ private:
+  Random rng_;
+  hw::Prompt prompt_{};
+  std::size_t frames_{0U};
+  Mat3 tilt_{Mat3::Identity()};
+  Vec3 approach_{Vec3::Zero()};
+  double roll_{0.0};
+};
+
+class WorldTracker;
+
+}  // namespace
+
+struct SimulatedWorld::Parts {
+  ArmModel model{AuboI5()};
+  WorldTruth truth{};
+  Pose home{Pose::Identity()};
+  std::size_t wobble_frames{12U};
+  VirtualClock clock{};
+  std::unique_ptr<SimulatedArm> arm;
+  std::unique_ptr<SimOperator> person;
+  std::unique_ptr<hw::Tracker> tracker;
+};
+
+namespace {
+
+/// The tracker of the world: sets the true tool poses from the arm and the
+/// operator before each frame, then lets the simulated tracker measure them.
+class WorldTracker final : public hw::Tracker {
+ public:
+  WorldTracker(SimulatedWorld::Parts& world, SimTrackerOptions options)
+      : world_(world), inner_(std::move(options)) {}
+
+  hw::DeviceResult<hw::TrackerFrame> ReadFrame(hw::Timeout timeout) override {
+    const Pose tracker_T_base = world_.truth.base_T_tracker.inverse(Eigen::Isometry);
+    const Result<Pose> flange = ForwardKinematics(world_.model, world_.arm->joints());
+    const Pose base_T_flange = flange ? *flange : world_.home;
+    inner_.SetTruePose("marker", tracker_T_base * base_T_flange * world_.truth.flange_T_marker);
+    inner_.SetTruePose("probe", ProbePose(tracker_T_base, base_T_flange));
+    return inner_.ReadFrame(timeout);
+  }
+
+ private:
+  Pose ProbePose(const Pose& tracker_T_base, const Pose& base_T_flange) {
+    SimOperator& person = *world_.person;
+    const hw::Prompt& prompt = person.Current();
+    const std::size_t frame = person.NextFrame();
+    const Vec3& tip = world_.truth.probe_p_tip;
+    if (prompt.instruction == hw::Instruction::kPivot) {
+      const Vec3& dimple = world_.truth.tracker_p_pivot;
+      const Mat3 facing = RotationWithZ(-dimple.normalized(), person.Roll());
+      const double t = static_cast<double>(frame);
+      const double angle = ToRadians(16.0 + 4.0 * std::sin(0.05 * t));
+      const Vec3 axis(std::cos(0.1 * t), std::sin(0.1 * t), 0.0);
+      const Mat3 r = facing * RotationExp(axis * angle);
+      return MakePose(r, dimple - r * tip);
+    }
+    if (prompt.instruction == hw::Instruction::kTouchTooth) {
+      const Vec3 target = tracker_T_base * (base_T_flange * world_.truth.flange_p[prompt.tooth % 3U]);
+      const Mat3 r = RotationWithZ(-target.normalized(), person.Roll()) * person.Tilt();
+      double remaining = 0.0;
+      if (frame < world_.wobble_frames) {
+        remaining = 1.0 - static_cast<double>(frame) / static_cast<double>(world_.wobble_frames);
+      }
+      return MakePose(r, target + remaining * person.Approach() - r * tip);
+    }
+    return MakePose(Mat3::Identity(), Vec3(0.0, 0.0, 1.0e5));  // put away: far out of range
+  }
+
+  SimulatedWorld::Parts& world_;
+  SimulatedTracker inner_;
+};
+
+}  // namespace
+
+SimulatedWorld::SimulatedWorld(std::unique_ptr<Parts> parts) : parts_(std::move(parts)) {}
+SimulatedWorld::~SimulatedWorld() = default;
+
+Result<std::unique_ptr<SimulatedWorld>> SimulatedWorld::Create(const SimWorldOptions& options) {
+  // [impl->req~sim.world~1]
+  auto parts = std::make_unique<Parts>();
+  Random rng(options.seed);
+  WorldTruth& truth = parts->truth;
+  DrawArmWorld(rng, truth);
+  const Vec3 dimple_dir = rng.UniformVec(Vec3(-0.15, -0.15, 1.0), Vec3(0.15, 0.15, 1.0)).normalized();
+  const double dimple_distance = rng.Uniform(1200.0, 1600.0);
+  truth.tracker_p_pivot = dimple_dir * dimple_distance;
+
+  // Home: the marker facing the tracker, the flange in the middle of the arm's
+  // reach (300–600 mm from the base axis, 300–650 mm high) so that the plans
+  // around it are mostly reachable.
+  VisibilityCone facing;
+  facing.half_angle_rad = ToRadians(options.home_cone_deg);
+  std::optional<ReachableStation> home;
+  for (std::size_t attempt = 0U; (attempt < options.home_attempts) && !home; ++attempt) {
+    const Result<std::vector<ReachableStation>> found = ReachableVisibleStations(
+        parts->model, truth.base_T_tracker, truth.flange_T_marker, facing, 1U, 300.0, 2000U, rng);
+    if (!found) {
+      continue;
+    }
+    const Vec3 p = found->front().base_T_flange.translation();
+    const double radial = std::hypot(p.x(), p.y());
+    if ((radial >= 300.0) && (radial <= 600.0) && (p.z() <= 650.0)) {
+      home = found->front();
+    }
+  }
+  if (!home) {
+    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "no home pose facing the tracker found"));
+  }
+  parts->home = home->base_T_flange;
+  parts->wobble_frames = options.faults.wobble_frames;
+
+  SimArmOptions arm;
+  arm.seed = options.seed * 2U + 1U;
+  arm.sigma_rad = options.robot_sigma_rad;
+  arm.sigma_mm = options.robot_sigma_mm;
+  arm.start = home->q;
+  arm.refuse_moves = options.faults.refuse_moves;
+  arm.disconnect_at = options.faults.disconnect_at;
+  arm.clock = &parts->clock;
+  parts->arm = std::make_unique<SimulatedArm>(parts->model, arm);
+  parts->person = std::make_unique<SimOperator>(options.seed * 3U + 2U);
+  SimTrackerOptions tracker;
+  tracker.seed = options.seed * 5U + 4U;
+  tracker.sigma_rad = options.tracker_sigma_rad;
+  tracker.sigma_mm = options.tracker_sigma_mm;
+  tracker.period = options.tracker_period;
+  tracker.latency = options.tracker_latency;
+  tracker.faults = options.faults.tracker;
+  tracker.clock = &parts->clock;
+  Parts& p = *parts;
+  parts->tracker = std::make_unique<WorldTracker>(p, tracker);
+  return std::unique_ptr<SimulatedWorld>(new SimulatedWorld(std::move(parts)));
+}
+
+hw::Arm& SimulatedWorld::Arm() { return *parts_->arm; }
+hw::Tracker& SimulatedWorld::Tracker() { return *parts_->tracker; }
+hw::Operator& SimulatedWorld::Person() { return *parts_->person; }
+const WorldTruth& SimulatedWorld::Truth() const { return parts_->truth; }
+const Pose& SimulatedWorld::Home() const { return parts_->home; }
+
+}  // namespace sawcal::sim

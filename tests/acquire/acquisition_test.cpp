@@ -1,0 +1,634 @@
+// Tests of the guided acquisition: the state machine's whole table, the station
+// planner, the simulated world it runs against, every fault class, resuming,
+// being killed at any moment, and acquisition followed by calibration.
+#include "sawcal/acquire/acquisition.hpp"
+
+#include <algorithm>
+#include <array>
+#include <csignal>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+#include <Eigen/Eigenvalues>
+
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "sawcal/calibration.hpp"
+#include "sawcal/cli.hpp"
+#include "sawcal/io.hpp"
+#include "sawcal/sim/sim_world.hpp"
+#include "support/test_support.hpp"
+
+namespace sawcal::acquire {
+namespace {
+
+using test::ScratchDir;
+using test::Trace;
+
+constexpr std::array<State, kStateCount> kStates = {State::kIdle,         State::kMovingHandEye, State::kSamplingHandEye,
+                                                    State::kPivot,        State::kMovingTooth,   State::kSamplingTooth,
+                                                    State::kDone,         State::kFailed};
+constexpr std::array<Event, kEventCount> kEvents = {
+    Event::kStart,          Event::kArrived,         Event::kMoveRefused,   Event::kSampleAccepted,
+    Event::kSampleRejected, Event::kStationSkipped,  Event::kHandEyeComplete, Event::kPivotComplete,
+    Event::kToothComplete,  Event::kAllTeethComplete, Event::kFault,         Event::kAbort};
+
+// [utest->req~acquire.state-machine~1]
+TEST(AcquisitionStateMachineTest, GivenEveryStateAndEvent_WhenLookingUpTheTransition_ThenItIsTheSpecifiedOneOrInvalid) {
+  Trace("req~acquire.state-machine~1");
+  // The specification, written out independently of the implementation's table:
+  // one row per state, one cell per event, "-" for an invalid event.
+  const std::array<std::array<const char*, kEventCount>, kStateCount> expected = {{
+      //  start             arrived              move-refused       accepted         rejected             skipped          he-complete pivot-complete  tooth-complete  all-teeth  fault     abort
+      {"moving-hand-eye", "-", "-", "-", "-", "-", "pivot", "-", "-", "-", "failed", "failed"},
+      {"-", "sampling-hand-eye", "moving-hand-eye", "-", "-", "-", "-", "-", "-", "-", "failed", "failed"},
+      {"-", "-", "-", "moving-hand-eye", "sampling-hand-eye", "moving-hand-eye", "pivot", "-", "-", "-", "failed",
+       "failed"},
+      {"-", "-", "-", "pivot", "pivot", "-", "-", "moving-tooth", "-", "-", "failed", "failed"},
+      {"-", "sampling-tooth", "moving-tooth", "-", "-", "-", "-", "-", "moving-tooth", "done", "failed", "failed"},
+      {"-", "-", "-", "moving-tooth", "sampling-tooth", "moving-tooth", "-", "-", "moving-tooth", "done", "failed",
+       "failed"},
+      {"-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"},
+      {"-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"},
+  }};
+  std::size_t valid = 0U;
+  for (std::size_t s = 0U; s < kStateCount; ++s) {
+    for (std::size_t e = 0U; e < kEventCount; ++e) {
+      const std::optional<State> next = Next(kStates[s], kEvents[e]);
+      const std::string got = next ? StateName(*next) : "-";
+      EXPECT_EQ(got, expected[s][e]) << StateName(kStates[s]) << " × " << EventName(kEvents[e]);
+      valid += next ? 1U : 0U;
+      // The machine applies exactly the table, and refuses (not ignores) the rest.
+      StateMachine m;
+      bool reached = true;
+      for (const Event path : {Event::kStart, Event::kArrived, Event::kHandEyeComplete, Event::kPivotComplete,
+                               Event::kArrived, Event::kAllTeethComplete}) {
+        if (m.Current() == kStates[s]) {
+          break;
+        }
+        reached = m.Fire(path);
+      }
+      if (kStates[s] == State::kFailed) {
+        StateMachine f;
+        reached = f.Fire(Event::kFault);
+        m = f;
+      }
+      ASSERT_TRUE(reached);
+      if (m.Current() != kStates[s]) {
+        continue;  // states off the happy path are checked through Next above
+      }
+      const bool fired = m.Fire(kEvents[e]);
+      EXPECT_EQ(fired, next.has_value());
+      EXPECT_EQ(m.Current(), next ? *next : kStates[s]);
+    }
+  }
+  EXPECT_EQ(valid, 32U);
+  std::vector<std::string> names;
+  for (const State st : kStates) {
+    names.emplace_back(StateName(st));
+  }
+  for (const Event ev : kEvents) {
+    names.emplace_back(EventName(ev));
+  }
+  for (std::size_t i = 0U; i < names.size(); ++i) {
+    EXPECT_NE(names[i], "unknown");
+    for (std::size_t j = 0U; j < i; ++j) {
+      EXPECT_NE(names[i], names[j]);
+    }
+  }
+  EXPECT_FALSE(Next(static_cast<State>(42), Event::kStart).has_value());
+  EXPECT_FALSE(Next(State::kIdle, static_cast<Event>(42)).has_value());
+  EXPECT_STREQ(StateName(static_cast<State>(42)), "unknown");
+  EXPECT_STREQ(EventName(static_cast<Event>(42)), "unknown");
+}
+
+// [utest->req~acquire.workflow~1]
+TEST(AcquisitionPlanTest, GivenAHome_WhenPlanning_ThenStationsAreDeterministicWithinTheLimitsAndSpreadFromTheStart) {
+  Trace("req~acquire.workflow~1");
+  const Pose home = test::MakePose(test::RotationFromTenthsOfDegree(1800, 0, 0), Vec3(400.0, 0.0, 500.0));
+  const PlanOptions options;
+  const StationPlan plan = PlanStations(home, options);
+  ASSERT_EQ(plan.hand_eye.size(), options.hand_eye_stations);
+  for (const std::vector<Pose>& tooth : plan.teeth) {
+    ASSERT_EQ(tooth.size(), options.tooth_stations);
+  }
+  Eigen::Matrix3d spread = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0U; i < plan.hand_eye.size(); ++i) {
+    const Pose step = home.inverse(Eigen::Isometry) * plan.hand_eye[i];
+    EXPECT_LE(RotationAngle(step.linear()), options.hand_eye_max_angle_rad + 1e-12);
+    EXPECT_GE(RotationAngle(step.linear()), 0.5 * options.hand_eye_max_angle_rad - 1e-12);
+    EXPECT_LE(step.translation().cwiseAbs().maxCoeff(), options.hand_eye_max_offset_mm);
+    if (i < 10U) {
+      const Vec3 axis = RotationLog(step.linear()).normalized();
+      spread += axis * axis.transpose();
+    }
+    for (std::size_t j = 0U; j < i; ++j) {
+      EXPECT_GT(RotationAngle(plan.hand_eye[j].linear().transpose() * plan.hand_eye[i].linear()), ToRadians(2.0));
+    }
+  }
+  // The first ten stations already turn about axes in every direction.
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spread).eigenvalues()(0), 1.5);
+  EXPECT_TRUE(test::PosesNear(PlanStations(home, options).teeth[2].back(), plan.teeth[2].back(), 0.0, 0.0));
+  EXPECT_FALSE(test::PosesNear(plan.teeth[0].front(), plan.teeth[1].front(), 1e-3, 1e-6));
+}
+
+sim::SimWorldOptions WorldOptions(std::uint64_t seed) {
+  sim::SimWorldOptions o;
+  o.seed = seed;
+  return o;
+}
+
+struct Outcome {
+  AcquisitionReport report;
+  sim::WorldTruth truth;
+};
+
+/// One acquisition against a fresh simulated world, resuming from the file if any.
+Outcome RunAcquisition(const sim::SimWorldOptions& world_options, const std::string& path,
+                       AcquisitionOptions options = AcquisitionOptions{}) {
+  Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(world_options);
+  EXPECT_TRUE(world.has_value());
+  sim::SimulatedWorld& w = **world;
+  options.session_path = path;
+  options.tracker_latency = world_options.tracker_latency;
+  Session resume;
+  if (std::filesystem::exists(path)) {
+    const InputResult<Session> parsed = ParseSession(test::ReadFile(path));
+    EXPECT_TRUE(parsed.has_value());
+    resume = *parsed;
+  }
+  Outcome out;
+  out.report = Acquire(w.Arm(), w.Tracker(), w.Person(), PlanStations(w.Home(), PlanOptions{}), options, resume);
+  out.truth = w.Truth();
+  return out;
+}
+
+std::size_t Count(const Session& s) {
+  std::size_t n = s.hand_eye ? s.hand_eye->size() : 0U;
+  n += s.pivot ? s.pivot->size() : 0U;
+  if (s.teeth) {
+    for (const auto& t : *s.teeth) {
+      n += t.size();
+    }
+  }
+  return n;
+}
+
+/// The file on disk is a valid session holding exactly the report's samples.
+::testing::AssertionResult FileMatches(const std::string& path, const AcquisitionReport& report) {
+  const InputResult<Session> parsed = ParseSession(test::ReadFile(path));
+  if (!parsed) {
+    return ::testing::AssertionFailure() << parsed.error().path << ": " << parsed.error().reason;
+  }
+  if (Count(*parsed) != Count(report.session)) {
+    return ::testing::AssertionFailure() << "file has " << Count(*parsed) << " samples, report "
+                                         << Count(report.session);
+  }
+  return ::testing::AssertionSuccess();
+}
+
+::testing::AssertionResult CalibratesNearTruth(const Session& session, const sim::WorldTruth& truth) {
+  const InputResult<CalibrationReport> r = Calibrate(session, CalibrationOptions{});
+  if (!r) {
+    return ::testing::AssertionFailure() << r.error().path << ": " << r.error().reason;
+  }
+  const double tcp = (r->teeth[0].result.flange_p - truth.flange_p[0]).norm();
+  const double he = (r->hand_eye.result.base_T_fixed.translation() - truth.base_T_tracker.translation()).norm();
+  if (!r->pivot) {
+    return ::testing::AssertionFailure() << "no pivot in the session";
+  }
+  const double tip = (r->pivot->result.probe_p_tip - truth.probe_p_tip).norm();
+  if ((tcp > 1.0) || (he > 1.5) || (tip > 0.5)) {
+    return ::testing::AssertionFailure() << "TCP " << tcp << " mm, base_T_tracker " << he << " mm, tip " << tip
+                                         << " mm from the truth";
+  }
+  return ::testing::AssertionSuccess() << "TCP " << tcp << " mm";
+}
+
+// [utest->req~acquire.workflow~1] [utest->req~sim.world~1]
+TEST(AcquisitionTest, GivenTheSimulatedWorld_WhenAcquiring_ThenDoneAndTheSessionOnDiskCalibratesNearTheTruth) {
+  Trace("req~acquire.workflow~1,req~sim.world~1");
+  const ScratchDir dir;
+  const Outcome o = RunAcquisition(WorldOptions(11U), dir.Path("s.json"));
+  ASSERT_EQ(o.report.final_state, State::kDone) << o.report.error;
+  EXPECT_TRUE(o.report.error.empty());
+  const AcquisitionOptions defaults;
+  EXPECT_EQ(o.report.session.hand_eye->size(), defaults.hand_eye_stations);
+  for (const auto& tooth : *o.report.session.teeth) {
+    EXPECT_EQ(tooth.size(), defaults.tooth_stations);
+    for (const RecordedToothSample& s : tooth) {
+      EXPECT_TRUE(s.tracker_p_tip.has_value());
+    }
+  }
+  EXPECT_GE(o.report.session.pivot->size(), defaults.pivot_min_samples);
+  EXPECT_EQ(o.report.writes, Count(o.report.session));  // one atomic write per accepted sample
+  EXPECT_TRUE(FileMatches(dir.Path("s.json"), o.report));
+  EXPECT_TRUE(CalibratesNearTruth(o.report.session, o.truth));
+  EXPECT_EQ(o.report.transitions.front(), "idle --start--> moving-hand-eye");
+  EXPECT_EQ(o.report.transitions.back().substr(o.report.transitions.back().size() - 4U), "done");
+  for (const std::string& t : o.report.transitions) {
+    EXPECT_EQ(t.find("(refused)"), std::string::npos) << t;
+  }
+}
+
+struct FaultCase {
+  const char* name;
+  sim::FaultScript faults;
+  const char* reason;  ///< a logged rejection contains this
+};
+
+// [utest->req~acquire.faults~1] [utest->req~sim.world~1]
+TEST(AcquisitionTest, GivenEachRecoverableFault_WhenAcquiring_ThenTheRefusalsAreLoggedAndTheSessionStillCalibrates) {
+  Trace("req~acquire.faults~1,req~sim.world~1");
+  using Kind = sim::TrackerFault::Kind;
+  std::vector<FaultCase> cases;
+  cases.push_back({"marker hidden for frames 10-25", {{{Kind::kHide, "marker", 10U, 25U}}, {}, {}, 12U}, "marker not visible"});
+  cases.push_back({"dropped frames", {{{Kind::kDrop, "", 10U, 30U}}, {}, {}, 12U}, "dropped"});
+  cases.push_back({"stale frames", {{{Kind::kStale, "", 5U, 25U}}, {}, {}, 12U}, "stale frame"});
+  cases.push_back({"NaN from the driver, now and then", {{{Kind::kNaN, "probe", 40U, 45U}}, {}, {}, 12U}, "pose invalid"});
+  cases.push_back({"NaN from the driver, always", {{{Kind::kNaN, "probe", 0U, 100000U}}, {}, {}, 12U}, "pose invalid"});
+  cases.push_back({"arm refuses stations 3, 7 and tooth stations", {{}, {3U, 7U, 33U, 40U}, {}, 12U}, "move refused"});
+  cases.push_back({"frames lost while a tooth is probed",
+                   {{{Kind::kDrop, "", 500U, 504U}, {Kind::kHide, "probe", 700U, 703U}}, {}, {}, 12U},
+                   "probe not visible"});
+  cases.push_back({"probe drifts onto the tooth slowly", {{}, {}, {}, 60U}, ""});
+  for (const FaultCase& c : cases) {
+    SCOPED_TRACE(c.name);
+    const ScratchDir dir;
+    sim::SimWorldOptions w = WorldOptions(12U);
+    w.faults = c.faults;
+    const Outcome o = RunAcquisition(w, dir.Path("s.json"));
+    if (std::string(c.name) == "NaN from the driver, always") {  // the pivot cannot finish
+      EXPECT_EQ(o.report.final_state, State::kFailed);
+      EXPECT_NE(o.report.error.find("pivot criteria not met"), std::string::npos) << o.report.error;
+    } else {
+      ASSERT_EQ(o.report.final_state, State::kDone) << o.report.error;
+      EXPECT_TRUE(CalibratesNearTruth(o.report.session, o.truth));
+    }
+    EXPECT_TRUE(FileMatches(dir.Path("s.json"), o.report));
+    if (std::string(c.reason).empty()) {
+      continue;  // a drifting probe is waited for, not refused: the accuracy above is the check
+    }
+    const bool logged = std::any_of(o.report.rejections.begin(), o.report.rejections.end(),
+                                    [&c](const Rejection& r) { return r.reason.find(c.reason) != std::string::npos; });
+    EXPECT_TRUE(logged) << c.reason;
+  }
+}
+
+// [utest->req~acquire.faults~1] [utest->req~acquire.resume~1]
+TEST(AcquisitionTest, GivenALostDevice_WhenAcquiring_ThenItStopsWithTheReasonAndResumingFromTheFileCompletes) {
+  Trace("req~acquire.faults~1,req~acquire.resume~1");
+  struct Loss {
+    const char* name;
+    sim::FaultScript faults;
+    const char* error;
+  };
+  const std::vector<Loss> losses = {
+      {"arm lost at move 12", {{}, {}, 12U, 12U}, "arm: simulated arm disconnected"},
+      {"arm lost during the teeth", {{}, {}, 40U, 12U}, "arm: simulated arm disconnected"},
+      {"tracker cable pulled", {{{sim::TrackerFault::Kind::kDisconnect, "", 300U, 300U}}, {}, {}, 12U},
+       "tracker: simulated tracker disconnected"},
+  };
+  for (const Loss& loss : losses) {
+    SCOPED_TRACE(loss.name);
+    const ScratchDir dir;
+    const std::string path = dir.Path("s.json");
+    sim::SimWorldOptions w = WorldOptions(13U);
+    w.faults = loss.faults;
+    const Outcome broken = RunAcquisition(w, path);
+    EXPECT_EQ(broken.report.final_state, State::kFailed);
+    EXPECT_NE(broken.report.error.find(loss.error), std::string::npos) << broken.report.error;
+    EXPECT_TRUE(FileMatches(path, broken.report));
+    // Resume with the devices back: finished phases are skipped, nothing recorded twice.
+    const Outcome resumed = RunAcquisition(WorldOptions(13U), path);
+    ASSERT_EQ(resumed.report.final_state, State::kDone) << resumed.report.error;
+    EXPECT_EQ(resumed.report.session.hand_eye->size(), AcquisitionOptions{}.hand_eye_stations);
+    const std::vector<HandEyeStation>& he = *resumed.report.session.hand_eye;
+    for (std::size_t i = 0U; i < he.size(); ++i) {
+      for (std::size_t j = 0U; j < i; ++j) {
+        EXPECT_GT((he[i].base_T_flange.translation() - he[j].base_T_flange.translation()).norm() +
+                      RotationAngle(he[i].base_T_flange.linear().transpose() * he[j].base_T_flange.linear()),
+                  1e-3);
+      }
+    }
+    EXPECT_TRUE(FileMatches(path, resumed.report));
+    EXPECT_TRUE(CalibratesNearTruth(resumed.report.session, resumed.truth));
+    if (broken.report.session.hand_eye->size() == AcquisitionOptions{}.hand_eye_stations) {
+      EXPECT_EQ(resumed.report.transitions.front(), "idle --hand-eye-complete--> pivot");
+    }
+  }
+}
+
+// [utest->req~acquire.faults~1]
+TEST(AcquisitionTest, GivenAPlanTooShort_WhenAcquiring_ThenItStopsWithThePlanExhaustedAndTheCount) {
+  Trace("req~acquire.faults~1");
+  const ScratchDir dir;
+  AcquisitionOptions options;
+  options.hand_eye_stations = 60U;  // the plan has 45
+  const Outcome o = RunAcquisition(WorldOptions(14U), dir.Path("s.json"), options);
+  EXPECT_EQ(o.report.final_state, State::kFailed);
+  EXPECT_NE(o.report.error.find("hand-eye plan exhausted"), std::string::npos) << o.report.error;
+  EXPECT_NE(o.report.error.find("of 60 stations"), std::string::npos) << o.report.error;
+  EXPECT_TRUE(FileMatches(dir.Path("s.json"), o.report));
+}
+
+// [utest->req~acquire.resume~1]
+TEST(AcquisitionTest, GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_ThenItIsAbsentOrAValidSessionAndResumeCompletes) {
+  Trace("req~acquire.resume~1");
+  const ScratchDir dir;
+  const std::string path = dir.Path("s.json");
+  const std::vector<std::string> args = {"acquire", "--simulated", "--seed", "15", "-o", path};
+  std::size_t absent = 0U;
+  std::size_t valid = 0U;
+  for (const int delay_us : {0, 300, 1000, 3000, 8000, 20000, 50000, 120000}) {
+    const pid_t child = fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      std::ostringstream out;
+      std::ostringstream err;
+      _exit(RunCli(args, out, err));
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(delay_us));
+    (void)kill(child, SIGKILL);
+    int status = 0;
+    (void)waitpid(child, &status, 0);
+    if (!std::filesystem::exists(path)) {
+      ++absent;
+      continue;
+    }
+    const InputResult<Session> parsed = ParseSession(test::ReadFile(path));
+    ASSERT_TRUE(parsed.has_value()) << "after " << delay_us << " us: " << parsed.error().path << ": "
+                                    << parsed.error().reason;
+    ++valid;
+  }
+  EXPECT_GT(valid, 0U);
+  // Then a run that is left alone finishes from whatever was on disk.
+  const test::CliRun done = test::RunSawcal(args);
+  EXPECT_EQ(done.exit_code, kExitOk) << done.err;
+  const test::CliRun calibrated = test::RunSawcal({"calibrate", path});
+  EXPECT_EQ(calibrated.exit_code, kExitOk) << calibrated.err;
+  (void)absent;
+}
+
+/// An arm in front of another that fails chosen calls: ReadFlange / Status call
+/// number n (0-based, counted separately) gives the error instead.
+class FlakyArm final : public hw::Arm {
+ public:
+  FlakyArm(hw::Arm& inner, std::vector<std::size_t> bad_reads, std::vector<std::size_t> bad_status,
+           hw::DeviceErrorKind kind, std::optional<std::size_t> jolt_read = std::nullopt)
+      : inner_(inner), bad_reads_(std::move(bad_reads)), bad_status_(std::move(bad_status)), kind_(kind),
+        jolt_read_(jolt_read) {}
+  hw::DeviceResult<hw::FlangeSample> ReadFlange(hw::Timeout timeout) override {
+    const std::size_t n = reads_++;
+    if (std::find(bad_reads_.begin(), bad_reads_.end(), n) != bad_reads_.end()) {
+      return tl::make_unexpected(hw::DeviceError{kind_, "scripted read failure"});
+    }
+    hw::DeviceResult<hw::FlangeSample> r = inner_.ReadFlange(timeout);
+    if (r && jolt_read_ && (n == *jolt_read_)) {
+      r->base_T_flange.translation().x() += 5.0;  // someone bumped the arm
+    }
+    return r;
+  }
+  hw::DeviceResult<bool> MoveTo(const Pose& target, hw::Timeout timeout) override {
+    return inner_.MoveTo(target, timeout);
+  }
+  hw::DeviceResult<hw::ArmStatus> Status(hw::Timeout timeout) override {
+    const std::size_t n = status_++;
+    if (std::find(bad_status_.begin(), bad_status_.end(), n) != bad_status_.end()) {
+      return tl::make_unexpected(hw::DeviceError{kind_, "scripted status failure"});
+    }
+    return inner_.Status(timeout);
+  }
+
+ private:
+  hw::Arm& inner_;
+  std::vector<std::size_t> bad_reads_;
+  std::vector<std::size_t> bad_status_;
+  hw::DeviceErrorKind kind_;
+  std::optional<std::size_t> jolt_read_;
+  std::size_t reads_{0U};
+  std::size_t status_{0U};
+};
+
+AcquisitionReport RunWithArm(std::uint64_t seed, const std::string& path, std::vector<std::size_t> bad_reads,
+                             std::vector<std::size_t> bad_status, hw::DeviceErrorKind kind,
+                             std::optional<std::size_t> jolt = std::nullopt,
+                             AcquisitionOptions options = AcquisitionOptions{}) {
+  Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(seed));
+  EXPECT_TRUE(world.has_value());
+  FlakyArm arm((*world)->Arm(), std::move(bad_reads), std::move(bad_status), kind, jolt);
+  options.session_path = path;
+  options.tracker_latency = WorldOptions(seed).tracker_latency;
+  return Acquire(arm, (*world)->Tracker(), (*world)->Person(), PlanStations((*world)->Home(), PlanOptions{}),
+                 options, Session{});
+}
+
+// [utest->req~acquire.faults~1]
+TEST(AcquisitionTest, GivenArmReadsThatTimeOutOrFail_WhenAcquiring_ThenTheyAreRefusedOrEndTheRunWithTheReason) {
+  Trace("req~acquire.faults~1");
+  const ScratchDir dir;
+  // Timeouts scattered over the settle checks and the sampling reads of every phase: refused, retried.
+  std::vector<std::size_t> reads = {2U};  // the first hand–eye sample read (after two settle reads)
+  for (std::size_t n = 100U; n < 400U; n += 5U) {
+    reads.push_back(n);  // settle and sample reads of the later phases
+  }
+  const AcquisitionReport flaky = RunWithArm(16U, dir.Path("a.json"), reads, {}, hw::DeviceErrorKind::kTimeout);
+  const AcquisitionReport status_flaky =
+      RunWithArm(16U, dir.Path("b.json"), {}, {0U, 5U, 40U, 90U}, hw::DeviceErrorKind::kTimeout);
+  EXPECT_EQ(status_flaky.final_state, State::kDone) << status_flaky.error;
+  EXPECT_EQ(flaky.final_state, State::kDone) << flaky.error;
+  EXPECT_TRUE(std::any_of(flaky.rejections.begin(), flaky.rejections.end(), [](const Rejection& r) {
+    return r.reason == "arm: scripted read failure";
+  })) << flaky.rejections.size() << " " << (flaky.rejections.empty() ? "" : flaky.rejections.front().reason);
+  // The link lost at a read: settle check, hand–eye sample, tooth sample.
+  for (const std::size_t at : {0U, 2U, 200U}) {
+    SCOPED_TRACE(at);
+    const AcquisitionReport lost = RunWithArm(16U, dir.Path("l" + std::to_string(at) + ".json"), {at}, {},
+                                              hw::DeviceErrorKind::kDisconnected);
+    EXPECT_EQ(lost.final_state, State::kFailed);
+    EXPECT_EQ(lost.error, "arm: scripted read failure");
+  }
+  const AcquisitionReport status_lost =
+      RunWithArm(16U, dir.Path("s.json"), {}, {3U}, hw::DeviceErrorKind::kDisconnected);
+  EXPECT_EQ(status_lost.error, "arm: scripted status failure");
+}
+
+// [utest->req~acquire.workflow~1]
+TEST(AcquisitionTest, GivenUnpairedTimesNoisyQualityOrAnArmThatMoves_WhenSampling_ThenEachSampleIsRefusedWithItsReason) {
+  Trace("req~acquire.workflow~1");
+  const ScratchDir dir;
+  AcquisitionOptions skewed;
+  skewed.tracker_latency = std::chrono::milliseconds(80);  // wrongly assumed: every pair looks 77 ms apart
+  Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(17U));
+  ASSERT_TRUE(world.has_value());
+  skewed.session_path = dir.Path("a.json");
+  const AcquisitionReport unpaired = Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(),
+                                             PlanStations((*world)->Home(), PlanOptions{}), skewed, Session{});
+  EXPECT_EQ(unpaired.final_state, State::kFailed);
+  ASSERT_FALSE(unpaired.rejections.empty());
+  EXPECT_NE(unpaired.rejections.back().reason.find("ms apart (limit 20"), std::string::npos)
+      << unpaired.rejections.back().reason;
+  EXPECT_NE(unpaired.error.find("hand-eye plan exhausted: 0 of 30"), std::string::npos) << unpaired.error;
+
+  {
+    const Outcome full = RunAcquisition(WorldOptions(17U), dir.Path("full.json"));
+    ASSERT_EQ(full.report.final_state, State::kDone);
+    Session partial = full.report.session;
+    partial.teeth.reset();
+    Result<std::unique_ptr<sim::SimulatedWorld>> again = sim::SimulatedWorld::Create(WorldOptions(17U));
+    ASSERT_TRUE(again.has_value());
+    AcquisitionOptions late = skewed;
+    late.session_path = dir.Path("late.json");
+    late.tooth_max_frames = 80U;
+    const AcquisitionReport r = Acquire((*again)->Arm(), (*again)->Tracker(), (*again)->Person(),
+                                        PlanStations((*again)->Home(), PlanOptions{}), late, partial);
+    EXPECT_EQ(r.final_state, State::kFailed);
+    EXPECT_NE(r.error.find("tooth p1 plan exhausted: 0 of 15"), std::string::npos) << r.error;
+    EXPECT_NE(r.rejections.back().reason.find("no still probe within 80 frames (last: robot and tracker"),
+              std::string::npos)
+        << r.rejections.back().reason;
+  }
+
+  AcquisitionOptions strict;
+  strict.max_quality_mm = 1e-6;
+  const Outcome noisy = RunAcquisition(WorldOptions(17U), dir.Path("b.json"), strict);
+  EXPECT_EQ(noisy.report.final_state, State::kFailed);
+  EXPECT_NE(noisy.report.rejections.front().reason.find("quality"), std::string::npos);
+
+  // Bumped while a tooth is probed: 30 hand-eye stations take reads 0-89 (two settle reads and one
+  // sample each), tooth station j reads 90 + 3j and 91 + 3j to settle and 92 + 3j for its sample.
+  const AcquisitionReport bumped =
+      RunWithArm(17U, dir.Path("c.json"), {}, {}, hw::DeviceErrorKind::kTimeout, 152U);
+  EXPECT_EQ(bumped.final_state, State::kDone) << bumped.error;
+  EXPECT_TRUE(std::any_of(bumped.rejections.begin(), bumped.rejections.end(), [](const Rejection& r) {
+    return r.reason == "the arm moved while the tooth was probed";
+  }));
+  // A jolt either breaks a settle check (the station is settled again) or a sample (refused).
+  const AcquisitionReport settle = RunWithArm(17U, dir.Path("d.json"), {}, {}, hw::DeviceErrorKind::kTimeout, 1U);
+  EXPECT_EQ(settle.final_state, State::kDone) << settle.error;
+}
+
+// [utest->req~acquire.workflow~1]
+TEST(AcquisitionTest, GivenAnArmThatNeverSettles_WhenAcquiring_ThenEveryStationIsSkippedWithTheReason) {
+  Trace("req~acquire.workflow~1");
+  const ScratchDir dir;
+  sim::SimWorldOptions w = WorldOptions(18U);
+  w.robot_sigma_mm = 2.0;  // every flange read jumps by millimetres
+  const Outcome o = RunAcquisition(w, dir.Path("s.json"));
+  EXPECT_EQ(o.report.final_state, State::kFailed);
+  EXPECT_EQ(o.report.rejections.front().reason, "the arm did not settle");
+}
+
+// [utest->req~acquire.faults~1] [utest->req~acquire.resume~1]
+TEST(AcquisitionTest, GivenTheTrackerLostInEachPhase_WhenResuming_ThenEachPhaseContinuesFromTheFile) {
+  Trace("req~acquire.faults~1,req~acquire.resume~1");
+  for (const std::uint32_t frame : {20U, 70U, 400U, 900U}) {
+    SCOPED_TRACE(frame);
+    const ScratchDir dir;
+    sim::SimWorldOptions w = WorldOptions(19U);
+    w.faults.tracker = {{sim::TrackerFault::Kind::kDisconnect, "", frame, frame}};
+    const Outcome lost = RunAcquisition(w, dir.Path("s.json"));
+    EXPECT_EQ(lost.report.final_state, State::kFailed);
+    EXPECT_EQ(lost.report.error, "tracker: simulated tracker disconnected");
+    EXPECT_TRUE(FileMatches(dir.Path("s.json"), lost.report));
+    const Outcome resumed = RunAcquisition(WorldOptions(19U), dir.Path("s.json"));
+    EXPECT_EQ(resumed.report.final_state, State::kDone) << resumed.report.error;
+    EXPECT_TRUE(CalibratesNearTruth(resumed.report.session, resumed.truth));
+  }
+  // A session that cannot be written stops the run at the first sample of any phase.
+  const ScratchDir dir;
+  const Outcome first = RunAcquisition(WorldOptions(19U), dir.Path("full.json"));
+  ASSERT_EQ(first.report.final_state, State::kDone);
+  for (const char* phase : {"pivot", "teeth"}) {
+    Session partial = first.report.session;
+    if (std::string(phase) == "pivot") {
+      partial.pivot.reset();
+      partial.teeth.reset();
+    } else {
+      partial.teeth.reset();
+    }
+    Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(19U));
+    ASSERT_TRUE(world.has_value());
+    AcquisitionOptions options;
+    options.session_path = dir.Path("no/such/dir/s.json");
+    options.tracker_latency = WorldOptions(19U).tracker_latency;
+    const AcquisitionReport r = Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(),
+                                        PlanStations((*world)->Home(), PlanOptions{}), options, partial);
+    EXPECT_EQ(r.final_state, State::kFailed) << phase;
+    EXPECT_TRUE(r.write_failed) << phase;
+  }
+}
+
+// [utest->req~sim.world~1]
+TEST(SimWorldTest, GivenAHomeConeNoPoseFits_WhenCreatingTheWorld_ThenItIsRefusedWithTheReason) {
+  Trace("req~sim.world~1");
+  sim::SimWorldOptions w = WorldOptions(20U);
+  w.home_cone_deg = 1e-9;
+  w.home_attempts = 3U;
+  const Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(w);
+  ASSERT_FALSE(world.has_value());
+  EXPECT_EQ(world.error().code, ErrorCode::kTooFewSamples);
+  EXPECT_STREQ(world.error().reason, "no home pose facing the tracker found");
+}
+
+// [utest->req~sim.world~1]
+TEST(SimWorldTest, GivenTheWorld_WhenTheArmMovesAndTheOperatorIsPrompted_ThenTheToolsFollowOnOneClock) {
+  Trace("req~sim.world~1");
+  Result<std::unique_ptr<sim::SimulatedWorld>> created = sim::SimulatedWorld::Create(WorldOptions(21U));
+  ASSERT_TRUE(created.has_value());
+  sim::SimulatedWorld& w = **created;
+  const sim::WorldTruth& truth = w.Truth();
+  const Pose tracker_T_base = truth.base_T_tracker.inverse(Eigen::Isometry);
+  const auto tool = [](const hw::TrackerFrame& f, const char* name) {
+    return *std::find_if(f.tools.begin(), f.tools.end(), [name](const hw::ToolPose& t) { return t.name == name; });
+  };
+  // Home: the marker where FK puts it (within the tracker's noise); the probe put away.
+  const hw::DeviceResult<hw::TrackerFrame> f0 = w.Tracker().ReadFrame(std::chrono::milliseconds(10));
+  ASSERT_TRUE(f0.has_value());
+  EXPECT_TRUE(tool(*f0, "marker").visible);
+  EXPECT_TRUE(test::PosesNear(tracker_T_base * w.Home() * truth.flange_T_marker, tool(*f0, "marker").tracker_T_tool,
+                              1.0, ToRadians(0.6)));
+  EXPECT_FALSE(tool(*f0, "probe").visible);
+  // A move: the marker follows; the move takes the arm's time on the shared clock.
+  const Pose target = PlanStations(w.Home(), PlanOptions{}).hand_eye[1];
+  ASSERT_TRUE(w.Arm().MoveTo(target, std::chrono::seconds(1)).has_value());
+  const hw::DeviceResult<hw::FlangeSample> flange = w.Arm().ReadFlange(std::chrono::milliseconds(10));
+  ASSERT_TRUE(flange.has_value());
+  const hw::DeviceResult<hw::TrackerFrame> f1 = w.Tracker().ReadFrame(std::chrono::milliseconds(10));
+  ASSERT_TRUE(f1.has_value());
+  EXPECT_GE(f1->received - f0->received, std::chrono::seconds(2));
+  EXPECT_LE(f1->received - flange->stamp, std::chrono::milliseconds(25));
+  EXPECT_TRUE(test::PosesNear(tracker_T_base * target * truth.flange_T_marker, tool(*f1, "marker").tracker_T_tool,
+                              1.0, ToRadians(0.6)));
+  // Pivot: the tip stays in the dimple while the probe turns.
+  w.Person().Show(hw::Prompt{hw::Instruction::kPivot, 0U, ""});
+  std::vector<Pose> probe;
+  for (int i = 0; i < 30; ++i) {
+    const hw::DeviceResult<hw::TrackerFrame> f = w.Tracker().ReadFrame(std::chrono::milliseconds(10));
+    ASSERT_TRUE(f.has_value());
+    ASSERT_TRUE(tool(*f, "probe").visible);
+    probe.push_back(tool(*f, "probe").tracker_T_tool);
+    EXPECT_LT((probe.back() * truth.probe_p_tip - truth.tracker_p_pivot).norm(), 1.5);
+  }
+  EXPECT_GT(RotationAngle(probe.front().linear().transpose() * probe[15].linear()), ToRadians(5.0));
+  // Touch a tooth: far at first, then resting on it.
+  w.Person().Show(hw::Prompt{hw::Instruction::kTouchTooth, 1U, ""});
+  const Vec3 tooth = tracker_T_base * (target * truth.flange_p[1]);
+  const hw::DeviceResult<hw::TrackerFrame> first = w.Tracker().ReadFrame(std::chrono::milliseconds(10));
+  ASSERT_TRUE(first.has_value());
+  EXPECT_GT((tool(*first, "probe").tracker_T_tool * truth.probe_p_tip - tooth).norm(), 10.0);
+  hw::TrackerFrame last;
+  for (int i = 0; i < 20; ++i) {
+    last = *w.Tracker().ReadFrame(std::chrono::milliseconds(10));
+  }
+  EXPECT_LT((tool(last, "probe").tracker_T_tool * truth.probe_p_tip - tooth).norm(), 1.5);
+}
+
+}  // namespace
+}  // namespace sawcal::acquire
