@@ -1,7 +1,9 @@
 // Fuzz target: the command-line parser. The input is split at NUL bytes into
 // arguments and handed to RunCli in-process, inside an empty scratch folder.
-// Arguments holding '/' and the simulate-session command are skipped, so the
-// fuzzer never writes outside the scratch folder nor asks for a large world.
+// Arguments holding '/' and the simulate-session, simulate and acquire commands
+// are skipped, so the fuzzer never writes outside the scratch folder nor asks for
+// a large world, a Monte Carlo run or a whole acquisition (seconds each; their
+// options are range-checked by CLI11 and covered by the unit tests).
 // Invariant: a known exit code; exit 2 and 64 always print "sawcal: error: ".
 #include <unistd.h>
 
@@ -48,7 +50,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     }
   }
   for (const std::string& a : args) {
-    if ((a.find('/') != std::string::npos) || (a == "simulate-session") || (args.size() > 32U)) {
+    if ((a.find('/') != std::string::npos) || (a == "simulate-session") || (a == "simulate") || (a == "acquire") ||
+        (args.size() > 32U)) {
       return 0;
     }
   }
@@ -56,7 +59,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::ostringstream err;
   const int rc = sawcal::RunCli(args, out, err);
   Require((rc == sawcal::kExitOk) || (rc == sawcal::kExitInvalidInput) || (rc == sawcal::kExitIoError) ||
-          (rc == sawcal::kExitUsage));
+          (rc == sawcal::kExitDeviceFailure) || (rc == sawcal::kExitUsage));
   if ((rc == sawcal::kExitInvalidInput) || (rc == sawcal::kExitUsage)) {
     Require(err.str().rfind("sawcal: error: ", 0) == 0U);
     Require(out.str().empty());

@@ -344,9 +344,17 @@ TEST(AcquisitionTest, GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_Then
   const ScratchDir dir;
   const std::string path = dir.Path("s.json");
   const std::vector<std::string> args = {"acquire", "--simulated", "--seed", "15", "-o", path};
+  // How long a whole run takes on this build (sanitizers and coverage are slower),
+  // so that the kills land from its very start to its end.
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(test::RunSawcal({"acquire", "--simulated", "--seed", "15", "--quiet", "-o", dir.Path("timing.json")})
+                .exit_code,
+            kExitOk);
+  const auto full = std::chrono::steady_clock::now() - t0;
   std::size_t absent = 0U;
   std::size_t valid = 0U;
-  for (const int delay_us : {0, 300, 1000, 3000, 8000, 20000, 50000, 120000}) {
+  for (const double fraction : {0.0, 0.02, 0.1, 0.25, 0.4, 0.55, 0.7, 0.9}) {
+    const auto delay = std::chrono::duration_cast<std::chrono::microseconds>(full * fraction);
     const pid_t child = fork();
     ASSERT_GE(child, 0);
     if (child == 0) {
@@ -354,7 +362,7 @@ TEST(AcquisitionTest, GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_Then
       std::ostringstream err;
       _exit(RunCli(args, out, err));
     }
-    std::this_thread::sleep_for(std::chrono::microseconds(delay_us));
+    std::this_thread::sleep_for(delay);
     (void)kill(child, SIGKILL);
     int status = 0;
     (void)waitpid(child, &status, 0);
@@ -363,7 +371,7 @@ TEST(AcquisitionTest, GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_Then
       continue;
     }
     const InputResult<Session> parsed = ParseSession(test::ReadFile(path));
-    ASSERT_TRUE(parsed.has_value()) << "after " << delay_us << " us: " << parsed.error().path << ": "
+    ASSERT_TRUE(parsed.has_value()) << "after " << delay.count() << " us: " << parsed.error().path << ": "
                                     << parsed.error().reason;
     ++valid;
   }
