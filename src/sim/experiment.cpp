@@ -626,6 +626,8 @@ std::string ExperimentPlot(const ExperimentResult& result) {
       panel.title = std::string(ToothMethodName(tspp)) + (refined ? ", refined hand-eye" : ", closed-form hand-eye");
       panel.x_label = x_label;
       panel.y_label = "tooth-point error mm";
+      // Against the gain the error is linear from an exact zero: a linear axis, as in the paper.
+      panel.log_y = (result.experiment != Experiment::kFig7);
       for (std::size_t si = 0U; si < solvers.size(); ++si) {
         plot::Series s;
         s.label = solvers[si];
