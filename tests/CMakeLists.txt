@@ -19,10 +19,19 @@ target_link_libraries(sawcal_unit_tests PRIVATE sawcal_test_support GTest::gtest
 target_compile_definitions(sawcal_unit_tests PRIVATE
   SAWCAL_EXTERNAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/external-data"
   SAWCAL_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
-# One ctest entry per executable, so that each run writes one complete JUnit XML
-# file for tools/trace.py (per-test ctest entries would overwrite it).
-add_test(NAME sawcal_unit_tests
-  COMMAND sawcal_unit_tests --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_unit_tests.xml)
+# The unit tests run as SAWCAL_TEST_SHARDS ctest entries (GoogleTest sharding:
+# every test case in exactly one shard), so that `ctest -j` runs them on every
+# core; each shard writes its own complete JUnit XML file for tools/trace.py
+# (per-test ctest entries would overwrite one file).
+set(SAWCAL_TEST_SHARDS 4 CACHE STRING "ctest entries the unit test executable is split into")
+math(EXPR _last_shard "${SAWCAL_TEST_SHARDS} - 1")
+foreach(shard RANGE ${_last_shard})
+  add_test(NAME sawcal_unit_tests_${shard}
+    COMMAND sawcal_unit_tests
+            --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_unit_tests_${shard}.xml)
+  set_tests_properties(sawcal_unit_tests_${shard} PROPERTIES
+    ENVIRONMENT "GTEST_TOTAL_SHARDS=${SAWCAL_TEST_SHARDS};GTEST_SHARD_INDEX=${shard}")
+endforeach()
 
 # The closed-form solvers allocate nothing: an executable of its own, because it
 # replaces the C allocator to count (DEV-005); the sanitizers interpose the same

@@ -1,26 +1,52 @@
 #!/usr/bin/env bash
 # Every check: install, build with GCC and Clang (warnings are errors), run the
 # unit, property and tool tests, the coverage gates, the suite under ASan+UBSan,
-# the fuzzers, clang-tidy and cppcheck, rebuild the traceability matrix from the
-# test results, and print a summary. Exits non-zero on the first failing gate.
+# the fuzzers, a benchmark smoke run, clang-tidy and cppcheck, rebuild the
+# traceability matrix from the test results, and print a summary with the time
+# of each stage. Exits non-zero on the first failing gate.
+#
+# Four build trees, each built once and reused: build/gcc (GCC 12, also the
+# benchmarks), build/clang (Clang 14, also compile_commands.json for clang-tidy),
+# build/coverage (GCC --coverage) and build/sanitize (Clang ASan+UBSan, also the
+# libFuzzer targets). ctest runs on every core (the unit tests are split into
+# shards).
+#
+# The committed traceability/matrix.* holds only what the code and the tests
+# determine (requirement -> test -> verdict); CI fails if a clean run changes it.
+# The figures of this run (coverage percentages, fuzz executions, stage times),
+# which may vary from machine to machine, go to build/trace-report/ and to the
+# summary below; their gates are applied where they are produced.
+#
 # SAWCAL_QUICK=1 (developers only; CI ignores it) runs just what the committed
 # matrix depends on (GCC tests, coverage, trace), to regenerate it quickly.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-root=$(pwd)
 jobs=$(nproc)
 start=$(date +%s)
 summary=()
+stage_times=()
+stage_start=0
 
+begin() {  # stage title
+  stage_start=$(date +%s)
+  echo "== $1"
+}
+end() {  # stage title
+  stage_times+=("$1: $(($(date +%s) - stage_start)) s")
+}
+
+begin "install"
 bash tools/install-deps.sh
+end "install"
 
 build_and_test() {  # preset
   local preset=$1
-  echo "== build and test: $preset"
+  begin "build and test: $preset"
   rm -rf "build/$preset/test-results"
   cmake --preset "$preset" >/dev/null
   cmake --build "build/$preset" -j"$jobs"
   ctest --test-dir "build/$preset" --output-on-failure -j"$jobs"
+  end "build and test: $preset"
 }
 
 build_and_test gcc
@@ -28,42 +54,49 @@ summary+=("gcc 12: build (-Werror) and ctest passed")
 quick=${SAWCAL_QUICK:-0}
 [ "${CI:-}" = "true" ] && quick=0
 if [ "$quick" != "1" ]; then
-build_and_test clang
-summary+=("clang 14: build (-Werror) and ctest passed")
+  build_and_test clang
+  summary+=("clang 14: build (-Werror) and ctest passed")
 fi
 
-echo "== coverage"
+begin "coverage"
 bash tools/coverage.sh
-cov=$(python3 -c "import json; d = json.load(open('build/coverage-report/summary.json')); print('functions %s%%, lines %s%%, branches %s%% (%s exclusion markers)' % (d['functions']['percent'], d['lines']['percent'], d['branches']['percent'], d['exclusion_markers']))")
+cov=$(python3 -c "import json; d = json.load(open('build/coverage-report/summary.json')); print('functions %s%%, lines %s%%, branches %s%% (%s of %s; %s exclusion markers)' % (d['functions']['percent'], d['lines']['percent'], d['branches']['percent'], d['branches']['hit'], d['branches']['total'], d['exclusion_markers']))")
 summary+=("coverage (gates 100/100/90): $cov")
+end "coverage"
 
+fuzzed="not run (quick mode)"
 if [ "$quick" != "1" ]; then
-echo "== sanitizers"
-build_and_test sanitize
-summary+=("ASan+UBSan: every ctest passed with no finding")
+  build_and_test sanitize
+  summary+=("ASan+UBSan: every ctest passed with no finding")
 
-echo "== fuzzing"
-bash tools/fuzz.sh
-summary+=("fuzzing (${SAWCAL_FUZZ_SECONDS:-60} s per target, ASan+UBSan): $(tail -1 build/fuzz/fuzz-summary.txt), no finding")
+  begin "fuzzing"
+  bash tools/fuzz.sh
+  fuzzed="$(tail -1 build/sanitize/fuzz-summary.txt) in ${SAWCAL_FUZZ_SECONDS:-60} s per target"
+  summary+=("fuzzing (ASan+UBSan): $fuzzed, no finding")
+  end "fuzzing"
 
-echo "== benchmarks (build and a short smoke run; figures: see the README)"
-cmake --preset release >/dev/null
-cmake --build build/release --target sawcal_bench -j"$jobs"
-./build/release/bench/sawcal_bench --benchmark_filter='/10$' --benchmark_min_time=0.01 >/dev/null
-summary+=("benchmarks: sawcal_bench built (Release) and ran on 10 stations")
+  begin "benchmarks (a smoke run of the GCC tree's sawcal_bench; figures: see the README)"
+  ./build/gcc/bench/sawcal_bench --benchmark_filter='/10$' --benchmark_min_time=0.01 >/dev/null
+  summary+=("benchmarks: sawcal_bench ran on 10 stations")
+  end "benchmarks (a smoke run of the GCC tree's sawcal_bench; figures: see the README)"
 
-echo "== static analysis"
-bash tools/static-analysis.sh
-summary+=("static analysis: clang-tidy 0 findings, cppcheck 0 findings")
+  begin "static analysis"
+  bash tools/static-analysis.sh
+  summary+=("static analysis: clang-tidy 0 findings, cppcheck 0 findings")
+  end "static analysis"
 else
-summary+=("QUICK MODE: clang, sanitizers, fuzzing and static analysis skipped")
+  summary+=("QUICK MODE: clang, sanitizers, fuzzing, benchmarks and static analysis skipped")
 fi
 
-echo "== traceability"
+begin "traceability"
+deviations="$(grep -cE '^\| DEV-[0-9]+' requirements/coding-standard.md) (requirements/coding-standard.md)"
 python3 tools/trace.py --results build/gcc/test-results/*.xml --out traceability \
+  --report build/trace-report \
   --extra "coverage=$cov" \
-  --extra "deviations=$(grep -cE '^\| DEV-[0-9]+' requirements/coding-standard.md) (requirements/coding-standard.md)" \
-  --link "coverage report (lcov/genhtml, after tools/check.sh)=../build/coverage-report/html/index.html"
+  --extra "fuzzing=$fuzzed" \
+  --extra "deviations=$deviations" \
+  --extra "commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)" \
+  --link "coverage report (lcov/genhtml)=../coverage-report/html/index.html"
 if [ "${CI:-}" = "true" ] && ! git diff --quiet -- traceability; then
   echo "check: traceability/ differs from the committed matrix; regenerate it with tools/check.sh and commit it" >&2
   git --no-pager diff -- traceability | head -40 >&2
@@ -72,6 +105,7 @@ fi
 if ! git diff --quiet -- traceability 2>/dev/null; then
   echo "check: note: traceability/ was regenerated; commit it (CI fails on a stale matrix)"
 fi
+end "traceability"
 
 tests=$(python3 - build/gcc/test-results/*.xml <<'PY'
 import sys, xml.etree.ElementTree as ET
@@ -84,12 +118,14 @@ print(f"{n - f} passed, {f} failed")
 PY
 )
 reqs=$(cat requirements/*.md | grep -c '^`req~')
-end=$(date +%s)
+finish=$(date +%s)
 echo
 echo "== summary"
 for s in "${summary[@]}"; do echo "- $s"; done
-echo "- requirements traced: $reqs, all covered by passing tests (traceability/matrix.md, traceability/matrix.html)"
+echo "- requirements traced: $reqs, all covered by passing tests (traceability/matrix.md; this run's report with its figures: build/trace-report/report.html)"
 echo "- property tests: $(grep -c '<testcase' build/gcc/test-results/sawcal_property_tests.xml) properties x 200 cases (RC_PARAMS seed=20261212)"
-echo "- deviations: $(grep -cE '^\| DEV-[0-9]+' requirements/coding-standard.md) records in requirements/coding-standard.md"
-echo "- time: $((end - start)) s"
+echo "- deviations: $deviations"
+echo "- stage times:"
+for s in "${stage_times[@]}"; do echo "    $s"; done
+echo "- time: $((finish - start)) s"
 echo "gtest: $tests"

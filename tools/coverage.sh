@@ -14,5 +14,5 @@ rc=(--rc lcov_branch_coverage=1 --rc geninfo_no_exception_branch=1)
 lcov --quiet --capture --directory build/coverage --output-file "$out/all.info" "${rc[@]}" 2> >(grep -v 'redefined at' >&2)
 lcov --quiet --extract "$out/all.info" "$root/src/*" "$root/include/*" --output-file "$out/own.info" "${rc[@]}"
 genhtml --quiet --branch-coverage --output-directory "$out/html" "$out/own.info" "${rc[@]}" >/dev/null
-python3 tools/coverage_gate.py build/coverage --root "$root" --summary "$out/summary.json"
+python3 tools/coverage_gate.py build/coverage --root "$root" --summary "$out/summary.json" --uncovered "$out/uncovered.txt"
 echo "coverage: report in $out/html/index.html"

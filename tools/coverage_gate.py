@@ -177,6 +177,8 @@ def main(argv=None):
     ap.add_argument("build_dir", help="the coverage build folder holding the .gcda files")
     ap.add_argument("--root", default=".")
     ap.add_argument("--summary", help="write the figures here as JSON")
+    ap.add_argument("--uncovered", help="write every line, branch and function not covered here, one a line "
+                    "(sorted: two runs can be compared with diff)")
     ap.add_argument("--min-lines", type=float, default=100.0)
     ap.add_argument("--min-functions", type=float, default=100.0)
     ap.add_argument("--min-branches", type=float, default=90.0)
@@ -190,6 +192,9 @@ def main(argv=None):
                          ("branches", args.min_branches)):
         if figures[key]["percent"] < minimum:
             failures.append(f"{key} coverage {figures[key]['percent']}% is below the gate of {minimum}%")
+    if args.uncovered:
+        with open(args.uncovered, "w", encoding="utf-8") as f:
+            f.writelines(f"{u}\n" for u in sorted(uncovered))
     if args.summary:
         with open(args.summary, "w", encoding="utf-8") as f:
             json.dump(figures, f, indent=2, sort_keys=True)

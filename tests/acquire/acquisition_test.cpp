@@ -7,6 +7,7 @@
 #include <array>
 #include <csignal>
 #include <filesystem>
+#include <fstream>
 #include <optional>
 #include <string>
 #include <sstream>
@@ -292,6 +293,7 @@ TEST(AcquisitionTest, GivenALostDevice_WhenAcquiring_ThenItStopsWithTheReasonAnd
   const std::vector<Loss> losses = {
       {"arm lost at move 12", {{}, {}, 12U, 12U}, "arm: simulated arm disconnected"},
       {"arm lost during the teeth", {{}, {}, 40U, 12U}, "arm: simulated arm disconnected"},
+      {"arm lost on the last tooth", {{}, {}, 68U, 12U}, "arm: simulated arm disconnected"},
       {"tracker cable pulled", {{{sim::TrackerFault::Kind::kDisconnect, "", 300U, 300U}}, {}, {}, 12U},
        "tracker: simulated tracker disconnected"},
   };
@@ -322,7 +324,53 @@ TEST(AcquisitionTest, GivenALostDevice_WhenAcquiring_ThenItStopsWithTheReasonAnd
     if (broken.report.session.hand_eye->size() == AcquisitionOptions{}.hand_eye_stations) {
       EXPECT_EQ(resumed.report.transitions.front(), "idle --hand-eye-complete--> pivot");
     }
+    if (std::string(loss.name) == "arm lost on the last tooth") {
+      // p1 and p2 were finished before the loss: the resumed run takes them from
+      // the file (one tooth-complete each, no new sample) and records p3 only.
+      ASSERT_TRUE(broken.report.session.teeth.has_value());
+      const std::size_t n = AcquisitionOptions{}.tooth_stations;
+      ASSERT_EQ((*broken.report.session.teeth)[0].size(), n);
+      ASSERT_EQ((*broken.report.session.teeth)[1].size(), n);
+      ASSERT_LT((*broken.report.session.teeth)[2].size(), n);
+      const auto count = [&resumed](const std::string& event) {
+        return std::count_if(resumed.report.transitions.begin(), resumed.report.transitions.end(),
+                             [&event](const std::string& t) { return t.find("--" + event + "-->") != std::string::npos; });
+      };
+      EXPECT_EQ(count("tooth-complete"), 2);
+      EXPECT_EQ(count("all-teeth-complete"), 1);
+      for (std::size_t k = 0U; k < 2U; ++k) {
+        const std::vector<RecordedToothSample>& before = (*broken.report.session.teeth)[k];
+        const std::vector<RecordedToothSample>& after = (*resumed.report.session.teeth)[k];
+        ASSERT_EQ(after.size(), before.size());
+        for (std::size_t i = 0U; i < before.size(); ++i) {
+          EXPECT_TRUE(after[i].base_T_flange.isApprox(before[i].base_T_flange, 1e-12)) << "p" << (k + 1U) << " #" << i;
+        }
+      }
+    }
   }
+}
+
+// [utest->req~acquire.resume~1]
+TEST(AcquisitionTest, GivenACompleteSessionOnFile_WhenAcquiringAgain_ThenEveryPhaseIsTakenFromTheFileAndNothingIsWritten) {
+  Trace("req~acquire.resume~1");
+  const ScratchDir dir;
+  const std::string path = dir.Path("s.json");
+  const Outcome first = RunAcquisition(WorldOptions(16U), path);
+  ASSERT_EQ(first.report.final_state, State::kDone) << first.report.error;
+  const std::string before = test::ReadFile(path);
+  const Outcome again = RunAcquisition(WorldOptions(16U), path);
+  ASSERT_EQ(again.report.final_state, State::kDone) << again.report.error;
+  EXPECT_EQ(again.report.writes, 0U);
+  EXPECT_TRUE(again.report.rejections.empty());
+  EXPECT_EQ(test::ReadFile(path), before);
+  const std::vector<std::string> expected = {
+      "idle --hand-eye-complete--> pivot",
+      "pivot --pivot-complete--> moving-tooth",
+      "moving-tooth --tooth-complete--> moving-tooth",
+      "moving-tooth --tooth-complete--> moving-tooth",
+      "moving-tooth --all-teeth-complete--> done",
+  };
+  EXPECT_EQ(again.report.transitions, expected);
 }
 
 // [utest->req~acquire.faults~1]
@@ -376,11 +424,26 @@ TEST(AcquisitionTest, GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_Then
     ++valid;
   }
   EXPECT_GT(valid, 0U);
-  // Then a run that is left alone finishes from whatever was on disk.
-  const test::CliRun done = test::RunSawcal(args);
-  EXPECT_EQ(done.exit_code, kExitOk) << done.err;
-  const test::CliRun calibrated = test::RunSawcal({"calibrate", path});
-  EXPECT_EQ(calibrated.exit_code, kExitOk) << calibrated.err;
+  // Then a run that is left alone finishes from whatever was on disk. Which phase
+  // that is depends on the timing of the kills, so it runs in a child process that
+  // ends with _exit (no coverage counters written): the coverage figures come only
+  // from deterministic tests (each resume path has one, e.g. GivenALostDevice…),
+  // and cannot change from one run to the next.
+  const auto run_in_child = [&dir](const std::vector<std::string>& child_args, const std::string& log) {
+    const pid_t child = fork();
+    if (child == 0) {
+      std::ostringstream out;
+      std::ostringstream err;
+      const int code = RunCli(child_args, out, err);
+      std::ofstream(dir.Path(log)) << err.str();
+      _exit(code);
+    }
+    int status = 0;
+    (void)waitpid(child, &status, 0);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  EXPECT_EQ(run_in_child(args, "done.err"), kExitOk) << test::ReadFile(dir.Path("done.err"));
+  EXPECT_EQ(run_in_child({"calibrate", path}, "calibrated.err"), kExitOk) << test::ReadFile(dir.Path("calibrated.err"));
   (void)absent;
 }
 

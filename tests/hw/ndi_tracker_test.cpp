@@ -70,7 +70,11 @@ std::vector<std::uint8_t> FromHex(const std::string& hex) {
 }
 
 const std::map<std::uint8_t, std::string> kTools = {{1U, "marker"}, {2U, "probe"}};
-constexpr Timeout kTimeout{200};
+// The scripted transport answers at once (or reports a silent line at once), so
+// this timeout is never reached by a test that expects a frame: it is long, so
+// that a loaded or sanitizer-slowed machine cannot turn a pass into a timeout.
+// Only the slow-line case below depends on the clock, with a 10x margin.
+constexpr Timeout kTimeout{10000};
 
 // [utest->req~hw.ndi-tracker~1]
 TEST(NdiTrackerTest, GivenATxReplyInPieces_WhenReadingAFrame_ThenNamedToolsWithPoseVisibilityAndFrame) {

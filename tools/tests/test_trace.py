@@ -118,6 +118,53 @@ class TraceGates(unittest.TestCase):
         self.assertIn("names deleted requirement req~old~1", err)
         self.assertNotIn("`req~old~1`", matrix)
 
+    def test_runs_differing_only_in_their_figures_give_the_same_committed_matrix(self):
+        """Two runs whose coverage differs by one branch (and whose fuzz counts and
+        times differ) write byte-identical matrix files; only the reports differ."""
+        root = tempfile.mkdtemp()
+        os.makedirs(os.path.join(root, "requirements"))
+        os.makedirs(os.path.join(root, "src"))
+        with open(os.path.join(root, "requirements", "r.md"), "w", encoding="utf-8") as f:
+            f.write(REQS)
+        with open(os.path.join(root, "src", "a.cpp"), "w", encoding="utf-8") as f:
+            f.write(SOURCE)
+        xml = os.path.join(root, "results.xml")
+        with open(xml, "w", encoding="utf-8") as f:
+            f.write("<testsuites><testsuite>" + case("A", "req~alpha~2") + case("B", "req~beta~1")
+                    + "</testsuite></testsuites>")
+        outputs = []
+        for run, (branches, executions) in enumerate((("94.63% (2116 of 2236)", "1461234"),
+                                                      ("94.59% (2115 of 2236)", "1398765"))):
+            out = os.path.join(root, f"matrix{run}")
+            report = os.path.join(root, f"report{run}")
+            with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+                rc = tracetool.main(["--root", root, "--results", xml, "--out", out, "--report", report,
+                                     "--extra", f"coverage=branches {branches}",
+                                     "--extra", f"fuzz executions={executions}",
+                                     "--link", "coverage report=../coverage-report/html/index.html"])
+            self.assertEqual(rc, 0)
+            files = {}
+            for folder, names in ((out, ("matrix.md", "matrix.html")), (report, ("report.md", "report.html"))):
+                for name in names:
+                    with open(os.path.join(folder, name), encoding="utf-8") as f:
+                        files[name] = f.read()
+            outputs.append(files)
+        self.assertEqual(outputs[0]["matrix.md"], outputs[1]["matrix.md"])
+        self.assertEqual(outputs[0]["matrix.html"], outputs[1]["matrix.html"])
+        self.assertNotIn("94.6", outputs[0]["matrix.md"] + outputs[0]["matrix.html"])
+        self.assertNotIn("coverage-report", outputs[0]["matrix.html"])
+        # The figures are not lost: each run's report carries its own.
+        self.assertIn("branches 94.63% (2116 of 2236)", outputs[0]["report.md"])
+        self.assertIn("branches 94.59% (2115 of 2236)", outputs[1]["report.md"])
+        self.assertIn("fuzz executions: 1398765", outputs[1]["report.md"])
+        self.assertIn("../coverage-report/html/index.html", outputs[1]["report.html"])
+        self.assertNotEqual(outputs[0]["report.md"], outputs[1]["report.md"])
+
+    def test_figures_without_a_report_folder_are_a_usage_error(self):
+        with contextlib.redirect_stderr(io.StringIO()), self.assertRaises(SystemExit) as stop:
+            tracetool.main(["--results", "x.xml", "--extra", "coverage=100%"])
+        self.assertEqual(stop.exception.code, 2)
+
 
 if __name__ == "__main__":
     unittest.main()
