@@ -10,7 +10,9 @@
 
 #include <benchmark/benchmark.h>
 
+#include "sawcal/calibration.hpp"
 #include "sawcal/hand_eye.hpp"
+#include "sawcal/io.hpp"
 #include "sawcal/refine.hpp"
 #include "sawcal/sim/session_generator.hpp"
 
@@ -51,6 +53,37 @@ void BM_Refine(benchmark::State& state) {
     benchmark::DoNotOptimize(r);
   }
 }
+
+/// A whole `calibrate` (parse, hand-eye with refinement, pivot, both tooth
+/// steps, frame) of the largest session the reader accepts: kMaxSectionEntries
+/// hand-eye stations, pivot samples and stations per tooth point. The bound on
+/// what one accepted session may cost.
+void BM_CalibrateAtTheBound(benchmark::State& state, HandEyeSolver solver) {
+  sim::GeneratorOptions o;
+  o.seed = 7U;
+  o.hand_eye_stations = kMaxSectionEntries;
+  o.pivot_samples = kMaxSectionEntries;
+  o.tooth_stations = kMaxSectionEntries;
+  o.noise.tracker_sigma_mm = 0.1;
+  o.noise.tracker_sigma_rad = ToRadians(0.1);
+  const std::string text = SerializeSession(sim::GenerateSession(o).session);
+  CalibrationOptions options;
+  options.solver = solver;
+  for (auto _ : state) {
+    const InputResult<Session> session = ParseSession(text);
+    if (!session) {
+      state.SkipWithError(session.error().reason.c_str());
+      break;
+    }
+    InputResult<CalibrationReport> r = Calibrate(*session, options);
+    benchmark::DoNotOptimize(r);
+  }
+  state.counters["session_MB"] = static_cast<double>(text.size()) / 1.0e6;
+}
+BENCHMARK_CAPTURE(BM_CalibrateAtTheBound, park, HandEyeSolver::kParkMartin)
+    ->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
+BENCHMARK_CAPTURE(BM_CalibrateAtTheBound, daniilidis, HandEyeSolver::kDaniilidis)
+    ->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
 
 void Sizes(benchmark::internal::Benchmark* b) {
   for (const int n : {10, 50, 200, 1000}) {

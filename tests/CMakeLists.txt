@@ -7,7 +7,7 @@ target_link_libraries(sawcal_test_support PUBLIC sawcal_cli sawcal_hw GTest::gte
 
 add_executable(sawcal_unit_tests
   core/geometry_test.cpp core/pivot_test.cpp core/hand_eye_test.cpp core/tooth_point_test.cpp
-  core/saw_frame_test.cpp io/session_test.cpp pipeline/calibration_test.cpp cli/cli_test.cpp
+  core/saw_frame_test.cpp io/session_test.cpp pipeline/calibration_test.cpp cli/cli_test.cpp cli/cli_hardening_test.cpp
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
   sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp io/fault_script_test.cpp
   external/external_data_test.cpp
@@ -18,7 +18,10 @@ target_link_libraries(sawcal_unit_tests PRIVATE sawcal_test_support GTest::gtest
   nlohmann_json::nlohmann_json sawcal_warnings sawcal_instrumentation)
 target_compile_definitions(sawcal_unit_tests PRIVATE
   SAWCAL_EXTERNAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/external-data"
-  SAWCAL_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples")
+  SAWCAL_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples"
+  SAWCAL_EXECUTABLE="$<TARGET_FILE:sawcal>")
+# Some tests run the real executable (redirections an in-process run cannot have).
+add_dependencies(sawcal_unit_tests sawcal)
 # The unit tests run as SAWCAL_TEST_SHARDS ctest entries (GoogleTest sharding:
 # every test case in exactly one shard), so that `ctest -j` runs them on every
 # core; each shard writes its own complete JUnit XML file for tools/trace.py

@@ -7,13 +7,16 @@
 //   sawcal frame --p1 X,Y,Z --p2 X,Y,Z --p3 X,Y,Z [-o RESULT]
 //   sawcal simulate-session [--seed S] [noise and size options] -o SESSION --truth TRUTH
 //
-// Result JSON goes to stdout, or to RESULT (written atomically) with -o.
+// Result JSON goes to stdout (or -o -), or to RESULT (written atomically) with -o.
 // Exit codes: 0 success; 2 invalid or degenerate input (one line on stderr,
 // "sawcal: error: <json path>: <reason>", nothing on stdout, no file written);
-// 3 a file could not be read or written; 64 command-line usage error.
+// 3 a file could not be read or written (stdout included), or an output names
+// something that is not a regular file; 4 acquisition stopped; 64 command-line
+// usage error (an output that is an input or another output included).
 #ifndef SAWCAL_CLI_HPP
 #define SAWCAL_CLI_HPP
 
+#include <cstddef>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -27,6 +30,20 @@ constexpr int kExitIoError = 3;
 /// file holds the samples accepted so far (run again to resume).
 constexpr int kExitDeviceFailure = 4;
 constexpr int kExitUsage = 64;
+
+/// The result path that means standard output (`-o -`, and the default).
+constexpr const char* kStdoutPath = "-";
+
+/// Longest part of a message echoed from the input (a path, a value, a reason
+/// quoting a file) before it is truncated.
+constexpr std::size_t kMaxEchoedBytes = 512U;
+
+/// Text from outside made fit for a one-line message: newline, carriage return
+/// and tab as \n \r \t, other control bytes (ESC included) as \xHH, UTF-8 C1
+/// controls as \u00HH; cut after max_bytes of output with "... (truncated: N
+/// bytes in all)".
+// [impl->req~cli.message-text~1]
+[[nodiscard]] std::string SafeMessageText(const std::string& text, std::size_t max_bytes);
 
 /// Runs the command line. `args` excludes the program name.
 // [impl->req~cli.commands~1] [impl->req~cli.exit-codes~1]

@@ -101,9 +101,18 @@ struct HandEyeResult {
   /// (1/P)Σ(R_A − I)ᵀ(R_A − I): a rotation figure (rad) that says how well the
   /// motions determine the translation; at least kMinRotationSpreadRad.
   double rotation_spread_rad{0.0};
-  /// Ratio of the largest to the smallest eigenvalue of that matrix (≥ 1).
+  /// Ratio of the largest to the smallest eigenvalue of that matrix (≥ 1; at
+  /// most kMaxHandEyeConditionNumber in a result).
   double condition_number{1.0};
 };
+
+/// Largest condition number of the rotation-spread matrix a hand-eye solution
+/// is computed for. The eigenvalues grow with the square of the rotation about
+/// each axis, so this allows the weakest axis 1/10 of the strongest one's
+/// rotation: well-spread recordings are near 1 (the bundled example 1.58,
+/// simulated acquisitions 1.48, the real ViSP and Tabb data sets in the tests
+/// 3.4–9.6), the one-axis-plus-wobble recording that is 6 mm off 3 268.
+constexpr double kMaxHandEyeConditionNumber = 100.0;
 
 /// The pose names of a result's two unknowns for a setup: {"base_T_tracker",
 /// "flange_T_marker"} for eye-to-hand, {"base_T_marker", "flange_T_tracker"} for eye-in-hand.
@@ -124,9 +133,11 @@ struct StationResidual {
 /// be within range), near-static motion (kStaticMotion: largest eigenvalue of
 /// (1/P)Σ(2I − R_B − R_Bᵀ) ≈ mean θ²(I − u uᵀ) below kMinRotationSpreadRad²) and motions whose rotation axes do
 /// not span (kDegenerateAxes: smallest eigenvalue of (1/P)Σ(R_A − I)ᵀ(R_A − I)
-/// below kMinRotationSpreadRad²). Figures in degrees. The setup says how to read
-/// tracker_T_marker (see the top of this file).
-// [impl->req~hand-eye.park-martin~1] [impl->req~hand-eye.observability~1]
+/// below kMinRotationSpreadRad²), or that span too unevenly (kDegenerateAxes:
+/// ratio of its largest to smallest eigenvalue above kMaxHandEyeConditionNumber).
+/// Figures in degrees. The setup says how to read tracker_T_marker (see the top
+/// of this file).
+// [impl->req~hand-eye.park-martin~1] [impl->req~hand-eye.observability~1] [impl->req~hand-eye.conditioning~1]
 // [impl->req~hand-eye.order-invariance~1] [impl->req~hand-eye.solvers~1]
 // [impl->req~hand-eye.shah~1] [impl->req~hand-eye.eye-in-hand~1] [impl->req~hand-eye.small-motions~1]
 // [impl->req~core.no-heap~1]

@@ -28,12 +28,23 @@ namespace sawcal {
 /// than max_bytes (path "$").
 [[nodiscard]] InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_bytes);
 
-/// Writes text to `path` atomically: a temporary file in the same folder,
-/// flushed, then renamed over `path`. On failure nothing is left at `path`
-/// (an existing file there is untouched) and the reason is returned.
-// [impl->req~cli.atomic-output~1]
+/// Writes text to `path` atomically: a temporary file `.sawcal-XXXXXX` created
+/// exclusively in the same folder (O_EXCL: a file or link planted there is never
+/// followed or reused; a target name of NAME_MAX bytes works), given the mode of
+/// the file it replaces (or 0666 less the umask), written, flushed, then renamed
+/// over `path`. On failure nothing is left at `path` (an existing file there is
+/// untouched), the temporary file is removed, and the reason is returned.
+/// Callers check beforehand that `path` is a regular file or a new name.
+// [impl->req~cli.atomic-output~2]
 [[nodiscard]] std::optional<std::string> WriteFileAtomically(const std::string& path,
                                                              const std::string& text);
+
+/// Installs handlers for SIGINT, SIGTERM and SIGHUP that remove the temporary
+/// file of a WriteFileAtomically in progress, then end the process with the
+/// same signal. For executables (the `sawcal` main calls it); a library user
+/// with handlers of its own need not.
+// [impl->req~cli.atomic-output~2]
+void InstallTempFileCleanup();
 
 constexpr const char* kFaultSchema = "sawcal.faults.v1";
 

@@ -4,6 +4,9 @@
 //   {
 //     "schema": "sawcal.session.v1", "units": "mm",
 //     "setup": "eye-to-hand" (default) or "eye-in-hand",
+//     "recording": {"tracker": {"model": s, "serial": s}, "arm": {"model": s,
+//                   "serial": s}, "marker_tool": s, "probe_tool": s},  optional
+//                   (written by `acquire`: what the samples were recorded with)
 //     "hand_eye": [ {"base_T_flange": M, "tracker_T_marker": M}, ... ],
 //     "pivot":    [ {"tracker_T_probe": M}, ... ],       optional
 //     "probe_tip": [x, y, z],                             optional
@@ -37,6 +40,17 @@ constexpr const char* kTruthSchema = "sawcal.truth.v1";
 constexpr std::size_t kMaxSessionBytes = std::size_t{64U} * 1024U * 1024U;
 /// Deepest JSON nesting accepted (the format itself needs 5 levels).
 constexpr std::size_t kMaxJsonDepth = 32U;
+/// Most entries in one section of a session (hand_eye, pivot, each tooth
+/// point). It bounds the cost of a session: the closed-form hand-eye solvers
+/// other than Andreff and Shah visit every pair of stations, as does the tooth
+/// metric, so time grows with the square of the count (see the README's
+/// "Cost of a session" for the benchmark at this bound).
+constexpr std::size_t kMaxSectionEntries = 5000U;
+/// Most JSON values (objects, arrays, numbers, strings, …) one document may
+/// hold: about twice what the largest valid session needs (kMaxSectionEntries
+/// in every section: about 1 M values), counted by a first pass that keeps
+/// nothing, so that the parser's memory is bounded whatever the bytes.
+constexpr std::size_t kMaxJsonValues = 2000000U;
 
 /// A refusal at the I/O boundary: the JSON path of the offending value
 /// ("hand_eye[3].tracker_T_marker[0][1]", "$" for the whole file) and the reason.
@@ -59,8 +73,21 @@ struct RecordedToothSample {
   std::optional<Vec3> tracker_p_tip;
 };
 
+/// What a session was recorded against: the devices and the tool names. An
+/// acquisition writes it; a resume against different devices, tools or setup is
+/// refused. Absent from sessions written by hand or by older versions.
+struct Recording {
+  std::string tracker_model;
+  std::string tracker_serial;
+  std::string arm_model;
+  std::string arm_serial;
+  std::string marker_tool;
+  std::string probe_tool;
+};
+
 struct Session {
   Setup setup{Setup::kEyeToHand};
+  std::optional<Recording> recording;
   std::optional<std::vector<HandEyeStation>> hand_eye;
   std::optional<std::vector<Pose>> pivot;  ///< tracker_T_probe per sample
   std::optional<Vec3> probe_tip;           ///< probe_p_tip, if known

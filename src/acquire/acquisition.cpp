@@ -1,7 +1,10 @@
 #include "sawcal/acquire/acquisition.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <string>
+#include <tuple>
 #include <utility>
 
 #include "sawcal/io.hpp"
@@ -49,8 +52,7 @@ class Run {
   Run(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, const AcquisitionOptions& options,
       const Session& resume)
       : arm_(arm), tracker_(tracker), person_(person), options_(options) {
-    report_.session = resume;
-    report_.session.setup = HandEyeSetup::kEyeToHand;
+    report_.session = resume;  // Acquire has checked its setup and recording
   }
 
   AcquisitionReport Execute(const StationPlan& plan) {
@@ -396,27 +398,16 @@ class Run {
         if (window.size() < options_.still_frames) {
           continue;
         }
-        Vec3 mean = Vec3::Zero();
-        for (const Vec3& p : window) {
-          mean += p;
-        }
-        mean /= static_cast<double>(window.size());
-        double sq = 0.0;
-        for (const Vec3& p : window) {
-          sq += (p - mean).squaredNorm();
-        }
-        const double spread = std::sqrt(sq / static_cast<double>(window.size()));
-        // A slow drift hides in the spread of a short window; the halves' means show it.
-        const std::size_t half = window.size() / 2U;
-        Vec3 first = Vec3::Zero();
-        Vec3 second = Vec3::Zero();
-        for (std::size_t j = 0U; j < window.size(); ++j) {
-          (j < half ? first : second) += window[j];
-        }
-        first /= static_cast<double>(half);
-        second /= static_cast<double>(window.size() - half);
-        if ((spread > options_.still_mm) || ((second - first).norm() > options_.still_drift_mm)) {
-          continue;  // still moving: wait (not a refused sample yet)
+        // A slow drift hides in the spread of a window; the fitted motion shows it.
+        const Stillness still = MeasureStillness(window);
+        const double spread = still.spread_mm;
+        const Vec3 mean = still.mean;
+        if ((spread > options_.still_mm) || (still.drift_mm > options_.still_drift_mm)) {
+          last_reason = "probe not still: moved " + std::to_string(still.drift_mm) + " mm across " +
+                        std::to_string(window.size()) + " frames (limit " + std::to_string(options_.still_drift_mm) +
+                        "), RMS spread " + std::to_string(spread) + " mm (limit " + std::to_string(options_.still_mm) +
+                        ")";
+          continue;  // still moving: wait (refused only if it never comes to rest)
         }
         const hw::DeviceResult<hw::FlangeSample> flange = arm_.ReadFlange(options_.timeout);
         if (!flange) {
@@ -600,6 +591,31 @@ bool StateMachine::Fire(Event e) noexcept {
   return true;
 }
 
+Stillness MeasureStillness(const std::vector<Vec3>& window) {
+  // [impl->req~acquire.stillness~1]
+  Stillness out;
+  const double n = static_cast<double>(window.size());
+  for (const Vec3& p : window) {
+    out.mean += p;
+  }
+  out.mean /= n;
+  // Least-squares slope against the frame index centred on the window:
+  // v = Σ tⱼ (pⱼ − p̄) / Σ tⱼ², tⱼ = j − (n − 1)/2.
+  double sq = 0.0;
+  double tt = 0.0;
+  Vec3 tp = Vec3::Zero();
+  for (std::size_t j = 0U; j < window.size(); ++j) {
+    const Vec3 d = window[j] - out.mean;
+    const double t = static_cast<double>(j) - 0.5 * (n - 1.0);
+    sq += d.squaredNorm();
+    tt += t * t;
+    tp += t * d;
+  }
+  out.spread_mm = std::sqrt(sq / n);
+  out.drift_mm = (tp / tt).norm() * (n - 1.0);
+  return out;
+}
+
 StationPlan PlanStations(const Pose& home, const PlanOptions& options) {
   // [impl->req~acquire.workflow~1]
   StationPlan plan;
@@ -612,10 +628,67 @@ StationPlan PlanStations(const Pose& home, const PlanOptions& options) {
   return plan;
 }
 
+Recording RecordingOf(const hw::Arm& arm, const hw::Tracker& tracker, const AcquisitionOptions& options) {
+  // [impl->req~acquire.recording~1]
+  const hw::DeviceIdentity t = tracker.Identity();
+  const hw::DeviceIdentity a = arm.Identity();
+  return Recording{t.model, t.serial, a.model, a.serial, options.marker_tool, options.probe_tool};
+}
+
+std::optional<InputError> CheckResume(const Session& resume, const Recording& current) {
+  // [impl->req~acquire.recording~1]
+  bool samples = (resume.hand_eye && !resume.hand_eye->empty()) || (resume.pivot && !resume.pivot->empty());
+  if (resume.teeth) {
+    for (const std::vector<RecordedToothSample>& t : *resume.teeth) {
+      samples = samples || !t.empty();
+    }
+  }
+  if (!samples && !resume.recording) {
+    return std::nullopt;  // nothing recorded yet
+  }
+  const std::string fresh = " (start a new session file, or connect what it was recorded with)";
+  if (resume.setup != HandEyeSetup::kEyeToHand) {
+    return InputError{"setup", std::string("the session on file is '") + HandEyeSetupName(resume.setup) +
+                                   "'; acquire records 'eye-to-hand' sessions" + fresh};
+  }
+  if (!resume.recording) {
+    return InputError{"recording", "missing: the session on file does not say what it was recorded with, so it "
+                                   "cannot be resumed" + fresh};
+  }
+  const Recording& r = *resume.recording;
+  const std::array<std::tuple<const char*, const std::string*, const std::string*>, 6> fields = {
+      std::tuple<const char*, const std::string*, const std::string*>{"recording.tracker.model", &r.tracker_model,
+                                                                       &current.tracker_model},
+      {"recording.tracker.serial", &r.tracker_serial, &current.tracker_serial},
+      {"recording.arm.model", &r.arm_model, &current.arm_model},
+      {"recording.arm.serial", &r.arm_serial, &current.arm_serial},
+      {"recording.marker_tool", &r.marker_tool, &current.marker_tool},
+      {"recording.probe_tool", &r.probe_tool, &current.probe_tool}};
+  for (const auto& [path, on_file, now] : fields) {
+    if (*on_file != *now) {
+      return InputError{path, "on file '" + *on_file + "', now '" + *now + "': the session belongs to another "
+                              "recording" + fresh};
+    }
+  }
+  return std::nullopt;
+}
+
 AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, const StationPlan& plan,
                           const AcquisitionOptions& options, const Session& resume) {
-  // [impl->req~acquire.workflow~1]
-  Run run(arm, tracker, person, options, resume);
+  // [impl->req~acquire.workflow~1] [impl->req~acquire.recording~1]
+  const Recording current = RecordingOf(arm, tracker, options);
+  const std::optional<InputError> refused = CheckResume(resume, current);
+  if (refused) {
+    AcquisitionReport report;
+    report.final_state = State::kFailed;
+    report.error = refused->path + ": " + refused->reason;
+    report.resume_refused = refused;
+    report.session = resume;
+    return report;
+  }
+  Session start = resume;
+  start.recording = current;
+  Run run(arm, tracker, person, options, start);
   return run.Execute(plan);
 }
 

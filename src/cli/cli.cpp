@@ -3,11 +3,16 @@
 #include <algorithm>
 #include <array>
 #include <cerrno>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
 #include <optional>
 #include <sstream>
+#include <string>
+#include <vector>
+
+#include <sys/stat.h>
 
 #include <CLI/CLI.hpp>
 
@@ -19,33 +24,80 @@
 #include "sawcal/sim/sim_world.hpp"
 
 namespace sawcal {
+
+std::string SafeMessageText(const std::string& text, std::size_t max_bytes) {
+  // [impl->req~cli.message-text~1]
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string out;
+  std::size_t i = 0U;
+  for (; (i < text.size()) && (out.size() < max_bytes); ++i) {
+    const auto byte = static_cast<unsigned char>(text[i]);
+    // C1 controls as UTF-8 (U+0080..U+009F, lead byte 0xC2) act like ESC on some terminals.
+    const bool c1 = (byte == 0xC2U) && (i + 1U < text.size()) &&
+                    (static_cast<unsigned char>(text[i + 1U]) >= 0x80U) &&
+                    (static_cast<unsigned char>(text[i + 1U]) <= 0x9FU);
+    if (byte == static_cast<unsigned char>('\n')) {
+      out += "\\n";
+    } else if (byte == static_cast<unsigned char>('\r')) {
+      out += "\\r";
+    } else if (byte == static_cast<unsigned char>('\t')) {
+      out += "\\t";
+    } else if ((byte < 0x20U) || (byte == 0x7FU) || c1) {
+      const auto shown = c1 ? static_cast<unsigned char>(text[++i]) : byte;
+      out += c1 ? "\\u00" : "\\x";
+      out += kHex[shown >> 4U];
+      out += kHex[shown & 0x0FU];
+    } else {
+      out += static_cast<char>(byte);
+    }
+  }
+  if (i < text.size()) {
+    out += "... (truncated: " + std::to_string(text.size()) + " bytes in all)";
+  }
+  return out;
+}
+
 namespace {
 
-/// Where a command's result goes, and how a failure is reported.
+/// Where a command's result goes, and how a failure is reported. Every text
+/// that reaches stderr passes SafeMessageText: one line, bounded, no control
+/// characters, whatever the input held.
 class Output {
  public:
   Output(std::ostream& out, std::ostream& err) : out_(out), err_(err) {}
 
   int InputFailure(const InputError& e) const {
-    err_ << "sawcal: error: " << e.path << ": " << e.reason << "\n";
+    Error(Safe(e.path) + ": " + Safe(e.reason));
     return kExitInvalidInput;
   }
 
   int IoFailure(const std::string& what) const {
-    err_ << "sawcal: error: " << what << "\n";
+    Error(Safe(what));
     return kExitIoError;
   }
 
+  int UsageFailure(const std::string& what) const {
+    Error(Safe(what) + " (run 'sawcal --help')");
+    return kExitUsage;
+  }
+
   int DeviceFailure(const std::string& what, std::size_t refusals) const {
-    err_ << "sawcal: error: acquisition stopped: " << what << " (" << refusals
-         << " refusals logged; the session holds the samples accepted so far)\n";
+    Error("acquisition stopped: " + Safe(what) + " (" + std::to_string(refusals) +
+          " refusals logged; the session holds the samples accepted so far)");
     return kExitDeviceFailure;
   }
 
-  /// Writes `text` to stdout, or atomically to `path` when it is non-empty.
+  /// Writes `text` to stdout when `path` is kStdoutPath, else atomically to
+  /// `path`. A stdout that cannot take it (closed, a full disk, /dev/full) is
+  /// an I/O failure, never a silent exit 0.
   int Deliver(const std::string& text, const std::string& path) const {
-    if (path.empty()) {
+    // [impl->req~cli.stdout-failure~1]
+    if (path == kStdoutPath) {
       out_ << text;
+      out_.flush();
+      if (!out_) {
+        return IoFailure("cannot write the result to standard output (closed, or the disk is full)");
+      }
       return kExitOk;
     }
     const std::optional<std::string> failure = WriteFileAtomically(path, text);
@@ -56,6 +108,10 @@ class Output {
   }
 
  private:
+  static std::string Safe(const std::string& text) { return SafeMessageText(text, kMaxEchoedBytes); }
+
+  void Error(const std::string& line) const { err_ << "sawcal: error: " << line << "\n"; }
+
   std::ostream& out_;
   std::ostream& err_;
 };
@@ -78,6 +134,149 @@ int LoadSession(const std::string& path, const Output& output, Session& session)
   return kExitOk;
 }
 
+/// A plain decimal number: [+-] digits [. digits] [e [+-] digits], at least one
+/// digit before the exponent; no hexadecimal, inf, nan or white space (strtod
+/// takes all of these).
+bool IsDecimalNumber(const std::string& text) {
+  // [impl->req~cli.option-values~1]
+  std::size_t i = 0U;
+  const auto digits = [&text, &i]() {
+    const std::size_t from = i;
+    while ((i < text.size()) && (text[i] >= '0') && (text[i] <= '9')) {
+      ++i;
+    }
+    return i - from;
+  };
+  if ((i < text.size()) && ((text[i] == '+') || (text[i] == '-'))) {
+    ++i;
+  }
+  std::size_t mantissa = digits();
+  if ((i < text.size()) && (text[i] == '.')) {
+    ++i;
+    mantissa += digits();
+  }
+  if (mantissa == 0U) {
+    return false;
+  }
+  if ((i < text.size()) && ((text[i] == 'e') || (text[i] == 'E'))) {
+    ++i;
+    if ((i < text.size()) && ((text[i] == '+') || (text[i] == '-'))) {
+      ++i;
+    }
+    if (digits() == 0U) {
+      return false;
+    }
+  }
+  return i == text.size();
+}
+
+/// The check behind Real(): an empty string when `text` is a finite decimal
+/// number within [lo, hi], else the reason.
+struct RealCheck {
+  double lo;
+  double hi;
+  std::string operator()(const std::string& text) const {
+    char* end = nullptr;
+    const double value = std::strtod(text.c_str(), &end);
+    if (!IsDecimalNumber(text) || !std::isfinite(value)) {
+      return "'" + text + "' is not a finite decimal number";
+    }
+    if ((value < lo) || (value > hi)) {
+      return "'" + text + "' is outside [" + CLI::detail::to_string(lo) + ", " + CLI::detail::to_string(hi) + "]";
+    }
+    return std::string();
+  }
+};
+
+/// A command-line real number within [lo, hi]: finite (CLI::Range alone lets
+/// "nan" through, since NaN fails no comparison).
+CLI::Validator Real(double lo, double hi) {
+  const std::string description = "FLOAT in [" + CLI::detail::to_string(lo) + " - " + CLI::detail::to_string(hi) + "]";
+  return CLI::Validator(RealCheck{lo, hi}, description);
+}
+
+/// A seed: digits only (CLI11 would wrap "-1" to 2^64 - 1).
+const CLI::Validator kSeed(
+    [](std::string& text) -> std::string {
+      const bool digits = !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
+        return (c >= '0') && (c <= '9');
+      });
+      return digits ? std::string() : "'" + text + "' is not a non-negative whole number";
+    },
+    "UINT");
+
+/// A file named on the command line, with the flag that named it.
+struct NamedPath {
+  std::string flag;
+  std::string path;
+};
+
+const char* FileKind(mode_t mode) {
+  if (S_ISDIR(mode)) {
+    return "a directory";
+  }
+  if (S_ISLNK(mode)) {
+    return "a symbolic link";
+  }
+  if (S_ISFIFO(mode)) {
+    return "a FIFO";
+  }
+  if (S_ISCHR(mode) || S_ISBLK(mode)) {
+    return "a device";
+  }
+  return "a socket or other special file";
+}
+
+/// Whether two names are one file: the same inode when both exist, else the
+/// same normalised path.
+bool SameFile(const std::string& a, const std::string& b) {
+  struct stat sa {};
+  struct stat sb {};
+  if ((::stat(a.c_str(), &sa) == 0) && (::stat(b.c_str(), &sb) == 0)) {
+    return (sa.st_dev == sb.st_dev) && (sa.st_ino == sb.st_ino);
+  }
+  std::error_code ea;
+  std::error_code eb;
+  const std::filesystem::path ca = std::filesystem::weakly_canonical(a, ea);
+  const std::filesystem::path cb = std::filesystem::weakly_canonical(b, eb);
+  return !ea && !eb && (ca == cb);
+}
+
+/// Refuses, before any work, outputs that would replace an input or each other
+/// (exit 64) and outputs that exist but are not regular files (exit 3: a
+/// device, FIFO, directory or symbolic link is never replaced by a file).
+/// Returns the exit code of the refusal, or nothing.
+std::optional<int> RefuseOutputs(const Output& output, const std::vector<NamedPath>& outputs,
+                                 const std::vector<NamedPath>& inputs) {
+  // [impl->req~cli.output-paths~1]
+  for (std::size_t i = 0U; i < outputs.size(); ++i) {
+    const NamedPath& o = outputs[i];
+    if (o.path.empty()) {
+      return output.UsageFailure(o.flag + ": the file name is empty (use - for standard output where it is offered)");
+    }
+    struct stat st {};
+    if ((o.path != kStdoutPath) && (::lstat(o.path.c_str(), &st) == 0) && !S_ISREG(st.st_mode)) {
+      return output.IoFailure(o.flag + " '" + o.path + "': not a regular file (" + FileKind(st.st_mode) +
+                              "); sawcal writes only regular files or new names");
+    }
+    for (std::size_t j = 0U; j < i; ++j) {
+      const bool both_stdout = (o.path == kStdoutPath) && (outputs[j].path == kStdoutPath);
+      const bool both_files = (o.path != kStdoutPath) && (outputs[j].path != kStdoutPath);
+      if (both_stdout || (both_files && SameFile(o.path, outputs[j].path))) {
+        return output.UsageFailure(o.flag + " '" + o.path + "' and " + outputs[j].flag + " '" + outputs[j].path +
+                                   "' are the same output");
+      }
+    }
+    for (const NamedPath& in : inputs) {
+      if ((o.path != kStdoutPath) && !in.path.empty() && SameFile(o.path, in.path)) {
+        return output.UsageFailure(o.flag + " '" + o.path + "' is the input " + in.flag + " '" + in.path +
+                                   "': it would be overwritten");
+      }
+    }
+  }
+  return std::nullopt;
+}
+
 /// "X,Y,Z" → point; every character must belong to one of three numbers.
 InputResult<Vec3> ParsePointArgument(const std::string& text, const std::string& flag) {
   Vec3 p;
@@ -92,7 +291,7 @@ InputResult<Vec3> ParsePointArgument(const std::string& text, const std::string&
     char* end = nullptr;
     errno = 0;
     const double value = std::strtod(field.c_str(), &end);
-    if (field.empty() || (end == nullptr) || (*end != '\0') || (errno == ERANGE)) {
+    if (!IsDecimalNumber(field) || (end == nullptr) || (*end != '\0') || (errno == ERANGE)) {
       return tl::make_unexpected(InputError{flag, "'" + field + "' is not a number"});
     }
     p(i) = value;
@@ -185,6 +384,12 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
     return output.InputFailure(InputError{"--seed", Describe(created.error())});  // LCOV_EXCL_LINE only for home options the command line does not offer (SimWorldTest)
   }
   sim::SimulatedWorld& w = **created;
+  // Before anything is written (the truth included): is the file on disk this recording's?
+  const std::optional<InputError> foreign =
+      acquire::CheckResume(resume, acquire::RecordingOf(w.Arm(), w.Tracker(), acquisition));
+  if (foreign) {
+    return output.InputFailure(InputError{acquisition.session_path + ": " + foreign->path, foreign->reason});
+  }
   if (!truth_path.empty()) {
     sim::GeneratorOptions described;
     described.seed = world.seed;
@@ -203,6 +408,10 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   if (report.write_failed) {
     return output.IoFailure(report.error);
   }
+  if (report.resume_refused) {  // LCOV_EXCL_START checked above with the same devices; kept for safety
+    return output.InputFailure(
+        InputError{options.session_path + ": " + report.resume_refused->path, report.resume_refused->reason});
+  }  // LCOV_EXCL_STOP
   if (report.final_state != acquire::State::kDone) {
     return output.DeviceFailure(report.error, report.rejections.size());
   }
@@ -225,7 +434,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   app.set_help_all_flag("--help-all", "Print the help of every subcommand and exit");
 
   std::string session_path;
-  std::string result_path;
+  std::string result_path = kStdoutPath;
   std::string tspp = "elimination";
   std::string solver = "park";
   bool no_refine = false;
@@ -239,17 +448,17 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
         ->capture_default_str();
     sub->add_flag("--no-refine", no_refine, "Skip the nonlinear refinement over all stations");
     sub->add_option("--tracker-sigma-mm", sigma_mm, "Refinement noise model: tracker translation sigma, mm")
-        ->check(CLI::Range(1e-6, 100.0))
+        ->check(Real(1e-6, 100.0))
         ->capture_default_str();
     sub->add_option("--tracker-sigma-deg", sigma_deg, "Refinement noise model: tracker rotation sigma, degrees")
-        ->check(CLI::Range(1e-6, 10.0))
+        ->check(Real(1e-6, 10.0))
         ->capture_default_str();
     sub->add_flag("--robust", robust, "Huber loss (at 3 sigma) in the refinement");
   };
 
   CLI::App* calibrate = app.add_subcommand("calibrate", "Whole pipeline: hand-eye, pivot, tooth points, saw frame");
   calibrate->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
-  calibrate->add_option("-o,--output", result_path, "Write the result here (atomically) instead of stdout");
+  calibrate->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   calibrate->add_option("--tspp", tspp, "Tooth-point method")
       ->check(CLI::IsMember({"direct", "elimination"}))
       ->capture_default_str();
@@ -257,11 +466,11 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
 
   CLI::App* pivot = app.add_subcommand("pivot", "Pivot calibration of the probe");
   pivot->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
-  pivot->add_option("-o,--output", result_path, "Write the result here (atomically) instead of stdout");
+  pivot->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
 
   CLI::App* hand_eye = app.add_subcommand("hand-eye", "Hand-eye calibration: base_T_tracker and flange_T_marker");
   hand_eye->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
-  hand_eye->add_option("-o,--output", result_path, "Write the result here (atomically) instead of stdout");
+  hand_eye->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   add_hand_eye_options(hand_eye);
 
   std::string p1_text;
@@ -271,14 +480,14 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   frame->add_option("--p1", p1_text, "Tool centre point X,Y,Z (mm, flange frame)")->required();
   frame->add_option("--p2", p2_text, "Second tooth point X,Y,Z")->required();
   frame->add_option("--p3", p3_text, "Third tooth point X,Y,Z")->required();
-  frame->add_option("-o,--output", result_path, "Write the result here (atomically) instead of stdout");
+  frame->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
 
   sim::GeneratorOptions gen;
   std::string truth_path;
   double tracker_sigma_deg = 0.0;
   double robot_sigma_deg = 0.0;
   CLI::App* simulate = app.add_subcommand("simulate-session", "Write a synthetic session and its truth");
-  simulate->add_option("--seed", gen.seed, "Random seed")->capture_default_str();
+  simulate->add_option("--seed", gen.seed, "Random seed")->check(kSeed)->capture_default_str();
   simulate->add_option("--hand-eye-stations", gen.hand_eye_stations, "Hand-eye stations")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   simulate->add_option("--pivot-samples", gen.pivot_samples, "Pivot samples")
@@ -286,13 +495,13 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   simulate->add_option("--tooth-stations", gen.tooth_stations, "Stations per tooth point")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   simulate->add_option("--tracker-sigma-mm", gen.noise.tracker_sigma_mm, "Tracker translation noise, mm per axis")
-      ->check(CLI::Range(0.0, 100.0));
+      ->check(Real(0.0, 100.0));
   simulate->add_option("--tracker-sigma-deg", tracker_sigma_deg, "Tracker rotation noise, degrees per axis")
-      ->check(CLI::Range(0.0, 10.0));
+      ->check(Real(0.0, 10.0));
   simulate->add_option("--robot-sigma-mm", gen.noise.robot_sigma_mm, "Robot translation noise, mm per axis")
-      ->check(CLI::Range(0.0, 100.0));
+      ->check(Real(0.0, 100.0));
   simulate->add_option("--robot-sigma-deg", robot_sigma_deg, "Robot rotation noise, degrees per axis")
-      ->check(CLI::Range(0.0, 10.0));
+      ->check(Real(0.0, 10.0));
   simulate->add_flag("--tip-in-tracker", gen.tooth_tip_in_tracker, "Tooth samples give tracker_p_tip");
   simulate->add_option("-o,--output", result_path, "Session file to write")->required();
   simulate->add_option("--truth", truth_path, "Truth file to write")->required();
@@ -312,7 +521,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
       ->required();
   sim_cmd->add_option("--trials", experiment.trials, "Monte Carlo trials")
       ->check(CLI::Range(1, 100000))->capture_default_str();
-  sim_cmd->add_option("--seed", experiment.seed, "Random seed")->capture_default_str();
+  sim_cmd->add_option("--seed", experiment.seed, "Random seed")->check(kSeed)->capture_default_str();
   sim_cmd->add_option("--out", out_dir, "Directory for NAME.csv and NAME.png (created if missing)")
       ->capture_default_str();
   sim_cmd->add_option("--threads", experiment.threads, "Worker threads (0: one per core)")
@@ -320,24 +529,24 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   sim_cmd->add_option("--noise", noise_kind, "Noise model: the paper's (gain d) or on-manifold (sigmas)")
       ->check(CLI::IsMember({"paper", "manifold"}))->capture_default_str();
   sim_cmd->add_option("--gain", experiment.noise.gain, "Noise gain d (tables, fig6a, fig6b)")
-      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+      ->check(Real(0.0, 1.0))->capture_default_str();
   sim_cmd->add_option("--dr-unit", dr_unit, "Paper model: unit of the rotation perturbation dr")
       ->check(CLI::IsMember({"deg", "rad"}))->capture_default_str();
   sim_cmd->add_option("--tracker-sigma-mm", experiment.noise.manifold.tracker_sigma_mm,
                       "On-manifold model at d = 0.05: tracker translation sigma, mm per axis")
-      ->check(CLI::Range(0.0, 100.0))->capture_default_str();
+      ->check(Real(0.0, 100.0))->capture_default_str();
   sim_cmd->add_option("--tracker-sigma-deg", exp_tracker_sigma_deg,
                       "On-manifold model at d = 0.05: tracker rotation sigma, degrees per axis")
-      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+      ->check(Real(0.0, 10.0))->capture_default_str();
   sim_cmd->add_option("--robot-sigma-mm", experiment.noise.manifold.robot_sigma_mm,
                       "On-manifold model at d = 0.05: robot translation sigma, mm per axis")
-      ->check(CLI::Range(0.0, 100.0))->capture_default_str();
+      ->check(Real(0.0, 100.0))->capture_default_str();
   sim_cmd->add_option("--robot-sigma-deg", exp_robot_sigma_deg,
                       "On-manifold model at d = 0.05: robot rotation sigma, degrees per axis")
-      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+      ->check(Real(0.0, 10.0))->capture_default_str();
   sim_cmd->add_option("--tooth-noise-scale", experiment.noise.tooth_scale,
                       "Noise of the tooth samples' probe poses relative to the marker poses' (0: none)")
-      ->check(CLI::Range(0.0, 10.0))->capture_default_str();
+      ->check(Real(0.0, 10.0))->capture_default_str();
   sim_cmd->add_flag("--robot-noise", robot_noise, "Paper model: perturb the robot's flange poses too");
   sim_cmd->add_option("--hand-eye-stations", experiment.world.hand_eye_stations,
                       "Hand-eye stations (and the largest of fig6a's sweep)")
@@ -349,7 +558,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   double tooth_tilt_deg = 180.0;
   sim_cmd->add_option("--tooth-tilt-deg", tooth_tilt_deg,
                       "Largest turn of the flange between the stations of one tooth point, degrees")
-      ->check(CLI::Range(1.0, 180.0))->capture_default_str();
+      ->check(Real(1.0, 180.0))->capture_default_str();
 
   bool simulated = false;
   std::string faults_path;
@@ -361,7 +570,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   bool quiet = false;
   CLI::App* acquire_cmd = app.add_subcommand("acquire", "Record a session with the guided workflow (simulated devices)");
   acquire_cmd->add_flag("--simulated", simulated, "Use the simulated arm, tracker and operator")->required();
-  acquire_cmd->add_option("--seed", acquire_seed, "Seed of the simulated world")->capture_default_str();
+  acquire_cmd->add_option("--seed", acquire_seed, "Seed of the simulated world")->check(kSeed)->capture_default_str();
   acquire_cmd->add_option("--faults", faults_path, "Fault script (sawcal.faults.v1) for the simulated devices");
   acquire_cmd->add_option("-o,--output", result_path, "Session file (written after each accepted sample; resumed "
                                                       "when it exists)")
@@ -372,9 +581,9 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   acquire_cmd->add_option("--tooth-stations", acquisition.tooth_stations, "Stations per tooth point to record")
       ->check(CLI::Range(3, 20))->capture_default_str();
   acquire_cmd->add_option("--tracker-sigma-mm", acq_sigma_mm, "Simulated tracker noise, mm per axis")
-      ->check(CLI::Range(0.0, 5.0))->capture_default_str();
+      ->check(Real(0.0, 5.0))->capture_default_str();
   acquire_cmd->add_option("--tracker-sigma-deg", acq_sigma_deg, "Simulated tracker noise, degrees per axis")
-      ->check(CLI::Range(0.0, 2.0))->capture_default_str();
+      ->check(Real(0.0, 2.0))->capture_default_str();
   acquire_cmd->add_flag("--quiet", quiet, "No progress lines");
 
   std::vector<std::string> reversed(args.rbegin(), args.rend());
@@ -392,8 +601,31 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
     out << e.what() << "\n";
     return kExitOk;
   } catch (const CLI::ParseError& e) {
-    err << "sawcal: error: " << e.what() << " (run 'sawcal --help')\n";
-    return kExitUsage;
+    return output.UsageFailure(e.what());
+  }
+
+  std::vector<NamedPath> outputs = {{"-o", result_path}};
+  std::vector<NamedPath> inputs;
+  if (calibrate->parsed() || pivot->parsed() || hand_eye->parsed()) {
+    inputs.push_back({"SESSION", session_path});
+  } else if (simulate->parsed()) {
+    outputs.push_back({"--truth", truth_path});
+  } else if (acquire_cmd->parsed()) {
+    if (result_path == kStdoutPath) {
+      return output.UsageFailure("-o: the session must be a file (it is written after each sample and resumed from)");
+    }
+    if (!acquire_truth.empty()) {
+      outputs.push_back({"--truth", acquire_truth});
+    }
+    inputs.push_back({"--faults", faults_path});
+  } else if (sim_cmd->parsed()) {
+    outputs.clear();  // a directory of its own files
+  } else {
+    // frame: only -o
+  }
+  const std::optional<int> refused = RefuseOutputs(output, outputs, inputs);
+  if (refused) {
+    return *refused;
   }
 
   CalibrationOptions options;
@@ -463,7 +695,8 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
         }
       };
     }
-    return RunAcquire(world, faults_path, acquisition, acquire_truth, output, out);
+    std::ostringstream silent;
+    return RunAcquire(world, faults_path, acquisition, acquire_truth, output, quiet ? silent : out);
   }
 
   Session session;

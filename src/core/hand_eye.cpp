@@ -599,6 +599,16 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
         "hand-eye rotation axes do not span: smallest rotation spread (deg)",
         ToDegrees(detail::SpreadToRad(tn.eigenvalues()(0))), ToDegrees(kMinRotationSpreadRad)));
   }
+  // [impl->req~hand-eye.conditioning~1]
+  // Axes that span, but one far more weakly than the others: the translation
+  // along the weak direction is then poorly determined even when the residuals
+  // look small (12 stations about one axis plus a 1.5° wobble: 6 mm off).
+  const double condition = tn.eigenvalues()(2) / tn.eigenvalues()(0);
+  if (condition > kMaxHandEyeConditionNumber) {
+    return make_unexpected(MakeError(ErrorCode::kDegenerateAxes,
+                                     "hand-eye rotation axes barely span: condition number of the rotation spread",
+                                     condition, kMaxHandEyeConditionNumber));
+  }
   // Daniilidis solves the translation jointly with the rotation (his dual part),
   // Shah both unknowns at once from the stations.
   const bool joint_translation = (solver == HandEyeSolver::kDaniilidis) || (solver == HandEyeSolver::kShah);
@@ -622,7 +632,7 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
   out.base_T_fixed = (setup == HandEyeSetup::kEyeToHand) ? x_inverse : z_inverse;
   out.flange_T_mounted = (setup == HandEyeSetup::kEyeToHand) ? z_inverse : x_inverse;
   out.rotation_spread_rad = detail::SpreadToRad(tn.eigenvalues()(0));
-  out.condition_number = tn.eigenvalues()(2) / tn.eigenvalues()(0);
+  out.condition_number = condition;
 
   SummariseResiduals(stations, out);
   return out;

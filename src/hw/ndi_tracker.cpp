@@ -25,8 +25,9 @@ std::vector<std::uint8_t> NdiTrackingCommand(NdiReplyFormat format) {
   return bytes;
 }
 
-NdiTracker::NdiTracker(ByteTransport& transport, NdiReplyFormat format, std::map<std::uint8_t, std::string> tools)
-    : transport_(transport), format_(format), tools_(std::move(tools)) {}
+NdiTracker::NdiTracker(ByteTransport& transport, NdiReplyFormat format, std::map<std::uint8_t, std::string> tools,
+                       std::string serial)
+    : transport_(transport), format_(format), tools_(std::move(tools)), serial_(std::move(serial)) {}
 
 DeviceResult<std::vector<std::uint8_t>> NdiTracker::ReadReply(std::chrono::steady_clock::time_point deadline) {
   std::vector<std::uint8_t> reply;

@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
+#include <optional>
+#include <set>
+#include <vector>
 
 namespace sawcal {
 namespace io {
@@ -43,6 +47,104 @@ std::size_t MaxNesting(const std::string& text) {
   }
   return deepest;
 }
+
+/// A first, DOM-free pass over the text (nlohmann-json's SAX interface): it
+/// follows the JSON path of the value being read, stops at the first key that
+/// appears twice in one object (nlohmann-json's DOM would keep the last one
+/// silently) and once the document holds more than kMaxJsonValues values, so
+/// that neither costs more than one linear scan. (The DOM parser's own callback
+/// interface cannot serve: it rescans the parent container at every object's
+/// end, quadratic in an array of objects.) A syntax error is left to the DOM
+/// parse that follows, which reports it.
+class StrictJsonScan final : public nlohmann::json_sax<Json> {
+ public:
+  bool null() override { return Value(); }
+  bool boolean(bool /*val*/) override { return Value(); }
+  bool number_integer(number_integer_t /*val*/) override { return Value(); }
+  bool number_unsigned(number_unsigned_t /*val*/) override { return Value(); }
+  bool number_float(number_float_t /*val*/, const string_t& /*s*/) override { return Value(); }
+  bool string(string_t& /*val*/) override { return Value(); }
+  bool binary(binary_t& /*val*/) override { return Value(); }  // LCOV_EXCL_LINE only binary formats (CBOR, …) report these; we parse text
+  bool start_object(std::size_t /*elements*/) override { return Open(true); }
+  bool start_array(std::size_t /*elements*/) override { return Open(false); }
+  bool key(string_t& val) override {
+    Frame& f = frames_.back();
+    if (!f.keys.insert(val).second) {
+      refusal_ = InputError{JoinKey(Path(), val.c_str()), "key appears more than once in its object"};
+      return false;
+    }
+    f.key = val;
+    return true;
+  }
+  bool end_object() override { return Close(); }
+  bool end_array() override { return Close(); }
+  bool parse_error(std::size_t /*position*/, const std::string& /*last_token*/,
+                   const nlohmann::detail::exception& /*ex*/) override {
+    return false;  // the DOM parse reports it, with its own message
+  }
+
+  /// Why the document is refused, if the scan found a reason.
+  [[nodiscard]] const std::optional<InputError>& Refusal() const { return refusal_; }
+
+ private:
+  struct Frame {
+    bool object;
+    std::set<std::string> keys;  ///< keys seen so far (objects)
+    std::string key;             ///< the key being read (objects)
+    std::size_t index;           ///< the element being read (arrays)
+  };
+
+  bool Count() {
+    if (++values_ > kMaxJsonValues) {
+      refusal_ = InputError{"$", "more than " + std::to_string(kMaxJsonValues) +
+                                     " JSON values, more than any session needs"};
+      return false;
+    }
+    return true;
+  }
+
+  bool Value() {
+    if (!Count()) {
+      return false;
+    }
+    Done();
+    return true;
+  }
+
+  bool Open(bool object) {
+    if (!Count()) {
+      return false;
+    }
+    frames_.push_back(Frame{object, {}, {}, 0U});
+    return true;
+  }
+
+  bool Close() {
+    frames_.pop_back();
+    Done();
+    return true;
+  }
+
+  /// A value of the innermost container is complete.
+  void Done() {
+    if (!frames_.empty() && !frames_.back().object) {
+      ++frames_.back().index;
+    }
+  }
+
+  /// The path of the value being read in the innermost container.
+  std::string Path() const {
+    std::string path = "$";
+    for (std::size_t i = 0U; i + 1U < frames_.size(); ++i) {
+      path = frames_[i].object ? JoinKey(path, frames_[i].key.c_str()) : JoinIndex(path, frames_[i].index);
+    }
+    return path;
+  }
+
+  std::vector<Frame> frames_;
+  std::optional<InputError> refusal_;
+  std::size_t values_{0U};
+};
 
 }  // namespace
 
@@ -158,6 +260,7 @@ Json PoseToJson(const Pose& pose) {
 Json PointToJson(const Vec3& p) { return Json::array({p.x(), p.y(), p.z()}); }
 
 InputResult<Json> ParseDocument(const std::string& text) {
+  // [impl->req~session.strict-json~1] [impl->req~session.cost-bound~1]
   const bool blank = std::all_of(text.begin(), text.end(), [](char ch) {
     return (ch == ' ') || (ch == '\n') || (ch == '\r') || (ch == '\t');
   });
@@ -170,7 +273,17 @@ InputResult<Json> ParseDocument(const std::string& text) {
                                              " levels deep, more than the limit of " +
                                              std::to_string(kMaxJsonDepth)));
   }
+  const std::size_t nul = text.find('\0');
+  if (nul != std::string::npos) {
+    return tl::make_unexpected(Fail("$", "file holds a NUL byte at offset " + std::to_string(nul) +
+                                             " (a JSON text has none)"));
+  }
   try {
+    StrictJsonScan scan;
+    (void)Json::sax_parse(text, &scan);
+    if (scan.Refusal()) {
+      return tl::make_unexpected(*scan.Refusal());
+    }
     return Json::parse(text);
   } catch (const Json::exception& e) {  // parse_error, and out_of_range for 1e999
     std::string what = e.what();

@@ -1,8 +1,11 @@
+#include <array>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <optional>
 #include <sstream>
+#include <utility>
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -64,7 +67,22 @@ InputError NotAnObject(const Json& value, const std::string& path) {
   return Fail(path, std::string("expected an object, found ") + io::TypeName(value));
 }
 
+/// A section longer than kMaxSectionEntries, refused before it is read: the
+/// bound on what one session may cost (the pair loops of the closed forms and
+/// the tooth metric are quadratic in the count).
+std::optional<InputError> TooLong(const Json& array, const std::string& path) {
+  // [impl->req~session.cost-bound~1]
+  if (array.size() <= kMaxSectionEntries) {
+    return std::nullopt;
+  }
+  return Fail(path, std::to_string(array.size()) + " entries, more than the limit of " +
+                        std::to_string(kMaxSectionEntries) + " per section");
+}
+
 InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const std::string& path) {
+  if (const std::optional<InputError> e = TooLong(array, path)) {
+    return tl::make_unexpected(*e);
+  }
   std::vector<HandEyeStation> out;
   out.reserve(array.size());
   for (std::size_t i = 0U; i < array.size(); ++i) {
@@ -89,6 +107,9 @@ InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const st
 }
 
 InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& path) {
+  if (const std::optional<InputError> e = TooLong(array, path)) {
+    return tl::make_unexpected(*e);
+  }
   std::vector<Pose> out;
   out.reserve(array.size());
   for (std::size_t i = 0U; i < array.size(); ++i) {
@@ -106,6 +127,9 @@ InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& p
 }
 
 InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const std::string& path) {
+  if (const std::optional<InputError> e = TooLong(array, path)) {
+    return tl::make_unexpected(*e);
+  }
   std::vector<RecordedToothSample> out;
   out.reserve(array.size());
   for (std::size_t i = 0U; i < array.size(); ++i) {
@@ -142,6 +166,46 @@ InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const
     out.push_back(s);
   }
   return out;
+}
+
+/// The optional `recording` object: {"tracker": {"model", "serial"}, "arm":
+/// {"model", "serial"}, "marker_tool", "probe_tool"}, every member a string.
+InputResult<Recording> ReadRecording(const Json& value, const std::string& path) {
+  // [impl->req~acquire.recording~1]
+  if (!value.is_object()) {
+    return tl::make_unexpected(NotAnObject(value, path));
+  }
+  Recording r;
+  const std::array<std::pair<const char*, std::pair<std::string*, std::string*>>, 2> devices = {
+      std::pair<const char*, std::pair<std::string*, std::string*>>{"tracker", {&r.tracker_model, &r.tracker_serial}},
+      std::pair<const char*, std::pair<std::string*, std::string*>>{"arm", {&r.arm_model, &r.arm_serial}}};
+  for (const auto& [name, fields] : devices) {
+    const InputResult<const Json*> device = Member(value, path, name);
+    if (!device) {
+      return tl::make_unexpected(device.error());
+    }
+    const std::string device_path = JoinKey(path, name);
+    if (!(*device)->is_object()) {
+      return tl::make_unexpected(NotAnObject(**device, device_path));
+    }
+    for (const auto& [key, target] : {std::pair<const char*, std::string*>{"model", fields.first},
+                                      std::pair<const char*, std::string*>{"serial", fields.second}}) {
+      const InputResult<std::string> text = StringMember(**device, device_path, key);
+      if (!text) {
+        return tl::make_unexpected(text.error());
+      }
+      *target = *text;
+    }
+  }
+  for (const auto& [key, target] : {std::pair<const char*, std::string*>{"marker_tool", &r.marker_tool},
+                                    std::pair<const char*, std::string*>{"probe_tool", &r.probe_tool}}) {
+    const InputResult<std::string> text = StringMember(value, path, key);
+    if (!text) {
+      return tl::make_unexpected(text.error());
+    }
+    *target = *text;
+  }
+  return r;
 }
 
 }  // namespace
@@ -184,6 +248,13 @@ InputResult<Session> ParseSession(const std::string& text) {
       return tl::make_unexpected(Fail(
           "setup", "unsupported setup '" + *setup + "', expected 'eye-to-hand' or 'eye-in-hand'"));
     }
+  }
+  if (root.contains("recording")) {
+    InputResult<Recording> recording = ReadRecording(root["recording"], "recording");
+    if (!recording) {
+      return tl::make_unexpected(recording.error());
+    }
+    session.recording = std::move(*recording);
   }
   if (root.contains("hand_eye")) {
     const InputResult<const Json*> arr = ArrayMember(root, top, "hand_eye");
@@ -243,6 +314,13 @@ std::string SerializeSession(const Session& session) {
   root["schema"] = kSessionSchema;
   root["units"] = "mm";
   root["setup"] = HandEyeSetupName(session.setup);
+  if (session.recording) {
+    const Recording& r = *session.recording;
+    root["recording"] = {{"tracker", {{"model", r.tracker_model}, {"serial", r.tracker_serial}}},
+                         {"arm", {{"model", r.arm_model}, {"serial", r.arm_serial}}},
+                         {"marker_tool", r.marker_tool},
+                         {"probe_tool", r.probe_tool}};
+  }
   if (session.hand_eye) {
     Json arr = Json::array();
     for (const HandEyeStation& s : *session.hand_eye) {
@@ -305,39 +383,6 @@ InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_b
     return tl::make_unexpected(Fail("$", "cannot read '" + path + "'"));  // LCOV_EXCL_LINE hardware read failure, not reproducible in a test
   }
   return text;
-}
-
-std::optional<std::string> WriteFileAtomically(const std::string& path, const std::string& text) {
-  // [impl->req~cli.atomic-output~1]
-  const std::string temp = path + ".tmp." + std::to_string(::getpid());
-  const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) {
-    return "cannot create '" + temp + "': " + std::strerror(errno);
-  }
-  std::size_t done = 0U;
-  bool ok = true;
-  while (ok && (done < text.size())) {
-    const ssize_t n = ::write(fd, text.data() + done, text.size() - done);
-    if (n > 0) {
-      done += static_cast<std::size_t>(n);
-    } else if ((n < 0) && (errno == EINTR)) {
-      // interrupted before writing anything: try again
-    } else {
-      ok = false;
-    }
-  }
-  ok = ok && (::fsync(fd) == 0);
-  const bool closed = (::close(fd) == 0);
-  if (!ok || !closed) {
-    (void)::unlink(temp.c_str());
-    return "cannot write '" + temp + "'";
-  }
-  if (std::rename(temp.c_str(), path.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    (void)::unlink(temp.c_str());
-    return "cannot rename '" + temp + "' to '" + path + "': " + why;
-  }
-  return std::nullopt;
 }
 
 }  // namespace sawcal

@@ -1,5 +1,9 @@
 #include "sawcal/calibration.hpp"
 
+#include <array>
+#include <string>
+#include <utility>
+
 namespace sawcal {
 
 InputError ToInputError(const Error& error, const std::string& section_path) {
@@ -50,6 +54,18 @@ InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationO
     }
     report.result = *refined;
     report.refinement = summary;
+  }
+  // [impl->req~pipeline.hand-eye-range~1]
+  const std::array<std::pair<const Pose*, const char*>, 2> computed = {
+      std::pair<const Pose*, const char*>{&report.result.base_T_fixed, FixedFrameName(session.setup)},
+      std::pair<const Pose*, const char*>{&report.result.flange_T_mounted, MountedFrameName(session.setup)}};
+  for (const auto& [pose, name] : computed) {
+    const Result<Pose> valid = ValidatePose(pose->matrix());
+    if (!valid) {
+      return tl::make_unexpected(InputError{
+          "hand_eye", std::string("the computed ") + name + " is not a pose sawcal accepts (" +
+                          Describe(valid.error()) + "): the stations do not fit one rigid set-up (units, pairing or setup?)"});
+    }
   }
   report.residuals.reserve(stations.size());
   for (const HandEyeStation& s : stations) {

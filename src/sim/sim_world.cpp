@@ -78,6 +78,7 @@ class WorldTracker final : public hw::Tracker {
     inner_.SetTruePose("probe", ProbePose(tracker_T_base, base_T_flange));
     return inner_.ReadFrame(timeout);
   }
+  hw::DeviceIdentity Identity() const override { return inner_.Identity(); }
 
  private:
   Pose ProbePose(const Pose& tracker_T_base, const Pose& base_T_flange) {
@@ -157,6 +158,9 @@ Result<std::unique_ptr<SimulatedWorld>> SimulatedWorld::Create(const SimWorldOpt
   arm.refuse_moves = options.faults.refuse_moves;
   arm.disconnect_at = options.faults.disconnect_at;
   arm.clock = &parts->clock;
+  // The devices of one world name it: a session recorded in world 3 is not
+  // resumed in world 4.
+  arm.serial = "world seed " + std::to_string(options.seed);
   parts->arm = std::make_unique<SimulatedArm>(parts->model, arm);
   parts->person = std::make_unique<SimOperator>(options.seed * 3U + 2U);
   SimTrackerOptions tracker;
@@ -167,6 +171,7 @@ Result<std::unique_ptr<SimulatedWorld>> SimulatedWorld::Create(const SimWorldOpt
   tracker.latency = options.tracker_latency;
   tracker.faults = options.faults.tracker;
   tracker.clock = &parts->clock;
+  tracker.serial = "world seed " + std::to_string(options.seed);
   Parts& p = *parts;
   parts->tracker = std::make_unique<WorldTracker>(p, tracker);
   return std::unique_ptr<SimulatedWorld>(new SimulatedWorld(std::move(parts)));

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -350,6 +351,120 @@ TEST(AcquisitionTest, GivenALostDevice_WhenAcquiring_ThenItStopsWithTheReasonAnd
   }
 }
 
+// [utest->req~acquire.stillness~1]
+TEST(AcquisitionTest, GivenWindowsAtRestOrDrifting_WhenMeasuringStillness_ThenTheFittedMotionIsTheDrift) {
+  Trace("req~acquire.stillness~1");
+  const Vec3 at(10.0, -20.0, 30.0);
+  const Vec3 velocity(0.03, -0.04, 0.0);  // 0.05 mm per frame
+  std::vector<Vec3> rest;
+  std::vector<Vec3> ramp;
+  for (std::size_t j = 0U; j < 32U; ++j) {
+    const double sign = (j % 2U == 0U) ? 1.0 : -1.0;  // a jitter with no trend
+    rest.push_back(at + Vec3(0.2 * sign, 0.0, -0.1 * sign));
+    ramp.push_back(at + static_cast<double>(j) * velocity);
+  }
+  const Stillness still = MeasureStillness(rest);
+  EXPECT_TRUE(test::PointsNear(at, still.mean, 1e-12));
+  EXPECT_NEAR(still.spread_mm, std::sqrt(0.05), 1e-12);
+  // The alternating jitter fits a slope of Σ tⱼ(±1) / Σ tⱼ² = −16 / 2728 jitters per frame.
+  EXPECT_NEAR(still.drift_mm, 31.0 * 16.0 / 2728.0 * std::sqrt(0.05), 1e-12);
+  EXPECT_LT(still.drift_mm, 0.1 * AcquisitionOptions{}.still_drift_mm);
+  const Stillness moving = MeasureStillness(ramp);
+  EXPECT_NEAR(moving.drift_mm, 0.05 * 31.0, 1e-9);  // exactly the motion across the window
+  EXPECT_NEAR(moving.spread_mm, 0.05 * std::sqrt((32.0 * 32.0 - 1.0) / 12.0), 1e-9);
+  EXPECT_LT(moving.spread_mm, AcquisitionOptions{}.still_mm);  // the spread alone would pass it
+  EXPECT_GT(moving.drift_mm, AcquisitionOptions{}.still_drift_mm);
+}
+
+// [utest->req~acquire.stillness~1]
+TEST(AcquisitionTest, GivenASlowApproachOntoEachTooth_WhenAcquiring_ThenEveryTouchIsRecordedAtRestOrRefused) {
+  Trace("req~acquire.stillness~1");
+  for (const std::size_t approach : {100U, 300U}) {
+    SCOPED_TRACE(approach);
+    const ScratchDir dir;
+    sim::SimWorldOptions w = WorldOptions(3U);
+    w.faults.wobble_frames = approach;  // 15 mm in `approach` frames: 0.15 and 0.05 mm per frame
+    const Outcome o = RunAcquisition(w, dir.Path("s.json"));
+    ASSERT_EQ(o.report.final_state, State::kDone) << o.report.error;
+    // Every recorded touch is where the tooth is, not on the way to it.
+    const Pose tracker_T_base = o.truth.base_T_tracker.inverse(Eigen::Isometry);
+    double worst = 0.0;
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      for (const RecordedToothSample& s : (*o.report.session.teeth)[k]) {
+        const Vec3 truth = tracker_T_base * (s.base_T_flange * o.truth.flange_p[k]);
+        worst = std::max(worst, (*s.tracker_p_tip - truth).norm());
+      }
+    }
+    EXPECT_LT(worst, 1.0) << "a tooth sample " << worst << " mm from its tooth";
+    EXPECT_TRUE(CalibratesNearTruth(o.report.session, o.truth));
+  }
+  // An approach that outlasts the wait (0.025 mm per frame, 1.6 mm across a window,
+  // for 600 frames; 200 allowed): every station refused with the figure, never recorded.
+  const ScratchDir dir;
+  sim::SimWorldOptions w = WorldOptions(3U);
+  w.faults.wobble_frames = 600U;
+  AcquisitionOptions options;
+  options.tooth_max_frames = 200U;
+  const Outcome o = RunAcquisition(w, dir.Path("s.json"), options);
+  EXPECT_EQ(o.report.final_state, State::kFailed);
+  ASSERT_TRUE(o.report.session.teeth.has_value());
+  EXPECT_TRUE((*o.report.session.teeth)[0].empty());
+  const bool figure = std::any_of(o.report.rejections.begin(), o.report.rejections.end(), [](const Rejection& r) {
+    return r.reason.find("no still probe within 200 frames (last: probe not still: moved ") != std::string::npos;
+  });
+  EXPECT_TRUE(figure);
+}
+
+// [utest->req~acquire.recording~1]
+TEST(AcquisitionTest, GivenASessionOfAnotherRecordingOrSetup_WhenResuming_ThenRefusedWithTheFieldAndTheFileUntouched) {
+  Trace("req~acquire.recording~1");
+  const ScratchDir dir;
+  const std::string path = dir.Path("s.json");
+  sim::SimWorldOptions stopped = WorldOptions(13U);
+  stopped.faults.disconnect_at = 12U;
+  const Outcome broken = RunAcquisition(stopped, path);
+  ASSERT_EQ(broken.report.final_state, State::kFailed);
+  const InputResult<Session> on_file = ParseSession(test::ReadFile(path));
+  ASSERT_TRUE(on_file.has_value());
+  ASSERT_TRUE(on_file->recording.has_value());
+  EXPECT_EQ(on_file->recording->tracker_serial, "world seed 13");
+  EXPECT_EQ(on_file->recording->arm_model, "sawcal simulated AUBO-i5");
+  EXPECT_EQ(on_file->recording->probe_tool, "probe");
+  const std::string before = test::ReadFile(path);
+  // Another world (the seed names it).
+  const Outcome other = RunAcquisition(WorldOptions(14U), path);
+  EXPECT_EQ(other.report.final_state, State::kFailed);
+  ASSERT_TRUE(other.report.resume_refused.has_value());
+  EXPECT_EQ(other.report.resume_refused->path, "recording.tracker.serial");
+  EXPECT_NE(other.report.resume_refused->reason.find("on file 'world seed 13', now 'world seed 14'"), std::string::npos)
+      << other.report.resume_refused->reason;
+  EXPECT_EQ(other.report.writes, 0U);
+  EXPECT_EQ(test::ReadFile(path), before);
+  // An eye-in-hand file, and a file that names no recording.
+  Session in_hand = *on_file;
+  in_hand.setup = HandEyeSetup::kEyeInHand;
+  Session anonymous = *on_file;
+  anonymous.recording.reset();
+  const Recording current = *on_file->recording;
+  const std::optional<InputError> setup = CheckResume(in_hand, current);
+  ASSERT_TRUE(setup.has_value());
+  EXPECT_EQ(setup->path, "setup");
+  const std::optional<InputError> missing = CheckResume(anonymous, current);
+  ASSERT_TRUE(missing.has_value());
+  EXPECT_EQ(missing->path, "recording");
+  EXPECT_NE(missing->reason.find("missing"), std::string::npos);
+  Recording renamed = current;
+  renamed.probe_tool = "stylus";
+  const std::optional<InputError> tool = CheckResume(*on_file, renamed);
+  ASSERT_TRUE(tool.has_value());
+  EXPECT_EQ(tool->path, "recording.probe_tool");
+  // The same recording resumes; an empty file starts afresh whatever it says.
+  EXPECT_FALSE(CheckResume(*on_file, current).has_value());
+  EXPECT_FALSE(CheckResume(Session{}, current).has_value());
+  const Outcome same = RunAcquisition(WorldOptions(13U), path);
+  EXPECT_EQ(same.report.final_state, State::kDone) << same.report.error;
+}
+
 // [utest->req~acquire.resume~1]
 TEST(AcquisitionTest, GivenACompleteSessionOnFile_WhenAcquiringAgain_ThenEveryPhaseIsTakenFromTheFileAndNothingIsWritten) {
   Trace("req~acquire.resume~1");
@@ -469,6 +584,7 @@ class FlakyArm final : public hw::Arm {
   hw::DeviceResult<bool> MoveTo(const Pose& target, hw::Timeout timeout) override {
     return inner_.MoveTo(target, timeout);
   }
+  hw::DeviceIdentity Identity() const override { return inner_.Identity(); }
   hw::DeviceResult<hw::ArmStatus> Status(hw::Timeout timeout) override {
     const std::size_t n = status_++;
     if (std::find(bad_status_.begin(), bad_status_.end(), n) != bad_status_.end()) {

@@ -258,7 +258,7 @@ TEST(CliTest, GivenPointArguments_WhenBuildingFrame_ThenFrameOrRefusal) {
       {{"--p1", "1,2,3", "--p2", "5,x,0", "--p3", "-2,0,0"}, "--p2", "'x' is not a number"},
       {{"--p1", "1,2,3", "--p2", "5,,0", "--p3", "-2,0,0"}, "--p2", "'' is not a number"},
       {{"--p1", "1,2,3", "--p2", "5,0,0", "--p3", "-2,0,1e999"}, "--p3", "is not a number"},
-      {{"--p1", "1,2,3", "--p2", "5,0,0", "--p3", "-2,0,nan"}, "--p3", "not finite"},
+      {{"--p1", "1,2,3", "--p2", "5,0,0", "--p3", "-2,0,nan"}, "--p3", "'nan' is not a number"},
       {{"--p1", "1,2,3", "--p2", "5,0,0", "--p3", "-2,0,20000"}, "--p3", "outside the physical range"},
       {{"--p1", "1,2,3", "--p2", "1,2,3.1", "--p3", "-2,0,0"}, "--p1/--p2/--p3", "saw points coincide"},
       {{"--p1", "1,0.1,0", "--p2", "5,0,0", "--p3", "-2,0,0"}, "--p1/--p2/--p3", "collinear"},
@@ -309,9 +309,9 @@ TEST(CliTest, GivenUsageMistakes_WhenRunning_ThenExit64AndNothingOnStdout) {
   }
 }
 
-// [utest->req~cli.exit-codes~1] [utest->req~cli.atomic-output~1]
+// [utest->req~cli.exit-codes~1] [utest->req~cli.atomic-output~2]
 TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
-  Trace("req~cli.exit-codes~1,req~cli.atomic-output~1");
+  Trace("req~cli.exit-codes~1,req~cli.atomic-output~2");
   const ScratchDir dir;
   const CliRun missing = RunSawcal({"calibrate", dir.Path("absent.json")});
   EXPECT_EQ(missing.exit_code, kExitIoError);

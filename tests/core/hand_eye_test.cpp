@@ -295,6 +295,40 @@ TEST(HandEyeTest, GivenRotationsAboutParallelAxes_WhenSolving_ThenDegenerateAxes
   EXPECT_NEAR(sut.error().threshold, 1.0, 1e-12);
 }
 
+// [utest->req~hand-eye.conditioning~1]
+TEST(HandEyeTest, GivenStationsAboutOneAxisPlusASmallWobble_WhenSolving_ThenRefusedForTheConditionNumber) {
+  Trace("req~hand-eye.conditioning~1");
+  // The adversarial case: 12 stations turning about the flange's z axis (0–110°)
+  // with a 1.5° wobble about its x axis, 0.1 mm / 0.1° tracker noise. Each axis
+  // check passes (the weakest axis still turns more than 1°), but the weak
+  // direction leaves the translation millimetres off.
+  sim::Random rng(77U);
+  std::vector<HandEyeStation> stations;
+  for (int i = 0; i < 12; ++i) {
+    const int wobble = (i % 2 == 0) ? 15 : -15;
+    HandEyeStation s = StationFor(
+        MakePose(RotationFromTenthsOfDegree(wobble, 0, 100 * i), Vec3(400.0 + 25.0 * i, -150.0 + 30.0 * i, 350.0 + 10.0 * (i % 3))));
+    const Vec3 dr = rng.NormalVec(ToRadians(0.1));
+    const Vec3 dt = rng.NormalVec(0.1);
+    s.tracker_T_marker.linear() = s.tracker_T_marker.linear() * RotationExp(dr);
+    s.tracker_T_marker.translation() += dt;
+    stations.push_back(s);
+  }
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
+    ASSERT_FALSE(sut.has_value()) << HandEyeSolverName(solver);
+    EXPECT_EQ(sut.error().code, ErrorCode::kDegenerateAxes);
+    EXPECT_GT(sut.error().figure, kMaxHandEyeConditionNumber);
+    EXPECT_DOUBLE_EQ(sut.error().threshold, kMaxHandEyeConditionNumber);
+    EXPECT_NE(Describe(sut.error()).find("condition number"), std::string::npos) << Describe(sut.error());
+  }
+  // The same count of stations spread over all axes passes with a condition near 1.
+  const std::vector<HandEyeStation> spread = Stations(12U, 78U);
+  const Result<HandEyeResult> good = SolveHandEye(spread, HandEyeSolver::kParkMartin);
+  ASSERT_TRUE(good.has_value()) << Describe(good.error());
+  EXPECT_LT(good->condition_number, 10.0);
+}
+
 // [utest->req~hand-eye.observability~1]
 TEST(HandEyeTest, GivenInvalidPose_WhenSolving_ThenValidationErrorWithStationIndex) {
   Trace("req~hand-eye.observability~1");

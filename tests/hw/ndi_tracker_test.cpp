@@ -76,6 +76,18 @@ const std::map<std::uint8_t, std::string> kTools = {{1U, "marker"}, {2U, "probe"
 // Only the slow-line case below depends on the clock, with a 10x margin.
 constexpr Timeout kTimeout{10000};
 
+// [utest->req~acquire.recording~1]
+TEST(NdiTrackerTest, GivenASerial_WhenAskingTheIdentity_ThenTheModelAndThatSerial) {
+  Trace("req~acquire.recording~1");
+  ScriptedTransport link(8U);
+  const NdiTracker named(link, NdiReplyFormat::kText, kTools, "P9-01234");
+  EXPECT_EQ(named.Identity().model, "NDI Combined API tracker");
+  EXPECT_EQ(named.Identity().serial, "P9-01234");
+  const NdiTracker unnamed(link, NdiReplyFormat::kBinary, kTools);
+  EXPECT_EQ(unnamed.Identity().serial, "not queried");
+  EXPECT_TRUE(link.written.empty());  // asking costs no device traffic
+}
+
 // [utest->req~hw.ndi-tracker~1]
 TEST(NdiTrackerTest, GivenATxReplyInPieces_WhenReadingAFrame_ThenNamedToolsWithPoseVisibilityAndFrame) {
   Trace("req~hw.ndi-tracker~1");

@@ -95,5 +95,29 @@ TEST(FaultScriptTest, GivenMalformedScripts_WhenParsing_ThenTheOffendingPathAndR
   }
 }
 
+// [utest->req~session.strict-json~1]
+TEST(FaultScriptTest, GivenAKeyTwiceOrANulByte_WhenParsing_ThenRefusedWithThePath) {
+  Trace("req~session.strict-json~1");
+  struct Bad {
+    std::string text;
+    const char* path;
+    const char* reason;
+  };
+  const std::vector<Bad> cases = {
+      {R"({"schema": "sawcal.faults.v1", "arm": {}, "arm": {"disconnect_at_move": 3}})", "arm",
+       "key appears more than once"},
+      {R"({"schema": "sawcal.faults.v1", "tracker": [{"kind": "hide", "first_frame": 1},
+          {"kind": "drop", "first_frame": 2, "kind": "hide"}]})", "tracker[1].kind", "key appears more than once"},
+      {std::string(R"({"schema": "sawcal.faults.v1"})") + std::string(1U, '\0') + "{", "$", "NUL byte at offset 30"},
+  };
+  for (const Bad& c : cases) {
+    const InputResult<sim::FaultScript> r = ParseFaultScript(c.text);
+    ASSERT_FALSE(r.has_value()) << c.text;
+    EXPECT_EQ(r.error().path, c.path);
+    EXPECT_NE(r.error().reason.find(c.reason), std::string::npos) << r.error().reason;
+  }
+  EXPECT_TRUE(ParseFaultScript(R"({"schema": "sawcal.faults.v1", "arm": {"disconnect_at_move": 3}})").has_value());
+}
+
 }  // namespace
 }  // namespace sawcal

@@ -4,6 +4,10 @@
 #include <limits>
 
 #include <sys/resource.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <string>
 #include <vector>
 
@@ -148,9 +152,9 @@ TEST(SessionTest, GivenMissingOrOversizedFile_WhenReading_ThenRefused) {
   EXPECT_EQ(ok->size(), 200U);
 }
 
-// [utest->req~cli.atomic-output~1]
+// [utest->req~cli.atomic-output~2]
 TEST(SessionTest, GivenUnwritableTarget_WhenWritingAtomically_ThenReasonAndNoFile) {
-  Trace("req~cli.atomic-output~1");
+  Trace("req~cli.atomic-output~2");
   const test::ScratchDir dir;
   const std::string target = dir.Path("out.json");
   EXPECT_FALSE(WriteFileAtomically(target, "{}\n").has_value());
@@ -173,9 +177,9 @@ TEST(SessionTest, GivenUnwritableTarget_WhenWritingAtomically_ThenReasonAndNoFil
   EXPECT_EQ(dir.Files().size(), 2U);
 }
 
-// [utest->req~cli.atomic-output~1]
+// [utest->req~cli.atomic-output~2]
 TEST(SessionTest, GivenDiskFullDuringWrite_WhenWritingAtomically_ThenReasonAndNothingLeft) {
-  Trace("req~cli.atomic-output~1");
+  Trace("req~cli.atomic-output~2");
   const test::ScratchDir dir;
   // A file-size limit of 16 bytes stands in for a full disk: the write fails
   // with EFBIG (SIGXFSZ ignored) after the temporary file was created.
@@ -191,6 +195,199 @@ TEST(SessionTest, GivenDiskFullDuringWrite_WhenWritingAtomically_ThenReasonAndNo
   ASSERT_TRUE(failure.has_value());
   EXPECT_NE(failure->find("cannot write"), std::string::npos);
   EXPECT_TRUE(dir.Files().empty());
+}
+
+// [utest->req~session.strict-json~1]
+TEST(SessionTest, GivenDuplicateKeysOrANulByte_WhenParsing_ThenRefusedWithThePathOrTheOffset) {
+  Trace("req~session.strict-json~1");
+  const json j = SmallSessionJson();
+  const std::string full = j.dump();
+  ASSERT_TRUE(ParseSession(full).has_value());
+  ASSERT_EQ(full.front(), '{');
+  const auto after_brace = [&full](const std::string& member) { return "{" + member + "," + full.substr(1U); };
+  // The fourth station with its base_T_flange twice (the first copy a different pose).
+  const std::string station = j["hand_eye"][3].dump();
+  ASSERT_EQ(full.find(station), full.rfind(station));
+  const std::string twice = "{\"base_T_flange\":" + j["hand_eye"][0]["base_T_flange"].dump() + "," + station.substr(1U);
+  std::string dup_station = full;
+  dup_station.replace(full.find(station), station.size(), twice);
+  // The second sample of p1 with tracker_T_probe twice: a path through an object in an array in an object.
+  const std::string sample = j["teeth"]["p1"][1].dump();
+  const std::string sample_twice = "{\"tracker_T_probe\":" + j["teeth"]["p1"][1]["tracker_T_probe"].dump() + "," +
+                                   sample.substr(1U);
+  std::string dup_sample = full;
+  dup_sample.replace(full.find(sample), sample.size(), sample_twice);
+  struct Case {
+    const char* name;
+    std::string text;
+    const char* path;
+    std::string reason;
+  };
+  const std::vector<Case> cases = {
+      {"two schema keys", after_brace("\"schema\":\"sawcal.session.v1\""), "schema", "key appears more than once"},
+      {"two hand_eye arrays", after_brace("\"hand_eye\":[]"), "hand_eye", "key appears more than once"},
+      {"a station's pose twice", dup_station, "hand_eye[3].base_T_flange", "key appears more than once"},
+      {"a tooth sample's pose twice", dup_sample, "teeth.p1[1].tracker_T_probe", "key appears more than once"},
+      {"a NUL and more after a valid document", full + std::string(1U, '\0') + "{not json", "$",
+       "NUL byte at offset " + std::to_string(full.size())},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    const InputError e = ParseError(c.text);
+    EXPECT_EQ(e.path, c.path);
+    EXPECT_NE(e.reason.find(c.reason), std::string::npos) << e.reason;
+  }
+  // Equal keys in different objects are fine (every station has base_T_flange).
+  EXPECT_TRUE(ParseSession(full).has_value());
+}
+
+// [utest->req~cli.atomic-output~2]
+TEST(SessionTest, GivenAPlantedLinkALongNameAndAFileMode_WhenWritingAtomically_ThenLinkTargetSafeNameWorksModeKept) {
+  Trace("req~cli.atomic-output~2");
+  const test::ScratchDir dir;
+  // The old predictable temporary name, planted as a link to a file of someone else's.
+  const std::string victim = dir.Write("victim.txt", "precious");
+  const std::string target = dir.Path("out.json");
+  const std::string planted = target + ".tmp." + std::to_string(::getpid());
+  ASSERT_EQ(::symlink(victim.c_str(), planted.c_str()), 0);
+  ASSERT_FALSE(WriteFileAtomically(target, "{}\n").has_value());
+  EXPECT_EQ(test::ReadFile(victim), "precious");
+  EXPECT_EQ(test::ReadFile(target), "{}\n");
+  // A new file gets 0666 less the umask; a replaced file keeps its mode.
+  const mode_t mask = ::umask(022);
+  struct stat st {};
+  ASSERT_EQ(::stat(target.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777U, 0666U & ~static_cast<unsigned>(mask));
+  ASSERT_EQ(::chmod(target.c_str(), 0640), 0);
+  ASSERT_FALSE(WriteFileAtomically(target, "{\"b\":2}\n").has_value());
+  ASSERT_EQ(::stat(target.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777U, 0640U);
+  (void)::umask(mask);
+  // A name of NAME_MAX (255) bytes.
+  const std::string long_name = dir.Path(std::string(250U, 'n') + ".json");
+  const std::optional<std::string> long_failure = WriteFileAtomically(long_name, "long\n");
+  EXPECT_FALSE(long_failure.has_value()) << *long_failure;
+  EXPECT_EQ(test::ReadFile(long_name), "long\n");
+  // Nothing else was left in the folder: victim, link, target, long name.
+  EXPECT_EQ(dir.Files().size(), 4U);
+  // A folder path too long for the temporary name is refused before anything is made.
+  const std::optional<std::string> too_long = WriteFileAtomically(std::string(5000U, 'd') + "/x.json", "x");
+  ASSERT_TRUE(too_long.has_value());
+  EXPECT_NE(too_long->find("longer than 4095 bytes"), std::string::npos) << *too_long;
+}
+
+// [utest->req~cli.atomic-output~2]
+TEST(SessionTest, GivenSigtermDuringAnAtomicWrite_WhenTheProcessEnds_ThenNoTemporaryFileIsLeft) {
+  Trace("req~cli.atomic-output~2");
+  const test::ScratchDir dir;
+  const std::string target = dir.Path("out.json");
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    // In the child: a file-size limit makes the write raise SIGXFSZ while the
+    // temporary file exists; its handler sends SIGTERM, as an operator would.
+    InstallTempFileCleanup();
+    (void)std::signal(SIGXFSZ, [](int) { (void)std::raise(SIGTERM); });
+    struct rlimit small {};
+    (void)::getrlimit(RLIMIT_FSIZE, &small);
+    small.rlim_cur = 1024U;
+    (void)::setrlimit(RLIMIT_FSIZE, &small);
+    (void)WriteFileAtomically(target, std::string(100000U, 'x'));
+    _exit(0);  // not reached: SIGTERM ends the child
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "exit status " << status;
+  EXPECT_EQ(WTERMSIG(status), SIGTERM);
+  EXPECT_TRUE(dir.Files().empty()) << dir.Files().front();
+}
+
+// [utest->req~session.cost-bound~1]
+TEST(SessionTest, GivenASectionOverTheLimitOrTooManyValues_WhenParsing_ThenRefusedWithTheCount) {
+  Trace("req~session.cost-bound~1");
+  json j = SmallSessionJson();
+  const json station = j["hand_eye"][0];
+  const json sample = j["teeth"]["p2"][0];
+  const json pivot = j["pivot"][0];
+  // Exactly at the limit is accepted by the reader…
+  json at = j;
+  at["hand_eye"] = json::array();
+  for (std::size_t i = 0U; i < kMaxSectionEntries; ++i) {
+    at["hand_eye"].push_back(station);
+  }
+  const InputResult<Session> accepted = ParseSession(at.dump());
+  ASSERT_TRUE(accepted.has_value()) << accepted.error().path << ": " << accepted.error().reason;
+  EXPECT_EQ(accepted->hand_eye->size(), kMaxSectionEntries);
+  // …one more is not, in every section.
+  struct Case {
+    const char* section;
+    const json* entry;
+  };
+  for (const Case& c : {Case{"hand_eye", &station}, Case{"pivot", &pivot}, Case{"teeth.p2", &sample}}) {
+    SCOPED_TRACE(c.section);
+    json over = j;
+    json& arr = (std::string(c.section) == "teeth.p2") ? over["teeth"]["p2"] : over[c.section];
+    arr = json::array();
+    for (std::size_t i = 0U; i <= kMaxSectionEntries; ++i) {
+      arr.push_back(*c.entry);
+    }
+    const InputError e = ParseError(over.dump());
+    EXPECT_EQ(e.path, c.section);
+    EXPECT_EQ(e.reason, "5001 entries, more than the limit of 5000 per section");
+  }
+  // A document of more values than any session needs (here ignored ones) is
+  // refused, whether a number or a container's start crosses the limit.
+  const auto ignored = [](const std::string& item) {
+    std::string text = R"({"schema": "sawcal.session.v1", "units": "mm", "ignored": [)";
+    text.reserve(text.size() + (item.size() + 1U) * (kMaxJsonValues + 1U) + 16U);
+    for (std::size_t i = 0U; i < kMaxJsonValues; ++i) {
+      text += item + ",";
+    }
+    return text + item + "]}";
+  };
+  for (const char* item : {"0", "[]"}) {
+    const InputError e = ParseError(ignored(item));
+    EXPECT_EQ(e.path, "$") << item;
+    EXPECT_NE(e.reason.find("more than 2000000 JSON values"), std::string::npos) << e.reason;
+  }
+}
+
+// [utest->req~acquire.recording~1]
+TEST(SessionTest, GivenARecording_WhenSerializingAndParsing_ThenRoundTripAndEveryFieldTyped) {
+  Trace("req~acquire.recording~1");
+  Session s = SmallSession().session;
+  s.recording = Recording{"NDI Vega", "P9-01234", "AUBO-i5", "A5-777", "marker", "probe"};
+  const InputResult<Session> back = ParseSession(SerializeSession(s));
+  ASSERT_TRUE(back.has_value()) << back.error().path << ": " << back.error().reason;
+  ASSERT_TRUE(back->recording.has_value());
+  EXPECT_EQ(back->recording->tracker_model, "NDI Vega");
+  EXPECT_EQ(back->recording->tracker_serial, "P9-01234");
+  EXPECT_EQ(back->recording->arm_model, "AUBO-i5");
+  EXPECT_EQ(back->recording->arm_serial, "A5-777");
+  EXPECT_EQ(back->recording->marker_tool, "marker");
+  EXPECT_EQ(back->recording->probe_tool, "probe");
+  EXPECT_FALSE(ParseSession(SerializeSession(SmallSession().session))->recording.has_value());
+  json j = json::parse(SerializeSession(s));
+  struct Bad {
+    void (*mutate)(json&);
+    const char* path;
+    const char* reason;
+  };
+  const std::vector<Bad> cases = {
+      {[](json& d) { d["recording"] = 3; }, "recording", "expected an object"},
+      {[](json& d) { d["recording"].erase("arm"); }, "recording.arm", "missing"},
+      {[](json& d) { d["recording"]["tracker"] = "vega"; }, "recording.tracker", "expected an object"},
+      {[](json& d) { d["recording"]["tracker"]["serial"] = 1234; }, "recording.tracker.serial", "expected a string"},
+      {[](json& d) { d["recording"]["arm"].erase("model"); }, "recording.arm.model", "missing"},
+      {[](json& d) { d["recording"]["probe_tool"] = nullptr; }, "recording.probe_tool", "expected a string"},
+  };
+  for (const Bad& c : cases) {
+    json bad = j;
+    c.mutate(bad);
+    const InputError e = ParseError(bad.dump());
+    EXPECT_EQ(e.path, c.path);
+    EXPECT_NE(e.reason.find(c.reason), std::string::npos) << e.reason;
+  }
 }
 
 }  // namespace

@@ -40,18 +40,24 @@ def case(name, reqs=None, failure=False, skipped=False):
     return f'<testcase classname="Suite" name="{name}" status="run">{body}</testcase>'
 
 
+def make_project(cases, reqs=REQS, source=SOURCE):
+    """A scratch project (requirements, one source file, one JUnit file): (root, xml)."""
+    root = tempfile.mkdtemp()
+    os.makedirs(os.path.join(root, "requirements"))
+    os.makedirs(os.path.join(root, "src"))
+    with open(os.path.join(root, "requirements", "r.md"), "w", encoding="utf-8") as f:
+        f.write(reqs)
+    with open(os.path.join(root, "src", "a.cpp"), "w", encoding="utf-8") as f:
+        f.write(source)
+    xml = os.path.join(root, "results.xml")
+    with open(xml, "w", encoding="utf-8") as f:
+        f.write("<testsuites><testsuite>" + "".join(cases) + "</testsuite></testsuites>")
+    return root, xml
+
+
 class TraceGates(unittest.TestCase):
     def run_tool(self, cases, reqs=REQS, source=SOURCE):
-        root = tempfile.mkdtemp()
-        os.makedirs(os.path.join(root, "requirements"))
-        os.makedirs(os.path.join(root, "src"))
-        with open(os.path.join(root, "requirements", "r.md"), "w", encoding="utf-8") as f:
-            f.write(reqs)
-        with open(os.path.join(root, "src", "a.cpp"), "w", encoding="utf-8") as f:
-            f.write(source)
-        xml = os.path.join(root, "results.xml")
-        with open(xml, "w", encoding="utf-8") as f:
-            f.write("<testsuites><testsuite>" + "".join(cases) + "</testsuite></testsuites>")
+        root, xml = make_project(cases, reqs, source)
         err = io.StringIO()
         out = io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
@@ -121,17 +127,7 @@ class TraceGates(unittest.TestCase):
     def test_runs_differing_only_in_their_figures_give_the_same_committed_matrix(self):
         """Two runs whose coverage differs by one branch (and whose fuzz counts and
         times differ) write byte-identical matrix files; only the reports differ."""
-        root = tempfile.mkdtemp()
-        os.makedirs(os.path.join(root, "requirements"))
-        os.makedirs(os.path.join(root, "src"))
-        with open(os.path.join(root, "requirements", "r.md"), "w", encoding="utf-8") as f:
-            f.write(REQS)
-        with open(os.path.join(root, "src", "a.cpp"), "w", encoding="utf-8") as f:
-            f.write(SOURCE)
-        xml = os.path.join(root, "results.xml")
-        with open(xml, "w", encoding="utf-8") as f:
-            f.write("<testsuites><testsuite>" + case("A", "req~alpha~2") + case("B", "req~beta~1")
-                    + "</testsuite></testsuites>")
+        root, xml = make_project([case("A", "req~alpha~2"), case("B", "req~beta~1")])
         outputs = []
         for run, (branches, executions) in enumerate((("94.63% (2116 of 2236)", "1461234"),
                                                       ("94.59% (2115 of 2236)", "1398765"))):

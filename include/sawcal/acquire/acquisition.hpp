@@ -24,10 +24,13 @@
 //   3. Teeth: per tooth point, the arm visits the tooth's planned stations; the
 //      operator touches the tooth; a sample is taken when the probe tip (through
 //      the pivot's tip) has an RMS distance from its mean of at most still_mm
-//      over still_frames consecutive valid frames and the means of the window's
-//      two halves lie within still_drift_mm (no slow drift), paired with a flange read taken right after
+//      over still_frames consecutive valid frames and its motion across the
+//      window, fitted by least squares (|velocity| × (still_frames − 1)), is at
+//      most still_drift_mm — a probe still approaching the tooth is waited for,
+//      up to tooth_max_frames — paired with a flange read taken right after
 //      them that agrees with the arrival read (the arm did not move); the
-//      sample is the mean tip over those frames (tracker_p_tip).
+//      sample is the mean tip over those frames (tracker_p_tip). A station
+//      whose probe never comes to rest within tooth_max_frames is refused.
 // Every refused sample is logged with its station and reason. After each
 // accepted sample the whole session is written to session_path atomically
 // (temporary file, then rename), so a crash or a pulled cable loses at most the
@@ -136,15 +139,33 @@ struct AcquisitionOptions {
   double pivot_min_step_deg{3.0};
   double pivot_min_spread_deg{8.0};
   double pivot_max_rms_mm{1.0};
-  std::size_t still_frames{16U};
+  /// Stillness window. With 0.1 mm / 0.1° tracker noise the tip scatters by
+  /// about 0.3 mm per axis per frame; over 64 frames the fitted motion's noise
+  /// is about 0.12 mm per axis, so 0.5 mm refuses any drift faster than about
+  /// 0.008 mm per frame (0.5 mm/s at 60 Hz) in every window, and a probe at
+  /// rest in about one window in a thousand (it then waits a frame longer).
+  /// The window is tested at every frame, so a drift near the limit passes now
+  /// and then: slower approaches than that are not told from rest.
+  std::size_t still_frames{64U};
   double still_mm{1.0};
-  double still_drift_mm{0.6};
-  std::size_t tooth_max_frames{300U};
+  double still_drift_mm{0.5};
+  std::size_t tooth_max_frames{600U};
   hw::Timeout timeout{std::chrono::milliseconds(100)};
   hw::Timeout move_timeout{std::chrono::seconds(30)};
   /// Called with each progress line (may be empty).
   std::function<void(const std::string&)> progress;
 };
+
+/// How still a run of tip positions is: their mean, RMS distance from it, and
+/// the motion across them fitted by least squares (|slope| × (count − 1)).
+struct Stillness {
+  Vec3 mean{Vec3::Zero()};
+  double spread_mm{0.0};
+  double drift_mm{0.0};
+};
+/// Stillness of consecutive, equally spaced tip positions (at least two).
+// [impl->req~acquire.stillness~1]
+[[nodiscard]] Stillness MeasureStillness(const std::vector<Vec3>& window);
 
 struct Rejection {
   std::string phase;  ///< "hand-eye", "pivot", "tooth p2", …
@@ -160,10 +181,28 @@ struct AcquisitionReport {
   std::vector<std::string> transitions;  ///< "state --event--> state", in order
   std::size_t writes{0U};                ///< session files written
   bool write_failed{false};              ///< it stopped because the session could not be written
+  /// The session on file was not resumed (another recording's, another setup,
+  /// or without a recording): the JSON path of the difference and why. Nothing
+  /// was recorded and the file was not touched.
+  std::optional<InputError> resume_refused;
 };
 
+/// What the devices and options at hand would record: the tracker's and the
+/// arm's identities and the tool names.
+// [impl->req~acquire.recording~1]
+[[nodiscard]] Recording RecordingOf(const hw::Arm& arm, const hw::Tracker& tracker, const AcquisitionOptions& options);
+
+/// Whether a session on file may be resumed with the recording at hand: yes when
+/// it holds no sample; otherwise its setup must be eye-to-hand and its recording
+/// present and equal field by field. Returns the first difference (JSON path of
+/// the session's field, and the reason), or nothing.
+// [impl->req~acquire.recording~1]
+[[nodiscard]] std::optional<InputError> CheckResume(const Session& resume, const Recording& current);
+
 /// Runs the workflow (see the header comment), resuming from `resume` (the
-/// session read back from session_path, or an empty Session).
+/// session read back from session_path, or an empty Session) after CheckResume
+/// (a refused resume: final state failed, resume_refused set, nothing written).
+/// The session it writes carries RecordingOf(arm, tracker, options).
 // [impl->req~acquire.workflow~1] [impl->req~acquire.faults~1] [impl->req~acquire.resume~1]
 [[nodiscard]] AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person,
                                         const StationPlan& plan, const AcquisitionOptions& options,

@@ -39,6 +39,8 @@ class Arm {
   /// the arm cannot reach is refused (kDevice) and the arm stays where it was.
   [[nodiscard]] virtual DeviceResult<bool> MoveTo(const Pose& base_T_flange, Timeout timeout) = 0;
   [[nodiscard]] virtual DeviceResult<ArmStatus> Status(Timeout timeout) = 0;
+  /// Model and serial number of the arm.
+  [[nodiscard]] virtual DeviceIdentity Identity() const = 0;
 };
 
 }  // namespace sawcal::hw

@@ -40,15 +40,20 @@ enum class NdiReplyFormat : std::uint8_t { kText, kBinary };
 class NdiTracker final : public Tracker {
  public:
   /// `tools` maps port handles to tool names; handles not listed are ignored.
-  NdiTracker(ByteTransport& transport, NdiReplyFormat format, std::map<std::uint8_t, std::string> tools);
+  /// `serial` is the device's serial number as the integrator's set-up read it
+  /// (this class does not query it).
+  NdiTracker(ByteTransport& transport, NdiReplyFormat format, std::map<std::uint8_t, std::string> tools,
+             std::string serial = "not queried");
   // [impl->req~hw.ndi-tracker~1]
   [[nodiscard]] DeviceResult<TrackerFrame> ReadFrame(Timeout timeout) override;
+  [[nodiscard]] DeviceIdentity Identity() const override { return {"NDI Combined API tracker", serial_}; }
 
  private:
   DeviceResult<std::vector<std::uint8_t>> ReadReply(std::chrono::steady_clock::time_point deadline);
   ByteTransport& transport_;
   NdiReplyFormat format_;
   std::map<std::uint8_t, std::string> tools_;
+  std::string serial_;
 };
 
 }  // namespace sawcal::hw

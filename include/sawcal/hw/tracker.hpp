@@ -32,6 +32,14 @@ struct DeviceError {
 template <typename T>
 using DeviceResult = tl::expected<T, DeviceError>;
 
+/// What a device is: its model and its serial number (or, for a simulated
+/// device, what makes it one world and not another). Recorded in every session
+/// it acquires, so that a resume against another device is refused.
+struct DeviceIdentity {
+  std::string model;
+  std::string serial;
+};
+
 /// One tool as the tracker reported it in one frame.
 struct ToolPose {
   std::string name;                       ///< the integrator's name for the tool ("marker", "probe")
@@ -56,6 +64,8 @@ class Tracker {
   virtual ~Tracker() = default;
   /// The next frame with the poses of every configured tool.
   [[nodiscard]] virtual DeviceResult<TrackerFrame> ReadFrame(Timeout timeout) = 0;
+  /// Model and serial number of the tracker.
+  [[nodiscard]] virtual DeviceIdentity Identity() const = 0;
 };
 
 }  // namespace sawcal::hw

@@ -37,6 +37,8 @@ struct SimArmOptions {
   /// With it, a move advances the shared clock by `move_time` and a read is
   /// stamped with the shared time without advancing it.
   VirtualClock* clock{nullptr};
+  /// What Identity() reports as the serial (a world names itself by its seed).
+  std::string serial{"simulated"};
 };
 
 /// Joint angles whose FK is base_T_flange, starting from `seed_q` and then from
@@ -53,6 +55,7 @@ class SimulatedArm final : public hw::Arm {
   [[nodiscard]] hw::DeviceResult<hw::FlangeSample> ReadFlange(hw::Timeout timeout) override;
   [[nodiscard]] hw::DeviceResult<bool> MoveTo(const Pose& base_T_flange, hw::Timeout timeout) override;
   [[nodiscard]] hw::DeviceResult<hw::ArmStatus> Status(hw::Timeout timeout) override;
+  [[nodiscard]] hw::DeviceIdentity Identity() const override { return {"sawcal simulated AUBO-i5", options_.serial}; }
   [[nodiscard]] const JointVector& joints() const { return q_; }
 
  private:

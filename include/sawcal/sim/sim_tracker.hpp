@@ -53,6 +53,8 @@ struct SimTrackerOptions {
   /// clock. With it, each frame first advances the shared clock by `period`, and
   /// is received `latency` after that time.
   VirtualClock* clock{nullptr};
+  /// What Identity() reports as the serial (a world names itself by its seed).
+  std::string serial{"simulated"};
 };
 
 class SimulatedTracker final : public hw::Tracker {
@@ -62,6 +64,7 @@ class SimulatedTracker final : public hw::Tracker {
   void SetTruePose(const std::string& tool, const Pose& tracker_T_tool);
   // [impl->req~sim.tracker~1]
   [[nodiscard]] hw::DeviceResult<hw::TrackerFrame> ReadFrame(hw::Timeout timeout) override;
+  [[nodiscard]] hw::DeviceIdentity Identity() const override { return {"sawcal simulated tracker", options_.serial}; }
 
  private:
   [[nodiscard]] bool Active(TrackerFault::Kind kind, const std::string& tool, std::uint32_t frame) const;
