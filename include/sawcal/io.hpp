@@ -21,6 +21,9 @@ namespace sawcal {
 // [impl->req~session.parse~1] [impl->req~session.refusals~1]
 [[nodiscard]] InputResult<Session> ParseSession(const std::string& text);
 
+/// Whether text is a recording id: exactly 16 lower-case hexadecimal digits.
+[[nodiscard]] bool IsRecordingId(const std::string& text);
+
 /// Writes a session document (the inverse of ParseSession; full double precision).
 [[nodiscard]] std::string SerializeSession(const Session& session);
 

@@ -5,7 +5,8 @@
 //     "schema": "sawcal.session.v1", "units": "mm",
 //     "setup": "eye-to-hand" (default) or "eye-in-hand",
 //     "recording": {"tracker": {"model": s, "serial": s}, "arm": {"model": s,
-//                   "serial": s}, "marker_tool": s, "probe_tool": s},  optional
+//                   "serial": s}, "marker_tool": s, "probe_tool": s,
+//                   "id": s (optional)},  optional
 //                   (written by `acquire`: what the samples were recorded with)
 //     "hand_eye": [ {"base_T_flange": M, "tracker_T_marker": M}, ... ],
 //     "pivot":    [ {"tracker_T_probe": M}, ... ],       optional
@@ -15,6 +16,9 @@
 //                "p2": [...], "p3": [...] }
 //   }
 // Every section is optional in the file; each command states which it needs.
+// A session whose recording has an "id" tags every sample with it
+// ("recording": id beside the sample's poses); a sample without the tag, or
+// with another recording's, is refused: one session, one recording.
 // Keys not listed are ignored (later versions may add keys, never rename these).
 //
 // This header holds the data model only; reading and writing files is in
@@ -83,6 +87,9 @@ struct Recording {
   std::string arm_serial;
   std::string marker_tool;
   std::string probe_tool;
+  /// Identifies one recording (16 hex digits; empty in files written before
+  /// sessions carried it). Every sample the recording wrote carries it.
+  std::string id;
 };
 
 struct Session {

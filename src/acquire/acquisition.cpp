@@ -632,7 +632,34 @@ Recording RecordingOf(const hw::Arm& arm, const hw::Tracker& tracker, const Acqu
   // [impl->req~acquire.recording~1]
   const hw::DeviceIdentity t = tracker.Identity();
   const hw::DeviceIdentity a = arm.Identity();
-  return Recording{t.model, t.serial, a.model, a.serial, options.marker_tool, options.probe_tool};
+  return Recording{t.model, t.serial, a.model, a.serial, options.marker_tool, options.probe_tool, std::string()};
+}
+
+std::string RecordingIdOf(const Recording& recording, std::uint64_t nonce) {
+  // [impl->req~session.one-recording~1]
+  constexpr std::uint64_t kOffset = 14695981039346656037ULL;
+  constexpr std::uint64_t kPrime = 1099511628211ULL;
+  std::uint64_t h = kOffset;
+  const auto mix = [&h](unsigned char byte) {
+    h ^= byte;
+    h *= kPrime;
+  };
+  for (const std::string* field : {&recording.tracker_model, &recording.tracker_serial, &recording.arm_model,
+                                   &recording.arm_serial, &recording.marker_tool, &recording.probe_tool}) {
+    for (const char c : *field) {
+      mix(static_cast<unsigned char>(c));
+    }
+    mix(0x1FU);  // unit separator: ("ab","c") and ("a","bc") differ
+  }
+  for (std::size_t b = 0U; b < 8U; ++b) {
+    mix(static_cast<unsigned char>((nonce >> (8U * b)) & 0xFFU));
+  }
+  constexpr std::size_t kDigits = 16U;
+  std::string id(kDigits, '0');
+  for (std::size_t d = 0U; d < kDigits; ++d) {
+    id[kDigits - 1U - d] = "0123456789abcdef"[(h >> (4U * d)) & 0xFU];
+  }
+  return id;
 }
 
 std::optional<InputError> CheckResume(const Session& resume, const Recording& current) {
@@ -688,6 +715,10 @@ AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& pers
   }
   Session start = resume;
   start.recording = current;
+  // Resuming continues the recording on file (a file written before sessions
+  // carried an id stays untagged, so old and new samples agree); a new one gets
+  // its own id.
+  start.recording->id = resume.recording ? resume.recording->id : RecordingIdOf(current, options.recording_nonce);
   Run run(arm, tracker, person, options, start);
   return run.Execute(plan);
 }

@@ -79,7 +79,38 @@ std::optional<InputError> TooLong(const Json& array, const std::string& path) {
                         std::to_string(kMaxSectionEntries) + " per section");
 }
 
-InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const std::string& path) {
+/// The sample's optional "recording" tag against the session's recording id
+/// (empty: the session names none): one session holds one recording's samples.
+std::optional<InputError> CheckOrigin(const Json& sample, const std::string& item, const std::string& session_id) {
+  // [impl->req~session.one-recording~1]
+  const auto tag = sample.find("recording");
+  const std::string path = JoinKey(item, "recording");
+  if (tag == sample.end()) {
+    if (session_id.empty()) {
+      return std::nullopt;
+    }
+    return Fail(path, "missing: every sample of recording '" + session_id +
+                          "' carries its id, so this one was added from elsewhere; a session holds the samples "
+                          "of one recording");
+  }
+  if (!tag->is_string()) {
+    return Fail(path, std::string("expected a string, found ") + io::TypeName(*tag));
+  }
+  const std::string& from = tag->get_ref<const std::string&>();
+  if (from == session_id) {
+    return std::nullopt;
+  }
+  if (session_id.empty()) {
+    return Fail(path, "a sample of recording '" + from +
+                          "' in a session that names no recording (recording.id); a session holds the samples "
+                          "of one recording");
+  }
+  return Fail(path, "a sample of recording '" + from + "' in the session of recording '" +
+                        session_id + "'; a session holds the samples of one recording");
+}
+
+InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const std::string& path,
+                                                     const std::string& session_id) {
   if (const std::optional<InputError> e = TooLong(array, path)) {
     return tl::make_unexpected(*e);
   }
@@ -89,6 +120,9 @@ InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const st
     const std::string item = JoinIndex(path, i);
     if (!array[i].is_object()) {
       return tl::make_unexpected(NotAnObject(array[i], item));
+    }
+    if (const std::optional<InputError> e = CheckOrigin(array[i], item, session_id)) {
+      return tl::make_unexpected(*e);
     }
     HandEyeStation s;
     const InputResult<Pose> flange = PoseMember(array[i], item, "base_T_flange");
@@ -106,7 +140,7 @@ InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const st
   return out;
 }
 
-InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& path) {
+InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& path, const std::string& session_id) {
   if (const std::optional<InputError> e = TooLong(array, path)) {
     return tl::make_unexpected(*e);
   }
@@ -117,6 +151,9 @@ InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& p
     if (!array[i].is_object()) {
       return tl::make_unexpected(NotAnObject(array[i], item));
     }
+    if (const std::optional<InputError> e = CheckOrigin(array[i], item, session_id)) {
+      return tl::make_unexpected(*e);
+    }
     const InputResult<Pose> probe = PoseMember(array[i], item, "tracker_T_probe");
     if (!probe) {
       return tl::make_unexpected(probe.error());
@@ -126,7 +163,8 @@ InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& p
   return out;
 }
 
-InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const std::string& path) {
+InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const std::string& path,
+                                                        const std::string& session_id) {
   if (const std::optional<InputError> e = TooLong(array, path)) {
     return tl::make_unexpected(*e);
   }
@@ -137,6 +175,9 @@ InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const
     const Json& sample = array[i];
     if (!sample.is_object()) {
       return tl::make_unexpected(NotAnObject(sample, item));
+    }
+    if (const std::optional<InputError> e = CheckOrigin(sample, item, session_id)) {
+      return tl::make_unexpected(*e);
     }
     RecordedToothSample s;
     const InputResult<Pose> flange = PoseMember(sample, item, "base_T_flange");
@@ -169,7 +210,8 @@ InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const
 }
 
 /// The optional `recording` object: {"tracker": {"model", "serial"}, "arm":
-/// {"model", "serial"}, "marker_tool", "probe_tool"}, every member a string.
+/// {"model", "serial"}, "marker_tool", "probe_tool", "id" (optional)}, every
+/// member a string; the id 16 hexadecimal digits.
 InputResult<Recording> ReadRecording(const Json& value, const std::string& path) {
   // [impl->req~acquire.recording~1]
   if (!value.is_object()) {
@@ -205,10 +247,35 @@ InputResult<Recording> ReadRecording(const Json& value, const std::string& path)
     }
     *target = *text;
   }
+  if (value.contains("id")) {
+    const InputResult<std::string> id = StringMember(value, path, "id");
+    if (!id) {
+      return tl::make_unexpected(id.error());
+    }
+    if (!IsRecordingId(*id)) {
+      return tl::make_unexpected(Fail(JoinKey(path, "id"), "'" + *id +
+                                                               "' is not a recording id (16 hexadecimal digits)"));
+    }
+    r.id = *id;
+  }
   return r;
 }
 
 }  // namespace
+
+bool IsRecordingId(const std::string& text) {
+  // [impl->req~session.one-recording~1]
+  constexpr std::size_t kDigits = 16U;
+  if (text.size() != kDigits) {
+    return false;
+  }
+  for (const char c : text) {
+    if (!(((c >= '0') && (c <= '9')) || ((c >= 'a') && (c <= 'f')))) {
+      return false;
+    }
+  }
+  return true;
+}
 
 InputResult<Session> ParseSession(const std::string& text) {
   // [impl->req~session.parse~1] [impl->req~session.refusals~1]
@@ -256,12 +323,13 @@ InputResult<Session> ParseSession(const std::string& text) {
     }
     session.recording = std::move(*recording);
   }
+  const std::string session_id = session.recording ? session.recording->id : std::string();
   if (root.contains("hand_eye")) {
     const InputResult<const Json*> arr = ArrayMember(root, top, "hand_eye");
     if (!arr) {
       return tl::make_unexpected(arr.error());
     }
-    InputResult<std::vector<HandEyeStation>> he = ReadHandEye(**arr, "hand_eye");
+    InputResult<std::vector<HandEyeStation>> he = ReadHandEye(**arr, "hand_eye", session_id);
     if (!he) {
       return tl::make_unexpected(he.error());
     }
@@ -272,7 +340,7 @@ InputResult<Session> ParseSession(const std::string& text) {
     if (!arr) {
       return tl::make_unexpected(arr.error());
     }
-    InputResult<std::vector<Pose>> pivot = ReadPivot(**arr, "pivot");
+    InputResult<std::vector<Pose>> pivot = ReadPivot(**arr, "pivot", session_id);
     if (!pivot) {
       return tl::make_unexpected(pivot.error());
     }
@@ -298,7 +366,7 @@ InputResult<Session> ParseSession(const std::string& text) {
         return tl::make_unexpected(arr.error());
       }
       InputResult<std::vector<RecordedToothSample>> samples =
-          ReadTooth(**arr, JoinKey("teeth", names[k]));
+          ReadTooth(**arr, JoinKey("teeth", names[k]), session_id);
       if (!samples) {
         return tl::make_unexpected(samples.error());
       }
@@ -320,19 +388,29 @@ std::string SerializeSession(const Session& session) {
                          {"arm", {{"model", r.arm_model}, {"serial", r.arm_serial}}},
                          {"marker_tool", r.marker_tool},
                          {"probe_tool", r.probe_tool}};
+    if (!r.id.empty()) {
+      root["recording"]["id"] = r.id;
+    }
   }
+  const std::string id = session.recording ? session.recording->id : std::string();
+  const auto tagged = [&id](Json item) {
+    if (!id.empty()) {
+      item["recording"] = id;
+    }
+    return item;
+  };
   if (session.hand_eye) {
     Json arr = Json::array();
     for (const HandEyeStation& s : *session.hand_eye) {
-      arr.push_back({{"base_T_flange", io::PoseToJson(s.base_T_flange)},
-                     {"tracker_T_marker", io::PoseToJson(s.tracker_T_marker)}});
+      arr.push_back(tagged({{"base_T_flange", io::PoseToJson(s.base_T_flange)},
+                            {"tracker_T_marker", io::PoseToJson(s.tracker_T_marker)}}));
     }
     root["hand_eye"] = arr;
   }
   if (session.pivot) {
     Json arr = Json::array();
     for (const Pose& p : *session.pivot) {
-      arr.push_back({{"tracker_T_probe", io::PoseToJson(p)}});
+      arr.push_back(tagged({{"tracker_T_probe", io::PoseToJson(p)}}));
     }
     root["pivot"] = arr;
   }
@@ -352,7 +430,7 @@ std::string SerializeSession(const Session& session) {
         if (s.tracker_p_tip) {
           item["tracker_p_tip"] = io::PointToJson(*s.tracker_p_tip);
         }
-        arr.push_back(item);
+        arr.push_back(tagged(item));
       }
       teeth[names[k]] = arr;
     }

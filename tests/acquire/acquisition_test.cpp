@@ -465,6 +465,53 @@ TEST(AcquisitionTest, GivenASessionOfAnotherRecordingOrSetup_WhenResuming_ThenRe
   EXPECT_EQ(same.report.final_state, State::kDone) << same.report.error;
 }
 
+// [utest->req~session.one-recording~1]
+TEST(AcquisitionTest, GivenARecording_WhenStartedAndResumed_ThenOneIdTagsEverySampleAndAnUntaggedFileStaysUntagged) {
+  Trace("req~session.one-recording~1");
+  const ScratchDir dir;
+  const std::string path = dir.Path("s.json");
+  sim::SimWorldOptions stopped = WorldOptions(13U);
+  stopped.faults.disconnect_at = 12U;
+  ASSERT_EQ(RunAcquisition(stopped, path).report.final_state, State::kFailed);
+  const InputResult<Session> first = ParseSession(test::ReadFile(path));
+  ASSERT_TRUE(first.has_value()) << first.error().path << ": " << first.error().reason;
+  Recording fields = *first->recording;
+  fields.id.clear();
+  EXPECT_EQ(first->recording->id, RecordingIdOf(fields, 0U));
+  const Outcome resumed = RunAcquisition(WorldOptions(13U), path);
+  ASSERT_EQ(resumed.report.final_state, State::kDone) << resumed.report.error;
+  const InputResult<Session> done = ParseSession(test::ReadFile(path));  // every sample carries the one id
+  ASSERT_TRUE(done.has_value()) << done.error().path << ": " << done.error().reason;
+  EXPECT_EQ(done->recording->id, first->recording->id);
+  // A file from before the id: resumed, and nothing tagged, so it still parses.
+  Session old = *first;
+  old.recording->id.clear();
+  const std::string old_path = dir.Write("old.json", SerializeSession(old));
+  ASSERT_EQ(RunAcquisition(WorldOptions(13U), old_path).report.final_state, State::kDone);
+  const InputResult<Session> old_done = ParseSession(test::ReadFile(old_path));
+  ASSERT_TRUE(old_done.has_value()) << old_done.error().path << ": " << old_done.error().reason;
+  EXPECT_TRUE(old_done->recording->id.empty());
+  // The id depends on every field and on the nonce, and on where fields end.
+  const std::string base = RecordingIdOf(fields, 0U);
+  EXPECT_TRUE(IsRecordingId(base)) << base;
+  EXPECT_EQ(RecordingIdOf(fields, 0U), base);
+  EXPECT_NE(RecordingIdOf(fields, 1U), base);
+  EXPECT_NE(RecordingIdOf(fields, std::uint64_t{1} << 63U), base);
+  for (std::string Recording::*member : {&Recording::tracker_model, &Recording::tracker_serial, &Recording::arm_model,
+                                         &Recording::arm_serial, &Recording::marker_tool, &Recording::probe_tool}) {
+    Recording changed = fields;
+    changed.*member += "x";
+    EXPECT_NE(RecordingIdOf(changed, 0U), base);
+  }
+  Recording a = fields;
+  a.marker_tool = "ab";
+  a.probe_tool = "c";
+  Recording b = fields;
+  b.marker_tool = "a";
+  b.probe_tool = "bc";
+  EXPECT_NE(RecordingIdOf(a, 0U), RecordingIdOf(b, 0U));
+}
+
 // [utest->req~acquire.resume~1]
 TEST(AcquisitionTest, GivenACompleteSessionOnFile_WhenAcquiringAgain_ThenEveryPhaseIsTakenFromTheFileAndNothingIsWritten) {
   Trace("req~acquire.resume~1");

@@ -298,6 +298,29 @@ TEST(CliHardeningTest, GivenARunStoppedInOneWorld_WhenResumingInAnother_ThenExit
   EXPECT_EQ(RunSawcal({"acquire", "--simulated", "--seed", "3", "--quiet", "-o", session}).exit_code, kExitOk);
 }
 
+// [utest->req~session.one-recording~1]
+TEST(CliHardeningTest, GivenSamplesSplicedFromAnotherRecording_WhenCalibrating_ThenExit2NamingTheSample) {
+  Trace("req~session.one-recording~1");
+  const ScratchDir dir;
+  const std::string three = dir.Path("three.json");
+  const std::string four = dir.Path("four.json");
+  ASSERT_EQ(RunSawcal({"acquire", "--simulated", "--seed", "3", "--quiet", "-o", three}).exit_code, kExitOk);
+  ASSERT_EQ(RunSawcal({"acquire", "--simulated", "--seed", "4", "--quiet", "-o", four}).exit_code, kExitOk);
+  ASSERT_EQ(RunSawcal({"calibrate", three}).exit_code, kExitOk);
+  nlohmann::json mixed = nlohmann::json::parse(test::ReadFile(three));
+  const nlohmann::json other = nlohmann::json::parse(test::ReadFile(four));
+  mixed["teeth"]["p2"][4] = other["teeth"]["p2"][4];
+  const std::string spliced = dir.Write("mixed.json", mixed.dump());
+  const std::string out = dir.Path("result.json");
+  const CliRun run = RunSawcal({"calibrate", spliced, "-o", out});
+  EXPECT_EQ(run.exit_code, kExitInvalidInput);
+  EXPECT_EQ(run.err.rfind("sawcal: error: teeth.p2[4].recording: a sample of recording '" +
+                              other["recording"]["id"].get<std::string>() + "' in the session of recording '" +
+                              mixed["recording"]["id"].get<std::string>() + "'", 0), 0U)
+      << run.err;
+  EXPECT_FALSE(test::FileExists(out));
+}
+
 /// Noise-free stations of a tracker x_mm from the base along its x axis. At
 /// 12 m every input pose is within the ±10 m of the input check (the tracker
 /// looks along its diagonal), but the base_T_tracker they determine is not.

@@ -352,11 +352,28 @@ TEST(SessionTest, GivenASectionOverTheLimitOrTooManyValues_WhenParsing_ThenRefus
   }
 }
 
+/// A change to a valid document, and the refusal it must cause.
+struct Mutation {
+  void (*mutate)(json&);
+  const char* path;
+  const char* reason;
+};
+
+void ExpectRefusals(const json& valid, const std::vector<Mutation>& cases) {
+  for (const Mutation& c : cases) {
+    json bad = valid;
+    c.mutate(bad);
+    const InputError e = ParseError(bad.dump());
+    EXPECT_EQ(e.path, c.path);
+    EXPECT_NE(e.reason.find(c.reason), std::string::npos) << e.reason;
+  }
+}
+
 // [utest->req~acquire.recording~1]
 TEST(SessionTest, GivenARecording_WhenSerializingAndParsing_ThenRoundTripAndEveryFieldTyped) {
   Trace("req~acquire.recording~1");
   Session s = SmallSession().session;
-  s.recording = Recording{"NDI Vega", "P9-01234", "AUBO-i5", "A5-777", "marker", "probe"};
+  s.recording = Recording{"NDI Vega", "P9-01234", "AUBO-i5", "A5-777", "marker", "probe", ""};
   const InputResult<Session> back = ParseSession(SerializeSession(s));
   ASSERT_TRUE(back.has_value()) << back.error().path << ": " << back.error().reason;
   ASSERT_TRUE(back->recording.has_value());
@@ -368,12 +385,7 @@ TEST(SessionTest, GivenARecording_WhenSerializingAndParsing_ThenRoundTripAndEver
   EXPECT_EQ(back->recording->probe_tool, "probe");
   EXPECT_FALSE(ParseSession(SerializeSession(SmallSession().session))->recording.has_value());
   json j = json::parse(SerializeSession(s));
-  struct Bad {
-    void (*mutate)(json&);
-    const char* path;
-    const char* reason;
-  };
-  const std::vector<Bad> cases = {
+  const std::vector<Mutation> cases = {
       {[](json& d) { d["recording"] = 3; }, "recording", "expected an object"},
       {[](json& d) { d["recording"].erase("arm"); }, "recording.arm", "missing"},
       {[](json& d) { d["recording"]["tracker"] = "vega"; }, "recording.tracker", "expected an object"},
@@ -381,13 +393,67 @@ TEST(SessionTest, GivenARecording_WhenSerializingAndParsing_ThenRoundTripAndEver
       {[](json& d) { d["recording"]["arm"].erase("model"); }, "recording.arm.model", "missing"},
       {[](json& d) { d["recording"]["probe_tool"] = nullptr; }, "recording.probe_tool", "expected a string"},
   };
-  for (const Bad& c : cases) {
-    json bad = j;
-    c.mutate(bad);
-    const InputError e = ParseError(bad.dump());
-    EXPECT_EQ(e.path, c.path);
-    EXPECT_NE(e.reason.find(c.reason), std::string::npos) << e.reason;
+  ExpectRefusals(j, cases);
+}
+
+// [utest->req~session.one-recording~1]
+TEST(SessionTest, GivenARecordingId_WhenSerializing_ThenEverySampleIsTaggedAndAMixedSessionIsRefused) {
+  Trace("req~session.one-recording~1");
+  Session s = SmallSession().session;
+  s.recording = Recording{"NDI Vega", "P9-01234", "AUBO-i5", "A5-777", "marker", "probe", "0123456789abcdef"};
+  const std::string text = SerializeSession(s);
+  const InputResult<Session> back = ParseSession(text);
+  ASSERT_TRUE(back.has_value()) << back.error().path << ": " << back.error().reason;
+  EXPECT_EQ(back->recording->id, "0123456789abcdef");
+  const json j = json::parse(text);
+  EXPECT_EQ(j["recording"]["id"], "0123456789abcdef");
+  std::size_t tagged = 0U;
+  for (const json& station : j["hand_eye"]) {
+    EXPECT_EQ(station.at("recording"), "0123456789abcdef");
+    ++tagged;
   }
+  for (const json& sample : j["pivot"]) {
+    EXPECT_EQ(sample.at("recording"), "0123456789abcdef");
+    ++tagged;
+  }
+  for (const char* name : {"p1", "p2", "p3"}) {
+    for (const json& sample : j["teeth"][name]) {
+      EXPECT_EQ(sample.at("recording"), "0123456789abcdef");
+      ++tagged;
+    }
+  }
+  EXPECT_EQ(tagged, s.hand_eye->size() + s.pivot->size() + (*s.teeth)[0].size() + (*s.teeth)[1].size() +
+                        (*s.teeth)[2].size());
+  // Without an id nothing is tagged (files written before the id existed).
+  const json untagged = json::parse(SerializeSession(SmallSession().session));
+  EXPECT_FALSE(untagged["hand_eye"][0].contains("recording"));
+  const std::vector<Mutation> cases = {
+      {[](json& d) { d["hand_eye"][2]["recording"] = "fedcba9876543210"; }, "hand_eye[2].recording",
+       "a sample of recording 'fedcba9876543210' in the session of recording '0123456789abcdef'"},
+      {[](json& d) { d["pivot"][0].erase("recording"); }, "pivot[0].recording",
+       "missing: every sample of recording '0123456789abcdef' carries its id"},
+      {[](json& d) { d["teeth"]["p3"][1]["recording"] = 7; }, "teeth.p3[1].recording", "expected a string"},
+      {[](json& d) { d["recording"].erase("id"); }, "hand_eye[0].recording",
+       "in a session that names no recording (recording.id)"},
+      {[](json& d) {
+         d.erase("recording");
+         d["teeth"]["p2"] = json::array({d["teeth"]["p2"][0]});
+       },
+       "hand_eye[0].recording", "in a session that names no recording"},
+      {[](json& d) { d["recording"]["id"] = "0123456789ABCDEF"; }, "recording.id",
+       "'0123456789ABCDEF' is not a recording id (16 hexadecimal digits)"},
+      {[](json& d) { d["recording"]["id"] = "0123456789abcde"; }, "recording.id", "is not a recording id"},
+      {[](json& d) { d["recording"]["id"] = "0123456789abcdeg"; }, "recording.id", "is not a recording id"},
+      {[](json& d) { d["recording"]["id"] = 12; }, "recording.id", "expected a string"},
+  };
+  ExpectRefusals(j, cases);
+  EXPECT_TRUE(IsRecordingId("0123456789abcdef"));
+  EXPECT_TRUE(IsRecordingId("ffffffffffffffff"));
+  EXPECT_FALSE(IsRecordingId(""));
+  EXPECT_FALSE(IsRecordingId("0123456789abcdef0"));
+  EXPECT_FALSE(IsRecordingId("0123456789abcde/"));
+  EXPECT_FALSE(IsRecordingId("0123456789abcde:"));
+  EXPECT_FALSE(IsRecordingId("0123456789abcde`"));
 }
 
 }  // namespace

@@ -152,6 +152,11 @@ struct AcquisitionOptions {
   std::size_t tooth_max_frames{600U};
   hw::Timeout timeout{std::chrono::milliseconds(100)};
   hw::Timeout move_timeout{std::chrono::seconds(30)};
+  /// Mixed into a new recording's id (RecordingIdOf). Simulated worlds leave it
+  /// 0: their devices name the world's seed, so one world, one id. A recording
+  /// from real devices sets it from a source of entropy, so that two recordings
+  /// with the same devices differ.
+  std::uint64_t recording_nonce{0U};
   /// Called with each progress line (may be empty).
   std::function<void(const std::string&)> progress;
 };
@@ -192,6 +197,11 @@ struct AcquisitionReport {
 // [impl->req~acquire.recording~1]
 [[nodiscard]] Recording RecordingOf(const hw::Arm& arm, const hw::Tracker& tracker, const AcquisitionOptions& options);
 
+/// The id of a new recording: 16 hex digits of a 64-bit FNV-1a hash over the
+/// recording's fields and the nonce.
+// [impl->req~session.one-recording~1]
+[[nodiscard]] std::string RecordingIdOf(const Recording& recording, std::uint64_t nonce);
+
 /// Whether a session on file may be resumed with the recording at hand: yes when
 /// it holds no sample; otherwise its setup must be eye-to-hand and its recording
 /// present and equal field by field. Returns the first difference (JSON path of
@@ -202,7 +212,9 @@ struct AcquisitionReport {
 /// Runs the workflow (see the header comment), resuming from `resume` (the
 /// session read back from session_path, or an empty Session) after CheckResume
 /// (a refused resume: final state failed, resume_refused set, nothing written).
-/// The session it writes carries RecordingOf(arm, tracker, options).
+/// The session it writes carries RecordingOf(arm, tracker, options), with the
+/// id of the recording on file when resuming (none if that file names none),
+/// else a new RecordingIdOf(…, options.recording_nonce).
 // [impl->req~acquire.workflow~1] [impl->req~acquire.faults~1] [impl->req~acquire.resume~1]
 [[nodiscard]] AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person,
                                         const StationPlan& plan, const AcquisitionOptions& options,
