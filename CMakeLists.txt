@@ -69,12 +69,12 @@ endfunction()
 # Pure math core: no I/O, throws nothing, no heap in the closed-form solvers.
 sawcal_library(sawcal_core
   src/core/result.cpp src/core/geometry.cpp src/core/pivot.cpp src/core/hand_eye.cpp
-  src/core/tooth_point.cpp src/core/saw_frame.cpp)
+  src/core/tooth_point.cpp src/core/saw_frame.cpp src/core/statistics.cpp)
 target_link_libraries(sawcal_core PUBLIC Eigen3::Eigen tl::expected)
 
 # The one boundary to Ceres: nonlinear refinement (allocates, may CHECK-abort on
 # programmer error; its inputs are validated by the core first).
-sawcal_library(sawcal_refine src/refine/hand_eye_refine.cpp)
+sawcal_library(sawcal_refine src/refine/hand_eye_refine.cpp src/refine/joint_estimate.cpp)
 target_link_libraries(sawcal_refine PUBLIC sawcal_core PRIVATE Ceres::ceres)
 
 # Pipeline over a Session (no I/O).

@@ -85,6 +85,30 @@ BENCHMARK_CAPTURE(BM_CalibrateAtTheBound, park, HandEyeSolver::kParkMartin)
 BENCHMARK_CAPTURE(BM_CalibrateAtTheBound, daniilidis, HandEyeSolver::kDaniilidis)
     ->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
 
+/// `calibrate` of a session the size of the bundled example (30 hand-eye
+/// stations, 60 pivot samples, 15 stations per tooth point; 0.1 mm / 0.1°),
+/// parsed once: the stepwise pipeline, and the joint estimate with its
+/// covariance (which runs the stepwise pipeline first for its initial value).
+void BM_CalibrateExampleSize(benchmark::State& state, Estimator estimator) {
+  sim::GeneratorOptions o;
+  o.seed = 7U;
+  o.noise.tracker_sigma_mm = 0.1;
+  o.noise.tracker_sigma_rad = ToRadians(0.1);
+  const Session session = sim::GenerateSession(o).session;
+  CalibrationOptions options;
+  options.estimator = estimator;
+  for (auto _ : state) {
+    InputResult<CalibrationReport> r = Calibrate(session, options);
+    if (!r) {
+      state.SkipWithError(r.error().reason.c_str());
+      break;
+    }
+    benchmark::DoNotOptimize(r);
+  }
+}
+BENCHMARK_CAPTURE(BM_CalibrateExampleSize, stepwise, Estimator::kStepwise)->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_CalibrateExampleSize, joint, Estimator::kJoint)->Unit(benchmark::kMillisecond);
+
 void Sizes(benchmark::internal::Benchmark* b) {
   for (const int n : {10, 50, 200, 1000}) {
     b->Arg(n);

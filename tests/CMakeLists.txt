@@ -11,7 +11,7 @@ add_executable(sawcal_unit_tests
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
   sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp io/fault_script_test.cpp
   external/external_data_test.cpp
-  refine/hand_eye_refine_test.cpp hw/ndi_protocol_test.cpp hw/ndi_tracker_test.cpp)
+  refine/hand_eye_refine_test.cpp refine/joint_estimate_test.cpp hw/ndi_protocol_test.cpp hw/ndi_tracker_test.cpp)
 # Tests of internal I/O helpers include src/io/json_values.hpp.
 target_include_directories(sawcal_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(sawcal_unit_tests PRIVATE sawcal_test_support GTest::gtest_main
@@ -35,6 +35,18 @@ foreach(shard RANGE ${_last_shard})
   set_tests_properties(sawcal_unit_tests_${shard} PROPERTIES
     ENVIRONMENT "GTEST_TOTAL_SHARDS=${SAWCAL_TEST_SHARDS};GTEST_SHARD_INDEX=${shard}")
 endforeach()
+
+# Statistical claims (coverage of the joint estimate's 95 % regions over
+# hundreds of seeded sessions): optimised builds only. The coverage and
+# sanitizer trees run the small seeded cases of the same code in the unit tests.
+if(NOT SAWCAL_COVERAGE AND NOT SAWCAL_SANITIZE AND NOT SAWCAL_FUZZ AND CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")
+  add_executable(sawcal_statistical_tests statistical/joint_coverage_test.cpp)
+  target_link_libraries(sawcal_statistical_tests PRIVATE sawcal_test_support GTest::gtest_main
+    sawcal_warnings sawcal_instrumentation)
+  add_test(NAME sawcal_statistical_tests
+    COMMAND sawcal_statistical_tests
+            --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_statistical_tests.xml)
+endif()
 
 # The closed-form solvers allocate nothing: an executable of its own, because it
 # replaces the C allocator to count (DEV-005); the sanitizers interpose the same

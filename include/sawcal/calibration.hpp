@@ -8,11 +8,13 @@
 #define SAWCAL_CALIBRATION_HPP
 
 #include <array>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "sawcal/hand_eye.hpp"
+#include "sawcal/joint.hpp"
 #include "sawcal/pivot.hpp"
 #include "sawcal/refine.hpp"
 #include "sawcal/saw_frame.hpp"
@@ -21,11 +23,25 @@
 
 namespace sawcal {
 
+/// How `Calibrate` estimates: one joint maximum-likelihood estimate over all
+/// the data (joint.hpp), started from the stepwise results; or the method's
+/// steps one after another (pivot, hand–eye, each tooth point).
+enum class Estimator : std::uint8_t {
+  kJoint,
+  kStepwise,
+};
+
+[[nodiscard]] const char* EstimatorName(Estimator estimator) noexcept;
+
 struct CalibrationOptions {
   HandEyeSolver solver{HandEyeSolver::kParkMartin};
   bool refine{true};  ///< refine the closed form over all stations (refine.hpp)
   RefineOptions refine_options;
-  ToothMethod tspp{ToothMethod::kElimination};
+  ToothMethod tspp{ToothMethod::kElimination};  ///< the stepwise tooth method (the joint's initial value)
+  Estimator estimator{Estimator::kJoint};
+  /// The joint estimate's noise model; its tracker σ are taken from
+  /// refine_options, so one noise model serves both.
+  double tip_sigma_mm{kDefaultTipSigmaMm};
 };
 
 struct PivotReport {
@@ -51,6 +67,10 @@ struct CalibrationReport {
   std::string probe_tip_source;      ///< "pivot", "session" or "unused"
   std::array<ToothReport, 3> teeth;
   Pose flange_T_saw{Pose::Identity()};
+  Estimator estimator{Estimator::kStepwise};
+  /// The joint estimate (estimator kJoint): its values are the report's, and
+  /// its covariance and fit statistics the result's uncertainty.
+  std::optional<JointResult> joint;
 };
 
 /// Pivot calibration of session.pivot (required).

@@ -31,6 +31,7 @@ enum class ErrorCode : std::uint8_t {
   kCollinearPoints,    ///< saw points on one line within the threshold
   kInvalidArgument,    ///< an argument outside its documented domain
   kNotConverged,       ///< an iterative solver stopped without converging
+  kUnobservable,       ///< the data do not determine an unknown (rank-deficient information)
 };
 
 /// A short, stable, lower-case name for an error code (used in reports).

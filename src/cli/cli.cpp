@@ -436,6 +436,8 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   std::string session_path;
   std::string result_path = kStdoutPath;
   std::string tspp = "elimination";
+  std::string estimator = "joint";
+  double tip_sigma_mm = kDefaultTipSigmaMm;
   std::string solver = "park";
   bool no_refine = false;
   bool robust = false;
@@ -459,8 +461,16 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   CLI::App* calibrate = app.add_subcommand("calibrate", "Whole pipeline: hand-eye, pivot, tooth points, saw frame");
   calibrate->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
   calibrate->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
-  calibrate->add_option("--tspp", tspp, "Tooth-point method")
+  calibrate->add_option("--tspp", tspp, "Tooth-point method of the stepwise estimate (the joint's initial value)")
       ->check(CLI::IsMember({"direct", "elimination"}))
+      ->capture_default_str();
+  calibrate->add_option("--estimator", estimator,
+                        "joint: one maximum-likelihood estimate over all the data; stepwise: the method's steps in turn")
+      ->check(CLI::IsMember({"joint", "stepwise"}))
+      ->capture_default_str();
+  calibrate->add_option("--tip-sigma-mm", tip_sigma_mm,
+                        "Joint noise model: sigma of a tooth sample given as tracker_p_tip, mm per axis")
+      ->check(Real(1e-6, 100.0))
       ->capture_default_str();
   add_hand_eye_options(calibrate);
 
@@ -630,6 +640,8 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
 
   CalibrationOptions options;
   options.tspp = (tspp == "direct") ? ToothMethod::kDirect : ToothMethod::kElimination;
+  options.estimator = (estimator == "stepwise") ? Estimator::kStepwise : Estimator::kJoint;
+  options.tip_sigma_mm = tip_sigma_mm;
   for (const HandEyeSolver s : kAllHandEyeSolvers) {
     if (solver == HandEyeSolverName(s)) {
       options.solver = s;

@@ -31,6 +31,8 @@ const char* ErrorCodeName(ErrorCode code) noexcept {
       return "invalid-argument";
     case ErrorCode::kNotConverged:
       return "not-converged";
+    case ErrorCode::kUnobservable:
+      return "unobservable";
   }
   return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }

@@ -1,3 +1,5 @@
+#include <cmath>
+
 #include "json_values.hpp"
 #include "sawcal/io.hpp"
 
@@ -78,6 +80,55 @@ Json HandEyeJson(const HandEyeReport& report) {
   return j;
 }
 
+Json MatrixToJson(const Eigen::MatrixXd& m) {
+  Json rows = Json::array();
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    Json row = Json::array();
+    for (Eigen::Index c = 0; c < m.cols(); ++c) {
+      row.push_back(m(r, c));
+    }
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+/// The `uncertainty` object of a calibration result (see the README).
+// [impl->req~joint.result-keys~1]
+Json UncertaintyJson(const JointResult& joint) {
+  const JointCovariance& c = joint.covariance;
+  Json u = Json::object();
+  u["convention"] =
+      "covariances at the estimate, after scaling when 'scaled'; a pose's 6x6 is ordered (rotation vector of "
+      "the child frame, rad; translation in the parent frame, mm); points in mm^2; r95 is the radius of the "
+      "sphere (circle) bounding the 95 % ellipsoid (ellipse)";
+  Json teeth = Json::object();
+  const char* const names[3] = {"p1", "p2", "p3"};
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    teeth[names[k]] = {{"cov_mm2", MatrixToJson(c.flange_p[k])},
+                       {"sd_mm", std::sqrt(c.flange_p[k].trace())},
+                       {"r95_mm", Radius95(c.flange_p[k])}};
+  }
+  u["teeth"] = teeth;
+  u["blade_normal"] = {{"sd_deg", ToDegrees(std::sqrt(c.blade_normal.trace()))},
+                       {"r95_deg", ToDegrees(Radius95(c.blade_normal))}};
+  u["tcp_r95_mm"] = Radius95(c.flange_p[0]);
+  u["flange_T_saw_cov"] = MatrixToJson(c.flange_T_saw);
+  u["base_T_tracker_cov"] = MatrixToJson(c.base_T_tracker);
+  u["flange_T_marker_cov"] = MatrixToJson(c.flange_T_marker);
+  u["probe_tip_cov_mm2"] = MatrixToJson(c.probe_p_tip);
+  u["variance_factor"] = joint.variance_factor;
+  u["chi2"] = joint.chi2;
+  u["dof"] = joint.dof;
+  u["chi2_p"] = joint.chi2_p;
+  u["scaled"] = joint.scaled;
+  u["min_scaled_information"] = joint.min_scaled_information;
+  u["tracker_sigma_mm"] = joint.options.tracker_sigma_mm;
+  u["tracker_sigma_deg"] = ToDegrees(joint.options.tracker_sigma_rad);
+  u["tip_sigma_mm"] = joint.options.tip_sigma_mm;
+  u["iterations"] = joint.iterations;
+  return u;
+}
+
 }  // namespace
 
 std::string PivotReportToJson(const PivotReport& report) {
@@ -101,8 +152,12 @@ std::string CalibrationReportToJson(const CalibrationReport& report) {
   PutFrames(root, report.hand_eye.result);
   root["probe_tip"] = PointToJson(report.probe_tip);
   root["probe_tip_source"] = report.probe_tip_source;
-  root["tracker_p_pivot"] =
-      report.pivot ? PointToJson(report.pivot->result.tracker_p_pivot) : Json(nullptr);
+  root["estimator"] = EstimatorName(report.estimator);
+  if (report.joint && report.joint->tracker_p_pivot) {
+    root["tracker_p_pivot"] = PointToJson(*report.joint->tracker_p_pivot);
+  } else {
+    root["tracker_p_pivot"] = report.pivot ? PointToJson(report.pivot->result.tracker_p_pivot) : Json(nullptr);
+  }
   root["flange_T_saw"] = PoseToJson(report.flange_T_saw);
   root["hand_eye"] = HandEyeJson(report.hand_eye);
   if (report.pivot) {
@@ -125,6 +180,9 @@ std::string CalibrationReportToJson(const CalibrationReport& report) {
   }
   root["teeth"] = teeth;
   root["tspp_method"] = ToothMethodName(report.teeth[0].result.method);
+  if (report.joint) {
+    root["uncertainty"] = UncertaintyJson(*report.joint);
+  }
   root["metric_definition"] =
       "teeth.*.metric_mm is the paper's eq. 17 summed over station pairs and divided by the "
       "number of pairs t(t-1)/2; metric_eq17_printed_mm divides by t(t+1)/2 as printed";

@@ -1,6 +1,9 @@
 #include "sawcal/calibration.hpp"
 
+#include <algorithm>
 #include <array>
+#include <cmath>
+#include <optional>
 #include <string>
 #include <utility>
 
@@ -13,6 +16,95 @@ InputError ToInputError(const Error& error, const std::string& section_path) {
   }
   return InputError{path, Describe(error)};
 }
+
+const char* EstimatorName(Estimator estimator) noexcept {
+  return (estimator == Estimator::kJoint) ? "joint" : "stepwise";
+}
+
+namespace {
+
+/// The joint estimate over the session, from the stepwise report's values; on
+/// success the report takes its values (the stepwise tooth diagnostics are
+/// recomputed about the joint points).
+std::optional<InputError> RunJoint(const Session& session, const CalibrationOptions& options,
+                                   CalibrationReport& report) {
+  // [impl->req~joint.pipeline~1]
+  std::array<std::vector<JointToothSample>, 3> teeth;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    for (const RecordedToothSample& r : (*session.teeth)[k]) {
+      JointToothSample s;
+      s.base_T_flange = r.base_T_flange;
+      s.tracker_T_probe = r.tracker_T_probe;
+      s.tracker_p_tip = r.tracker_p_tip.value_or(Vec3::Zero());
+      teeth[k].push_back(s);
+    }
+  }
+  JointData data;
+  data.hand_eye = Span<const HandEyeStation>(*session.hand_eye);
+  if (session.pivot) {
+    data.pivot = Span<const Pose>(*session.pivot);
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    data.teeth[k] = Span<const JointToothSample>(teeth[k]);
+  }
+  data.known_probe_tip = session.probe_tip;
+  JointInitial initial;
+  initial.base_T_tracker = report.hand_eye.result.base_T_fixed;
+  initial.flange_T_marker = report.hand_eye.result.flange_T_mounted;
+  initial.probe_p_tip = report.probe_tip;
+  if (report.pivot) {
+    initial.tracker_p_pivot = report.pivot->result.tracker_p_pivot;
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    initial.flange_p[k] = report.teeth[k].result.flange_p;
+  }
+  JointOptions joint_options;
+  joint_options.tracker_sigma_mm = options.refine_options.tracker_sigma_mm;
+  joint_options.tracker_sigma_rad = options.refine_options.tracker_sigma_rad;
+  joint_options.tip_sigma_mm = options.tip_sigma_mm;
+  const Result<JointResult> joint = EstimateJoint(data, initial, joint_options);
+  if (!joint) {
+    return ToInputError(joint.error(), "$");
+  }
+  HandEyeResult& he = report.hand_eye.result;
+  he.base_T_fixed = joint->base_T_tracker;
+  he.flange_T_mounted = joint->flange_T_marker;
+  SummariseResiduals(*session.hand_eye, he);
+  report.hand_eye.residuals.clear();
+  for (const HandEyeStation& s : *session.hand_eye) {
+    report.hand_eye.residuals.push_back(HandEyeResidual(s, he));
+  }
+  if (!session.probe_tip && (report.probe_tip_source != "unused")) {
+    report.probe_tip = joint->probe_p_tip;
+    report.probe_tip_source = "joint";
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    ToothResult& t = report.teeth[k].result;
+    t.flange_p = joint->flange_p[k];
+    std::vector<ToothSample> samples;
+    double sum = 0.0;
+    double worst = 0.0;
+    for (const RecordedToothSample& r : (*session.teeth)[k]) {
+      ToothSample s;
+      s.base_T_flange = r.base_T_flange;
+      s.tracker_p_tip = r.tracker_T_probe ? static_cast<Vec3>(*r.tracker_T_probe * report.probe_tip) : *r.tracker_p_tip;
+      const double e = (s.base_T_flange * t.flange_p - joint->base_T_tracker * s.tracker_p_tip).norm();
+      sum += e * e;
+      worst = std::max(worst, e);
+      samples.push_back(s);
+    }
+    t.metric_mm = ToothMetric(samples, joint->base_T_tracker.linear(), t.flange_p);
+    const double stations = static_cast<double>(samples.size());
+    t.metric_eq17_printed_mm = t.metric_mm * (stations - 1.0) / (stations + 1.0);  // pairs over t(t+1)/2
+    t.residual_rms_mm = std::sqrt(sum / static_cast<double>(samples.size()));
+    t.residual_max_mm = worst;
+  }
+  report.flange_T_saw = joint->flange_T_saw;
+  report.joint = *joint;
+  return std::nullopt;
+}
+
+}  // namespace
 
 InputResult<PivotReport> RunPivot(const Session& session) {
   // [impl->req~pipeline.sections~1]
@@ -151,6 +243,13 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
     return tl::make_unexpected(ToInputError(e, "teeth"));
   }
   report.flange_T_saw = *frame;
+  report.estimator = options.estimator;
+  if (options.estimator == Estimator::kJoint) {
+    const std::optional<InputError> refused = RunJoint(session, options, report);
+    if (refused) {
+      return tl::make_unexpected(*refused);
+    }
+  }
   return report;
 }
 

@@ -1,4 +1,5 @@
 // Tests of the `sawcal` command line, run in-process through RunCli.
+#include <cmath>
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -120,6 +121,65 @@ TEST(CliTest, GivenValidSession_WhenCalibratingToStdoutAndToFile_ThenSameDocumen
   EXPECT_EQ(json::parse(direct.out)["tspp_method"], "direct");
 }
 
+// [utest->req~joint.result-keys~1]
+TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAndTheJointsUncertaintyKeys) {
+  Trace("req~joint.result-keys~1");
+  const ScratchDir dir;
+  sim::GeneratorOptions o;
+  o.seed = 61U;
+  o.noise.tracker_sigma_mm = 0.1;
+  o.noise.tracker_sigma_rad = ToRadians(0.1);
+  const std::string session = dir.Write("session.json", SerializeSession(sim::GenerateSession(o).session));
+  const CliRun joint = RunSawcal({"calibrate", session});
+  ASSERT_EQ(joint.exit_code, kExitOk) << joint.err;
+  const json r = json::parse(joint.out);
+  EXPECT_EQ(r["estimator"], "joint");
+  EXPECT_EQ(r["probe_tip_source"], "joint");
+  const json& u = r["uncertainty"];
+  for (const char* p : {"p1", "p2", "p3"}) {
+    const json& t = u["teeth"][p];
+    ASSERT_EQ(t["cov_mm2"].size(), 3U);
+    ASSERT_EQ(t["cov_mm2"][0].size(), 3U);
+    const double trace = t["cov_mm2"][0][0].get<double>() + t["cov_mm2"][1][1].get<double>() +
+                         t["cov_mm2"][2][2].get<double>();
+    EXPECT_NEAR(t["sd_mm"].get<double>(), std::sqrt(trace), 1e-12);
+    EXPECT_GT(t["r95_mm"].get<double>(), t["sd_mm"].get<double>());  // √(7.8 λmax) > √(λ1+λ2+λ3)
+    EXPECT_LT(t["r95_mm"].get<double>(), 1.0);
+  }
+  EXPECT_DOUBLE_EQ(u["tcp_r95_mm"].get<double>(), u["teeth"]["p1"]["r95_mm"].get<double>());
+  EXPECT_GT(u["blade_normal"]["sd_deg"].get<double>(), 0.1);
+  EXPECT_GT(u["blade_normal"]["r95_deg"].get<double>(), u["blade_normal"]["sd_deg"].get<double>());
+  for (const char* key : {"flange_T_saw_cov", "base_T_tracker_cov", "flange_T_marker_cov"}) {
+    ASSERT_EQ(u[key].size(), 6U) << key;
+    EXPECT_EQ(u[key][5].size(), 6U) << key;
+    EXPECT_GT(u[key][0][0].get<double>(), 0.0) << key;
+  }
+  EXPECT_EQ(u["probe_tip_cov_mm2"].size(), 3U);
+  EXPECT_NEAR(u["variance_factor"].get<double>(), 1.0, 0.3);
+  EXPECT_NEAR(u["variance_factor"].get<double>(), u["chi2"].get<double>() / u["dof"].get<double>(), 1e-12);
+  EXPECT_GT(u["chi2_p"].get<double>(), 0.0);
+  EXPECT_TRUE(u["scaled"].is_boolean());
+  EXPECT_DOUBLE_EQ(u["tracker_sigma_mm"].get<double>(), 0.1);
+  EXPECT_DOUBLE_EQ(u["tip_sigma_mm"].get<double>(), kDefaultTipSigmaMm);
+  // The noise model is the command line's.
+  const CliRun wider = RunSawcal({"calibrate", session, "--tracker-sigma-mm", "0.2", "--tracker-sigma-deg", "0.2",
+                                  "--tip-sigma-mm", "0.4"});
+  ASSERT_EQ(wider.exit_code, kExitOk) << wider.err;
+  const json w = json::parse(wider.out)["uncertainty"];
+  EXPECT_DOUBLE_EQ(w["tip_sigma_mm"].get<double>(), 0.4);
+  EXPECT_NEAR(w["variance_factor"].get<double>(), 0.25 * u["variance_factor"].get<double>(), 0.02);
+  const CliRun stepwise = RunSawcal({"calibrate", session, "--estimator", "stepwise"});
+  ASSERT_EQ(stepwise.exit_code, kExitOk) << stepwise.err;
+  const json s = json::parse(stepwise.out);
+  EXPECT_EQ(s["estimator"], "stepwise");
+  EXPECT_EQ(s["probe_tip_source"], "pivot");
+  EXPECT_FALSE(s.contains("uncertainty"));
+  EXPECT_NE(s["teeth"]["p1"]["flange_p"], r["teeth"]["p1"]["flange_p"]);
+  EXPECT_EQ(RunSawcal({"calibrate", session, "--estimator", "best"}).exit_code, kExitUsage);
+  EXPECT_EQ(RunSawcal({"calibrate", session, "--tip-sigma-mm", "0"}).exit_code, kExitUsage);
+  EXPECT_EQ(RunSawcal({"calibrate", session, "--tip-sigma-mm", "nan"}).exit_code, kExitUsage);
+}
+
 // [utest->req~cli.result-keys~1] [utest->req~pipeline.probe-tip~1]
 TEST(CliTest, GivenSessionWithoutPivot_WhenCalibrating_ThenPivotKeysNullOrAbsent) {
   Trace("req~cli.result-keys~1,req~pipeline.probe-tip~1");
@@ -154,7 +214,7 @@ TEST(CliTest, GivenRefineFlags_WhenRunningHandEye_ThenRefinedByDefaultAndNotWith
   EXPECT_TRUE(r["refinement"]["robust"].get<bool>());
   EXPECT_LE(r["refinement"]["final_cost"].get<double>(), r["refinement"]["initial_cost"].get<double>());
   EXPECT_TRUE(r["closed_form"].contains("base_T_tracker"));
-  const CliRun plain = RunSawcal({"calibrate", session, "--no-refine", "--solver", "park"});
+  const CliRun plain = RunSawcal({"calibrate", session, "--no-refine", "--solver", "park", "--estimator", "stepwise"});
   ASSERT_EQ(plain.exit_code, kExitOk) << plain.err;
   const json p = json::parse(plain.out);
   EXPECT_FALSE(p["hand_eye"]["refined"].get<bool>());

@@ -145,7 +145,8 @@ TEST(GeometryTest, GivenErrors_WhenDescribing_ThenReasonFigureAndLimitAppear) {
   const ErrorCode all[] = {ErrorCode::kNotFinite,      ErrorCode::kNotOrthonormal, ErrorCode::kReflection,
                            ErrorCode::kBadLastRow,     ErrorCode::kOutOfRange,     ErrorCode::kTooFewSamples,
                            ErrorCode::kStaticMotion,   ErrorCode::kDegenerateAxes, ErrorCode::kCoincidentPoints,
-                           ErrorCode::kCollinearPoints, ErrorCode::kInvalidArgument, ErrorCode::kNotConverged};
+                           ErrorCode::kCollinearPoints, ErrorCode::kInvalidArgument, ErrorCode::kNotConverged,
+                           ErrorCode::kUnobservable};
   std::set<std::string> names;
   for (const ErrorCode c : all) {
     names.insert(ErrorCodeName(c));

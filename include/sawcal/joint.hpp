@@ -1,0 +1,138 @@
+// sawcal — the joint maximum-likelihood estimate over all the data of a saw
+// calibration, with the covariance of every output (the Ceres boundary; the
+// problem is stated in docs: ../shared/spec/joint-estimate.md).
+//
+// Unknowns (eye-to-hand): X = base_T_tracker, Y = flange_T_marker, t =
+// probe_p_tip (unless given), c = tracker_p_pivot (when there are pivot
+// samples), p_k = flange_p of tooth k, and the rotation R_j of every probe
+// sample (a nuisance: only the tip's position is tied to the point it rests on).
+// With F = base_T_flange (exact) the measurements predict
+//   hand-eye station i:       tracker_T_marker = X⁻¹ · F_i · Y
+//   pivot sample j:           tracker_T_probe  = (R_j, c − R_j t)
+//   tooth pose sample j on k: tracker_T_probe  = (R_j, X⁻¹ F_j p_k − R_j t)
+//   tooth tip sample j on k:  tracker_p_tip    = X⁻¹ F_j p_k
+// and a measured pose M against its prediction P gives the whitened residual
+//   r = [ Log(R_Pᵀ R_M) / σ_rot ; R_Pᵀ (t_M − t_P) / σ_mm ]   (6 values)
+// (the noise model M = P · [Exp(ω) ε; 0 1] of refine.hpp and the simulator), a
+// tip sample r = (m − X⁻¹ F p_k) / σ_tip (3 values). The estimate minimises
+// Σ |r|² from the stepwise pipeline's values (Levenberg–Marquardt, the nuisance
+// rotations eliminated by a Schur complement, automatic derivatives).
+//
+// Uncertainty. J is the Jacobian of the whitened residuals at the solution,
+// every rotation perturbed on the right (R · Exp(δ), δ in the child frame), so
+// a pose's 6 × 6 covariance is ordered (rotation vector of the child frame, rad;
+// translation in the parent frame, mm). The information JᵀJ is reduced to the
+// outputs by the Schur complement over the nuisance rotations (marginalised, not
+// fixed), S = A − B D⁻¹ Bᵀ, and C = S⁻¹. Before inverting, S is scaled to unit
+// diagonal; its smallest eigenvalue below kMinScaledInformation is a refusal
+// naming the weakest unknown (kUnobservable). χ² = Σ |r|² over dof = residuals −
+// unknowns; the variance factor χ²/dof and the upper-tail p of χ²; when p < 0.01
+// or p > 0.99 (the data noisier or quieter than the model) C is multiplied by
+// the variance factor and `scaled` is set.
+#ifndef SAWCAL_JOINT_HPP
+#define SAWCAL_JOINT_HPP
+
+#include <array>
+#include <cstddef>
+#include <optional>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "sawcal/geometry.hpp"
+#include "sawcal/hand_eye.hpp"
+#include "sawcal/result.hpp"
+
+namespace sawcal {
+
+using Mat6 = Eigen::Matrix<double, 6, 6>;
+
+/// Smallest eigenvalue accepted of the unit-diagonal information matrix of the
+/// outputs (a unit-free condition: 1e-10 is a condition number of 1e10).
+constexpr double kMinScaledInformation = 1e-10;
+/// Two-sided level of the χ² test of the fit (p below it, or above 1 − it).
+constexpr double kChiSquareTestLevel = 0.01;
+/// Default σ of a tooth sample given as tracker_p_tip, per axis, mm: a tip 150 mm
+/// from the probe's origin under 0.1 mm / 0.1° pose noise scatters by about
+/// 0.1 mm along the probe and 0.28 mm across it; 0.25 mm is their RMS over axes.
+constexpr double kDefaultTipSigmaMm = 0.25;
+
+struct JointOptions {
+  double tracker_sigma_rad{ToRadians(0.1)};  ///< per-axis rotation σ of a tracker pose
+  double tracker_sigma_mm{0.1};              ///< per-axis translation σ of a tracker pose
+  double tip_sigma_mm{kDefaultTipSigmaMm};   ///< per-axis σ of a tracker_p_tip sample
+  int max_iterations{100};
+};
+
+/// One tooth sample: the flange pose and the probe pose, or the tip (tracker frame).
+struct JointToothSample {
+  Pose base_T_flange{Pose::Identity()};
+  std::optional<Pose> tracker_T_probe;
+  Vec3 tracker_p_tip{Vec3::Zero()};  ///< used when tracker_T_probe is absent
+};
+
+/// The data of a joint estimate (views; the caller owns the samples).
+struct JointData {
+  Span<const HandEyeStation> hand_eye;
+  Span<const Pose> pivot;                           ///< tracker_T_probe, may be empty
+  std::array<Span<const JointToothSample>, 3> teeth;
+  std::optional<Vec3> known_probe_tip;              ///< held fixed when given
+};
+
+/// Initial values (the stepwise pipeline's results).
+struct JointInitial {
+  Pose base_T_tracker{Pose::Identity()};
+  Pose flange_T_marker{Pose::Identity()};
+  Vec3 probe_p_tip{Vec3::Zero()};
+  Vec3 tracker_p_pivot{Vec3::Zero()};
+  std::array<Vec3, 3> flange_p{{Vec3::Zero(), Vec3::Zero(), Vec3::Zero()}};
+};
+
+/// Covariances of the outputs (mm², rad², rad·mm), after scaling when `scaled`.
+struct JointCovariance {
+  Mat6 base_T_tracker{Mat6::Zero()};   ///< (rotation in the tracker frame, translation in the base)
+  Mat6 flange_T_marker{Mat6::Zero()};  ///< (rotation in the marker frame, translation in the flange)
+  Mat6 flange_T_saw{Mat6::Zero()};     ///< (rotation in the saw frame, translation in the flange)
+  Mat3 probe_p_tip{Mat3::Zero()};      ///< zero when the tip was given
+  std::array<Mat3, 3> flange_p{{Mat3::Zero(), Mat3::Zero(), Mat3::Zero()}};
+  /// The blade normal's tilt (rotations of the saw frame about its x and z
+  /// axes, rad²): the block of flange_T_saw that moves its y axis.
+  Eigen::Matrix2d blade_normal{Eigen::Matrix2d::Zero()};
+};
+
+struct JointResult {
+  Pose base_T_tracker{Pose::Identity()};
+  Pose flange_T_marker{Pose::Identity()};
+  Vec3 probe_p_tip{Vec3::Zero()};
+  std::optional<Vec3> tracker_p_pivot;  ///< when there were pivot samples
+  std::array<Vec3, 3> flange_p{{Vec3::Zero(), Vec3::Zero(), Vec3::Zero()}};
+  Pose flange_T_saw{Pose::Identity()};
+  JointCovariance covariance;
+  double chi2{0.0};             ///< Σ |r|² at the solution
+  std::size_t dof{0U};          ///< residual components − unknowns
+  double variance_factor{0.0};  ///< χ² / dof
+  double chi2_p{1.0};           ///< P(χ²_dof ≥ χ²)
+  bool scaled{false};           ///< covariance multiplied by the variance factor
+  double min_scaled_information{0.0};  ///< smallest eigenvalue of the unit-diagonal information
+  int iterations{0};
+  JointOptions options;
+};
+
+/// 95 % radius of a 3-D Gaussian's ellipsoid's bounding sphere: √(χ²₃(0.95) λ_max).
+[[nodiscard]] double Radius95(const Mat3& covariance) noexcept;
+/// 95 % radius of a 2-D Gaussian's ellipse's bounding circle: √(χ²₂(0.95) λ_max).
+[[nodiscard]] double Radius95(const Eigen::Matrix2d& covariance) noexcept;
+
+/// The joint estimate. Refuses invalid options (kInvalidArgument), too few
+/// residuals for the unknowns (kTooFewSamples), a solve that does not converge
+/// (kNotConverged) and an unobservable direction (kUnobservable, the weakest
+/// unknown named in the reason, the eigenvalue as figure, its limit as
+/// threshold). The data are assumed validated (the stepwise pipeline's checks
+/// run first).
+// [impl->req~joint.estimate~1] [impl->req~joint.covariance~1] [impl->req~joint.refusals~1]
+[[nodiscard]] Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& initial,
+                                                const JointOptions& options);
+
+}  // namespace sawcal
+
+#endif  // SAWCAL_JOINT_HPP

@@ -1,0 +1,513 @@
+#include <array>
+#include <cmath>
+#include <memory>
+#include <vector>
+
+#include <ceres/autodiff_cost_function.h>
+#include <ceres/autodiff_manifold.h>
+#include <ceres/crs_matrix.h>
+#include <ceres/ordered_groups.h>
+#include <ceres/problem.h>
+#include <ceres/rotation.h>
+#include <ceres/solver.h>
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+
+#include "right_quaternion.hpp"
+#include "sawcal/joint.hpp"
+#include "sawcal/saw_frame.hpp"
+#include "sawcal/statistics.hpp"
+
+namespace sawcal {
+namespace {
+
+template <typename T>
+using Quat = Eigen::Quaternion<T>;
+template <typename T>
+using V3 = Eigen::Matrix<T, 3, 1>;
+
+using RightQuaternionManifold = ceres::AutoDiffManifold<refine::RightQuaternionPlus, 4, 3>;
+
+/// The whitened residual of a measured pose (q_m, t_m) against a predicted one.
+template <typename T>
+void PoseResidual(const Quat<T>& q_p, const V3<T>& t_p, const Eigen::Quaterniond& q_m, const Vec3& t_m,
+                  double inv_sigma_rad, double inv_sigma_mm, T* r) {
+  Quat<T> d = q_p.conjugate() * q_m.cast<T>();
+  if (d.w() < T(0.0)) {
+    d.coeffs() = -d.coeffs();
+  }
+  const T wxyz[4] = {d.w(), d.x(), d.y(), d.z()};
+  T log_r[3];
+  ceres::QuaternionToAngleAxis(wxyz, log_r);
+  const V3<T> dt = q_p.conjugate() * (t_m.cast<T>() - t_p);
+  for (int i = 0; i < 3; ++i) {
+    r[i] = log_r[i] * T(inv_sigma_rad);
+    r[3 + i] = dt[i] * T(inv_sigma_mm);
+  }
+}
+
+/// A measured pose: its unit quaternion and translation.
+struct Measured {
+  explicit Measured(const Pose& p) : q(p.linear()), t(p.translation()) { q.normalize(); }
+  Eigen::Quaterniond q;
+  Vec3 t;
+};
+
+/// The point X⁻¹ · F · p in the tracker frame (X = base_T_tracker).
+template <typename T>
+V3<T> InTracker(const T* q_x, const T* t_x, const Measured& flange, const T* p) {
+  const Eigen::Map<const Quat<T>> qx(q_x);
+  const Eigen::Map<const V3<T>> tx(t_x);
+  const Eigen::Map<const V3<T>> pk(p);
+  const V3<T> in_base = flange.q.cast<T>() * pk + flange.t.cast<T>();
+  return qx.conjugate() * (in_base - tx);
+}
+
+struct Sigmas {
+  double inv_rad;
+  double inv_mm;
+};
+
+/// Hand–eye station: tracker_T_marker = X⁻¹ · F · Y. Blocks q_x, t_x, q_y, t_y.
+class StationCost {
+ public:
+  StationCost(const HandEyeStation& s, Sigmas sigma) : f_(s.base_T_flange), m_(s.tracker_T_marker), sigma_(sigma) {}
+  template <typename T>
+  bool operator()(const T* q_x, const T* t_x, const T* q_y, const T* t_y, T* r) const {
+    const Eigen::Map<const Quat<T>> qx(q_x);
+    const Eigen::Map<const Quat<T>> qy(q_y);
+    const Quat<T> q_p = qx.conjugate() * f_.q.cast<T>() * qy;
+    const V3<T> t_p = InTracker(q_x, t_x, f_, t_y);
+    PoseResidual(q_p, t_p, m_.q, m_.t, sigma_.inv_rad, sigma_.inv_mm, r);
+    return true;
+  }
+
+ private:
+  Measured f_;
+  Measured m_;
+  Sigmas sigma_;
+};
+
+/// Pivot sample: tracker_T_probe = (R_j, c − R_j t). Blocks q_j, c, t.
+class PivotCost {
+ public:
+  PivotCost(const Pose& m, Sigmas sigma) : m_(m), sigma_(sigma) {}
+  template <typename T>
+  bool operator()(const T* q_j, const T* c, const T* tip, T* r) const {
+    const Eigen::Map<const Quat<T>> qj(q_j);
+    const V3<T> t_p = Eigen::Map<const V3<T>>(c) - qj * Eigen::Map<const V3<T>>(tip);
+    PoseResidual(Quat<T>(qj), t_p, m_.q, m_.t, sigma_.inv_rad, sigma_.inv_mm, r);
+    return true;
+  }
+
+ private:
+  Measured m_;
+  Sigmas sigma_;
+};
+
+/// Tooth pose sample: tracker_T_probe = (R_j, X⁻¹ F p_k − R_j t). Blocks q_j,
+/// q_x, t_x, p_k, t.
+class ToothPoseCost {
+ public:
+  ToothPoseCost(const Pose& f, const Pose& m, Sigmas sigma) : f_(f), m_(m), sigma_(sigma) {}
+  template <typename T>
+  bool operator()(const T* q_j, const T* q_x, const T* t_x, const T* p, const T* tip, T* r) const {
+    const Eigen::Map<const Quat<T>> qj(q_j);
+    const V3<T> t_p = InTracker(q_x, t_x, f_, p) - qj * Eigen::Map<const V3<T>>(tip);
+    PoseResidual(Quat<T>(qj), t_p, m_.q, m_.t, sigma_.inv_rad, sigma_.inv_mm, r);
+    return true;
+  }
+
+ private:
+  Measured f_;
+  Measured m_;
+  Sigmas sigma_;
+};
+
+/// Tooth tip sample: tracker_p_tip = X⁻¹ F p_k. Blocks q_x, t_x, p_k.
+class ToothTipCost {
+ public:
+  ToothTipCost(const Pose& f, const Vec3& m, double inv_sigma_mm) : f_(f), m_(m), inv_sigma_mm_(inv_sigma_mm) {}
+  template <typename T>
+  bool operator()(const T* q_x, const T* t_x, const T* p, T* r) const {
+    const V3<T> d = m_.cast<T>() - InTracker(q_x, t_x, f_, p);
+    for (int i = 0; i < 3; ++i) {
+      r[i] = d[i] * T(inv_sigma_mm_);
+    }
+    return true;
+  }
+
+ private:
+  Measured f_;
+  Vec3 m_;
+  double inv_sigma_mm_;
+};
+
+/// The unknowns' storage (Ceres works on these arrays in place).
+struct Unknowns {
+  std::array<double, 4> q_x{};
+  std::array<double, 3> t_x{};
+  std::array<double, 4> q_y{};
+  std::array<double, 3> t_y{};
+  std::array<double, 3> tip{};
+  std::array<double, 3> pivot{};
+  std::array<std::array<double, 3>, 3> teeth{};
+  std::vector<std::array<double, 4>> rotations;  ///< one per probe sample
+};
+
+void Store(const Pose& pose, std::array<double, 4>& q, std::array<double, 3>& t) {
+  Eigen::Quaterniond r(pose.linear());
+  r.normalize();
+  q = {r.x(), r.y(), r.z(), r.w()};
+  t = {pose.translation().x(), pose.translation().y(), pose.translation().z()};
+}
+
+Pose Load(const std::array<double, 4>& q, const std::array<double, 3>& t) {
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
+  p.translation() = Vec3(t[0], t[1], t[2]);
+  return p;
+}
+
+Vec3 Load(const std::array<double, 3>& v) { return Vec3(v[0], v[1], v[2]); }
+
+void Store(const Vec3& v, std::array<double, 3>& out) { out = {v.x(), v.y(), v.z()}; }
+
+/// Where each output sits among the columns of the reduced information.
+struct Layout {
+  static constexpr int kXRot = 0;
+  static constexpr int kXTrans = 3;
+  static constexpr int kYRot = 6;
+  static constexpr int kYTrans = 9;
+  int tip{-1};    ///< -1 when the tip is not estimated
+  int pivot{-1};  ///< -1 without pivot samples
+  std::array<int, 3> teeth{{0, 0, 0}};
+  int size{12};
+};
+
+/// The weakest unknown, for the refusal's reason (a fixed text per block).
+const char* Unobservable(const Layout& layout, int column) noexcept {
+  constexpr std::array<const char*, 9> kReasons = {
+      "joint estimate: the data do not determine the rotation of base_T_tracker (smallest eigenvalue of the "
+      "unit-diagonal information matrix)",
+      "joint estimate: the data do not determine the translation of base_T_tracker (smallest eigenvalue of the "
+      "unit-diagonal information matrix)",
+      "joint estimate: the data do not determine the rotation of flange_T_marker (smallest eigenvalue of the "
+      "unit-diagonal information matrix)",
+      "joint estimate: the data do not determine the translation of flange_T_marker (smallest eigenvalue of the "
+      "unit-diagonal information matrix)",
+      "joint estimate: the data do not determine probe_p_tip (smallest eigenvalue of the unit-diagonal "
+      "information matrix)",
+      "joint estimate: the data do not determine tracker_p_pivot (smallest eigenvalue of the unit-diagonal "
+      "information matrix)",
+      "joint estimate: the data do not determine teeth.p1 (smallest eigenvalue of the unit-diagonal information "
+      "matrix)",
+      "joint estimate: the data do not determine teeth.p2 (smallest eigenvalue of the unit-diagonal information "
+      "matrix)",
+      "joint estimate: the data do not determine teeth.p3 (smallest eigenvalue of the unit-diagonal information "
+      "matrix)"};
+  // The first column of each block of three, in kReasons' order (-1: absent).
+  const std::array<int, 9> starts = {Layout::kXRot, Layout::kXTrans, Layout::kYRot, Layout::kYTrans, layout.tip,
+                                     layout.pivot, layout.teeth[0], layout.teeth[1], layout.teeth[2]};
+  const char* reason = kReasons[0];
+  for (std::size_t i = 0U; i < starts.size(); ++i) {
+    reason = ((starts[i] >= 0) && (column >= starts[i]) && (column < starts[i] + 3)) ? kReasons[i] : reason;
+  }
+  return reason;
+}
+
+bool PositiveFinite(double x) noexcept { return std::isfinite(x) && (x > 0.0); }
+
+template <int N>
+Eigen::Matrix<double, N, N> Block(const Eigen::MatrixXd& c, int row, int col) {
+  return c.block<N, N>(row, col);
+}
+
+/// Covariance of flange_T_saw (rotation in the saw frame, translation in the
+/// flange) from that of the three points, by central differences of the frame
+/// construction: G · C_pp · Gᵀ.
+Mat6 SawFrameCovariance(const std::array<Vec3, 3>& p, const Pose& frame, const Eigen::Matrix<double, 9, 9>& c_pp) {
+  constexpr double kStepMm = 1e-5;
+  Eigen::Matrix<double, 6, 9> g = Eigen::Matrix<double, 6, 9>::Zero();
+  for (int i = 0; i < 9; ++i) {
+    std::array<Eigen::Matrix<double, 6, 1>, 2> moved;
+    for (int s = 0; s < 2; ++s) {
+      std::array<Vec3, 3> q = p;
+      q[static_cast<std::size_t>(i / 3)][i % 3] += (s == 0) ? kStepMm : -kStepMm;
+      const Result<Pose> f = SawFrameFromPoints(q[0], q[1], q[2]);
+      const Pose m = f ? *f : frame;  // a frame the solution passed cannot fail 1e-5 mm away
+      moved[static_cast<std::size_t>(s)].head<3>() = RotationLog(frame.linear().transpose() * m.linear());
+      moved[static_cast<std::size_t>(s)].tail<3>() = m.translation() - frame.translation();
+    }
+    g.col(i) = (moved[0] - moved[1]) / (2.0 * kStepMm);
+  }
+  return g * c_pp * g.transpose();
+}
+
+}  // namespace
+
+double Radius95(const Mat3& covariance) noexcept {
+  // [impl->req~statistics.chi-square~1]
+  const Eigen::SelfAdjointEigenSolver<Mat3> eig(covariance, Eigen::EigenvaluesOnly);
+  return std::sqrt(kChiSquare95Dof3 * std::max(0.0, eig.eigenvalues().maxCoeff()));
+}
+
+double Radius95(const Eigen::Matrix2d& covariance) noexcept {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(covariance, Eigen::EigenvaluesOnly);
+  return std::sqrt(kChiSquare95Dof2 * std::max(0.0, eig.eigenvalues().maxCoeff()));
+}
+
+Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& initial, const JointOptions& options) {
+  // [impl->req~joint.estimate~1]
+  if (!PositiveFinite(options.tracker_sigma_rad) || !PositiveFinite(options.tracker_sigma_mm) ||
+      !PositiveFinite(options.tip_sigma_mm) || (options.max_iterations < 1)) {
+    return make_unexpected(MakeError(ErrorCode::kInvalidArgument,
+                                     "joint estimate options: sigmas must be positive and finite, "
+                                     "max_iterations at least 1"));
+  }
+  const Sigmas sigma{1.0 / options.tracker_sigma_rad, 1.0 / options.tracker_sigma_mm};
+  const double inv_tip = 1.0 / options.tip_sigma_mm;
+  bool tip_used = !data.pivot.empty();
+  for (const Span<const JointToothSample>& tooth : data.teeth) {
+    for (const JointToothSample& s : tooth) {
+      tip_used = tip_used || s.tracker_T_probe.has_value();
+    }
+  }
+  const bool tip_estimated = tip_used && !data.known_probe_tip.has_value();
+
+  Unknowns u;
+  Store(initial.base_T_tracker, u.q_x, u.t_x);
+  Store(initial.flange_T_marker, u.q_y, u.t_y);
+  Store(data.known_probe_tip ? *data.known_probe_tip : initial.probe_p_tip, u.tip);
+  Store(initial.tracker_p_pivot, u.pivot);
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    Store(initial.flange_p[k], u.teeth[k]);
+  }
+  std::size_t probe_samples = data.pivot.size();
+  for (const Span<const JointToothSample>& tooth : data.teeth) {
+    for (const JointToothSample& s : tooth) {
+      probe_samples += s.tracker_T_probe ? 1U : 0U;
+    }
+  }
+  u.rotations.reserve(probe_samples);  // no reallocation: Ceres keeps pointers into it
+
+  ceres::Problem::Options problem_options;
+  ceres::Problem problem(problem_options);
+  const auto add_pose = [&problem](std::array<double, 4>& q, std::array<double, 3>& t) {
+    // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
+    problem.AddParameterBlock(q.data(), 4, new RightQuaternionManifold());
+    problem.AddParameterBlock(t.data(), 3);
+  };
+  add_pose(u.q_x, u.t_x);
+  add_pose(u.q_y, u.t_y);
+  std::vector<double*> main_blocks = {u.q_x.data(), u.t_x.data(), u.q_y.data(), u.t_y.data()};
+  Layout layout;
+  if (tip_used) {
+    problem.AddParameterBlock(u.tip.data(), 3);
+    if (tip_estimated) {
+      layout.tip = layout.size;
+      layout.size += 3;
+      main_blocks.push_back(u.tip.data());
+    } else {
+      problem.SetParameterBlockConstant(u.tip.data());
+    }
+  }
+  if (!data.pivot.empty()) {
+    problem.AddParameterBlock(u.pivot.data(), 3);
+    layout.pivot = layout.size;
+    layout.size += 3;
+    main_blocks.push_back(u.pivot.data());
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    problem.AddParameterBlock(u.teeth[k].data(), 3);
+    layout.teeth[k] = layout.size;
+    layout.size += 3;
+    main_blocks.push_back(u.teeth[k].data());
+  }
+
+  std::size_t residuals = 0U;
+  for (const HandEyeStation& s : data.hand_eye) {
+    // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<StationCost, 6, 4, 3, 4, 3>(new StationCost(s, sigma)),
+                             nullptr, u.q_x.data(), u.t_x.data(), u.q_y.data(), u.t_y.data());
+    residuals += 6U;
+  }
+  std::vector<double*> nuisance;
+  nuisance.reserve(probe_samples);
+  const auto add_rotation = [&](const Pose& measured) {
+    std::array<double, 3> unused{};
+    u.rotations.emplace_back();
+    Store(measured, u.rotations.back(), unused);
+    // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
+    problem.AddParameterBlock(u.rotations.back().data(), 4, new RightQuaternionManifold());
+    nuisance.push_back(u.rotations.back().data());
+    return u.rotations.back().data();
+  };
+  for (const Pose& m : data.pivot) {
+    double* q = add_rotation(m);
+    // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PivotCost, 6, 4, 3, 3>(new PivotCost(m, sigma)), nullptr,
+                             q, u.pivot.data(), u.tip.data());
+    residuals += 6U;
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    for (const JointToothSample& s : data.teeth[k]) {
+      if (s.tracker_T_probe) {
+        double* q = add_rotation(*s.tracker_T_probe);
+        // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothPoseCost, 6, 4, 4, 3, 3, 3>(
+                                     new ToothPoseCost(s.base_T_flange, *s.tracker_T_probe, sigma)),
+                                 nullptr, q, u.q_x.data(), u.t_x.data(), u.teeth[k].data(), u.tip.data());
+        residuals += 6U;
+      } else {
+        // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothTipCost, 3, 4, 3, 3>(
+                                     new ToothTipCost(s.base_T_flange, s.tracker_p_tip, inv_tip)),
+                                 nullptr, u.q_x.data(), u.t_x.data(), u.teeth[k].data());
+        residuals += 3U;
+      }
+    }
+  }
+  const std::size_t unknowns = static_cast<std::size_t>(layout.size) + 3U * nuisance.size();
+  if (residuals <= unknowns) {
+    return make_unexpected(MakeError(ErrorCode::kTooFewSamples,
+                                     "joint estimate: no more residual components than unknowns",
+                                     static_cast<double>(residuals), static_cast<double>(unknowns + 1U)));
+  }
+
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  for (double* q : nuisance) {
+    ordering->AddElementToGroup(q, 0);
+  }
+  for (double* b : main_blocks) {
+    ordering->AddElementToGroup(b, 1);
+  }
+  if (tip_used && !tip_estimated) {
+    ordering->AddElementToGroup(u.tip.data(), 1);
+  }
+  solver_options.linear_solver_ordering = ordering;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.function_tolerance = 1e-12;
+  solver_options.gradient_tolerance = 1e-12;
+  solver_options.parameter_tolerance = 1e-12;
+  solver_options.num_threads = 1;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver_options, &problem, &summary);
+  if (!summary.IsSolutionUsable() || (summary.termination_type != ceres::CONVERGENCE)) {
+    return make_unexpected(MakeError(ErrorCode::kNotConverged, "joint estimate did not converge: iterations",
+                                     static_cast<double>(summary.iterations.size()),
+                                     static_cast<double>(options.max_iterations)));
+  }
+
+  // [impl->req~joint.covariance~1] [impl->req~joint.coverage~1]
+  ceres::Problem::EvaluateOptions evaluate;
+  evaluate.parameter_blocks = main_blocks;
+  evaluate.parameter_blocks.insert(evaluate.parameter_blocks.end(), nuisance.begin(), nuisance.end());
+  double cost = 0.0;
+  ceres::CRSMatrix jacobian;
+  (void)problem.Evaluate(evaluate, &cost, nullptr, nullptr, &jacobian);
+  const int n = layout.size;
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n, n);
+  std::vector<Eigen::Matrix<double, Eigen::Dynamic, 3>> b(nuisance.size(), Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(n, 3));
+  std::vector<Mat3> d(nuisance.size(), Mat3::Zero());
+  Eigen::VectorXd row_main(n);
+  for (int r = 0; r < jacobian.num_rows; ++r) {
+    row_main.setZero();
+    Vec3 row_nuisance = Vec3::Zero();
+    int block = -1;
+    for (int e = jacobian.rows[static_cast<std::size_t>(r)]; e < jacobian.rows[static_cast<std::size_t>(r) + 1U];
+         ++e) {
+      const int col = jacobian.cols[static_cast<std::size_t>(e)];
+      const double v = jacobian.values[static_cast<std::size_t>(e)];
+      if (col < n) {
+        row_main[col] = v;
+      } else {
+        block = (col - n) / 3;
+        row_nuisance[(col - n) % 3] = v;
+      }
+    }
+    a.selfadjointView<Eigen::Lower>().rankUpdate(row_main);
+    if (block >= 0) {
+      b[static_cast<std::size_t>(block)] += row_main * row_nuisance.transpose();
+      d[static_cast<std::size_t>(block)] += row_nuisance * row_nuisance.transpose();
+    }
+  }
+  Eigen::MatrixXd s = a.selfadjointView<Eigen::Lower>();
+  for (std::size_t j = 0U; j < nuisance.size(); ++j) {
+    const Eigen::LDLT<Mat3> ldlt(d[j]);
+    s -= b[j] * ldlt.solve(b[j].transpose());
+  }
+  const Eigen::VectorXd diagonal = s.diagonal();
+  Eigen::VectorXd scale(n);
+  for (int i = 0; i < n; ++i) {
+    scale[i] = (diagonal[i] > 0.0) ? 1.0 / std::sqrt(diagonal[i]) : 0.0;
+  }
+  const Eigen::MatrixXd unit = scale.asDiagonal() * s * scale.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(unit);
+  const double smallest = eig.eigenvalues()[0];
+  if (!(smallest >= kMinScaledInformation)) {
+    int weakest = 0;
+    (void)eig.eigenvectors().col(0).cwiseAbs().maxCoeff(&weakest);
+    // [impl->req~joint.refusals~1]
+    return make_unexpected(MakeError(ErrorCode::kUnobservable, Unobservable(layout, weakest), smallest,
+                                     kMinScaledInformation));
+  }
+  const Eigen::MatrixXd unit_inverse =
+      eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+  Eigen::MatrixXd c = scale.asDiagonal() * unit_inverse * scale.asDiagonal();
+
+  JointResult out;
+  out.options = options;
+  out.iterations = static_cast<int>(summary.iterations.size());
+  out.chi2 = 2.0 * cost;
+  out.dof = residuals - unknowns;
+  out.variance_factor = out.chi2 / static_cast<double>(out.dof);
+  out.chi2_p = ChiSquareUpperTail(out.chi2, static_cast<double>(out.dof));
+  out.scaled = (out.chi2_p < kChiSquareTestLevel) || (out.chi2_p > 1.0 - kChiSquareTestLevel);
+  if (out.scaled) {
+    c *= out.variance_factor;
+  }
+  out.min_scaled_information = smallest;
+  out.base_T_tracker = Load(u.q_x, u.t_x);
+  out.flange_T_marker = Load(u.q_y, u.t_y);
+  out.probe_p_tip = Load(u.tip);
+  if (!data.pivot.empty()) {
+    out.tracker_p_pivot = Load(u.pivot);
+  }
+  Eigen::Matrix<double, 9, 9> c_pp;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    out.flange_p[k] = Load(u.teeth[k]);
+    out.covariance.flange_p[k] = Block<3>(c, layout.teeth[k], layout.teeth[k]);
+    for (std::size_t l = 0U; l < 3U; ++l) {
+      c_pp.block<3, 3>(3 * static_cast<int>(k), 3 * static_cast<int>(l)) =
+          Block<3>(c, layout.teeth[k], layout.teeth[l]);
+    }
+  }
+  out.covariance.base_T_tracker = Block<6>(c, Layout::kXRot, Layout::kXRot);
+  out.covariance.flange_T_marker = Block<6>(c, Layout::kYRot, Layout::kYRot);
+  if (tip_estimated) {
+    out.covariance.probe_p_tip = Block<3>(c, layout.tip, layout.tip);
+  }
+  const Result<Pose> frame = SawFrameFromPoints(out.flange_p[0], out.flange_p[1], out.flange_p[2]);
+  if (!frame) {
+    Error e = frame.error();
+    e.index = kNoIndex;
+    return make_unexpected(e);
+  }
+  out.flange_T_saw = *frame;
+  out.covariance.flange_T_saw = SawFrameCovariance(out.flange_p, *frame, c_pp);
+  const std::array<int, 2> tilt = {0, 2};  // rotations about the saw's x and z axes move its y axis
+  for (std::size_t i = 0U; i < 2U; ++i) {
+    for (std::size_t j = 0U; j < 2U; ++j) {
+      out.covariance.blade_normal(static_cast<int>(i), static_cast<int>(j)) =
+          out.covariance.flange_T_saw(tilt[i], tilt[j]);
+    }
+  }
+  return out;
+}
+
+}  // namespace sawcal

@@ -1,0 +1,121 @@
+// The joint estimate's uncertainty checked by coverage over hundreds of seeded
+// sessions with known truth (../shared/spec/joint-estimate.md, "How to check an
+// uncertainty"). Release-only: a few seconds optimised, minutes instrumented.
+#include <cmath>
+#include <cstdio>
+
+#include "sawcal/calibration.hpp"
+#include "sawcal/statistics.hpp"
+#include "support/test_support.hpp"
+
+namespace sawcal {
+namespace {
+
+using test::Trace;
+
+struct Coverage {
+  int points{0};
+  int points_inside{0};
+  double points_mahalanobis{0.0};
+  double points_error2{0.0};
+  double points_predicted2{0.0};
+  int normals{0};
+  int normals_inside{0};
+  double normals_mahalanobis{0.0};
+  double normals_error2{0.0};
+  double normals_predicted2{0.0};
+  double variance_factor{0.0};
+  int scaled{0};
+};
+
+/// `sessions` sessions from `first_seed`, the data's noise `data_scale` × the
+/// model's 0.1 mm / 0.1° (the estimate always assumes the model).
+Coverage Simulate(int sessions, std::uint64_t first_seed, double data_scale) {
+  Coverage c;
+  for (int s = 0; s < sessions; ++s) {
+    sim::GeneratorOptions o;
+    o.seed = first_seed + static_cast<std::uint64_t>(s);
+    o.noise.tracker_sigma_mm = 0.1 * data_scale;
+    o.noise.tracker_sigma_rad = ToRadians(0.1 * data_scale);
+    const sim::GeneratedSession g = sim::GenerateSession(o);
+    const InputResult<CalibrationReport> r = Calibrate(g.session, CalibrationOptions{});
+    EXPECT_TRUE(r.has_value()) << o.seed << ": " << r.error().reason;
+    if (!r) {
+      continue;
+    }
+    const JointResult& j = *r->joint;
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      const Vec3 e = j.flange_p[k] - g.truth.flange_p[k];
+      const double m2 = e.dot(j.covariance.flange_p[k].ldlt().solve(e));
+      ++c.points;
+      c.points_inside += (m2 <= kChiSquare95Dof3) ? 1 : 0;
+      c.points_mahalanobis += m2;
+      c.points_error2 += e.squaredNorm();
+      c.points_predicted2 += j.covariance.flange_p[k].trace();
+    }
+    const Vec3 tilt = RotationLog(g.truth.flange_T_saw.linear().transpose() * j.flange_T_saw.linear());
+    const Eigen::Vector2d t(tilt.x(), tilt.z());
+    const double n2 = t.dot(j.covariance.blade_normal.ldlt().solve(t));
+    ++c.normals;
+    c.normals_inside += (n2 <= kChiSquare95Dof2) ? 1 : 0;
+    c.normals_mahalanobis += n2;
+    c.normals_error2 += t.squaredNorm();
+    c.normals_predicted2 += j.covariance.blade_normal.trace();
+    c.variance_factor += j.variance_factor;
+    c.scaled += j.scaled ? 1 : 0;
+  }
+  return c;
+}
+
+void Print(const char* name, const Coverage& c, int sessions) {
+  std::printf(
+      "%s: points %.3f inside (mean m2 %.3f), RMS error %.4f mm vs predicted %.4f; normal %.3f inside (mean m2 "
+      "%.3f), RMS %.3f deg vs predicted %.3f; variance factor %.3f; scaled %d of %d\n",
+      name, static_cast<double>(c.points_inside) / c.points, c.points_mahalanobis / c.points,
+      std::sqrt(c.points_error2 / c.points), std::sqrt(c.points_predicted2 / c.points),
+      static_cast<double>(c.normals_inside) / c.normals, c.normals_mahalanobis / c.normals,
+      ToDegrees(std::sqrt(c.normals_error2 / c.normals)), ToDegrees(std::sqrt(c.normals_predicted2 / c.normals)),
+      c.variance_factor / sessions, c.scaled, sessions);
+}
+
+void ExpectCoverage(const Coverage& c) {
+  const double points = static_cast<double>(c.points_inside) / c.points;
+  const double normals = static_cast<double>(c.normals_inside) / c.normals;
+  EXPECT_GE(points, 0.93);
+  EXPECT_LE(points, 0.97);
+  EXPECT_GE(normals, 0.93);
+  EXPECT_LE(normals, 0.97);
+}
+
+// [utest->req~joint.coverage~1]
+TEST(JointCoverageTest, GivenFiveHundredSessionsAtTheModelsNoise_WhenEstimatingJointly_ThenTheTruthIsInsideTheRegions) {
+  Trace("req~joint.coverage~1");
+  const int sessions = 500;
+  const Coverage c = Simulate(sessions, 10000U, 1.0);
+  Print("noise 1x", c, sessions);
+  ExpectCoverage(c);
+  EXPECT_NEAR(c.points_mahalanobis / c.points, 3.0, 0.3);
+  EXPECT_NEAR(c.normals_mahalanobis / c.normals, 2.0, 0.2);
+  EXPECT_NEAR(std::sqrt(c.points_error2 / c.points_predicted2), 1.0, 0.1);
+  EXPECT_NEAR(std::sqrt(c.normals_error2 / c.normals_predicted2), 1.0, 0.1);
+  EXPECT_NEAR(c.variance_factor / sessions, 1.0, 0.05);
+}
+
+// [utest->req~joint.coverage~1]
+TEST(JointCoverageTest, GivenDataTwiceAndHalfAsNoisyAsTheModel_WhenEstimatingJointly_ThenTheVarianceFactorFindsItAndScales) {
+  Trace("req~joint.coverage~1");
+  const int sessions = 200;
+  const Coverage twice = Simulate(sessions, 20000U, 2.0);
+  Print("noise 2x", twice, sessions);
+  EXPECT_NEAR(twice.variance_factor / sessions, 4.0, 0.4);
+  EXPECT_EQ(twice.scaled, sessions);
+  ExpectCoverage(twice);
+  const Coverage half = Simulate(sessions, 30000U, 0.5);
+  Print("noise 0.5x", half, sessions);
+  EXPECT_NEAR(half.variance_factor / sessions, 0.25, 0.025);
+  EXPECT_EQ(half.scaled, sessions);
+  ExpectCoverage(half);
+}
+
+}  // namespace
+}  // namespace sawcal
