@@ -90,6 +90,25 @@ struct CalibrationReport {
 [[nodiscard]] InputResult<CalibrationReport> Calibrate(const Session& session,
                                                        const CalibrationOptions& options);
 
+/// A session's tooth samples as the joint estimate takes them, and the views of
+/// JointData into the session and into `teeth` (the session must outlive them).
+/// Movable (a vector's move keeps its buffer, so the views stay valid), not
+/// copyable (a copy's views would name the original).
+struct JointSamples {
+  JointSamples() = default;
+  JointSamples(const JointSamples&) = delete;
+  JointSamples& operator=(const JointSamples&) = delete;
+  JointSamples(JointSamples&&) noexcept = default;
+  JointSamples& operator=(JointSamples&&) noexcept = default;
+  ~JointSamples() = default;
+  std::array<std::vector<JointToothSample>, 3> teeth;
+  JointData data;
+};
+/// The session's data for EstimateJoint / JointBoundAt (hand_eye and teeth required).
+[[nodiscard]] JointSamples JointSamplesOf(const Session& session);
+/// A temporary session would leave the views dangling.
+JointSamples JointSamplesOf(Session&& session) = delete;
+
 /// Formats a core refusal for the user: the section path plus "[index]" when the
 /// error names a sample, and the reason with its figure.
 [[nodiscard]] InputError ToInputError(const Error& error, const std::string& section_path);

@@ -1,11 +1,15 @@
 // sawcal — the command line, callable in-process (the `sawcal` executable is a
 // thin main around RunCli).
 //
-//   sawcal calibrate SESSION [-o RESULT] [--tspp direct|elimination]
+//   sawcal calibrate SESSION [-o RESULT] [--estimator joint|stepwise] [--tspp direct|elimination]
+//                    [--tip-sigma-mm S] [hand-eye options]
 //   sawcal pivot SESSION [-o RESULT]
-//   sawcal hand-eye SESSION [-o RESULT]
+//   sawcal hand-eye SESSION [-o RESULT] [hand-eye options]
 //   sawcal frame --p1 X,Y,Z --p2 X,Y,Z --p3 X,Y,Z [-o RESULT]
 //   sawcal simulate-session [--seed S] [noise and size options] -o SESSION --truth TRUTH
+//   sawcal simulate --experiment NAME [options]   (the paper's experiments, blade, efficiency)
+//   sawcal acquire --simulated [options] -o SESSION [--truth TRUTH]
+// (the README's "The command line" has every option).
 //
 // Result JSON goes to stdout (or -o -), or to RESULT (written atomically) with -o.
 // Exit codes: 0 success; 2 invalid or degenerate input (one line on stderr,

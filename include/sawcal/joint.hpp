@@ -27,8 +27,10 @@
 // diagonal; its smallest eigenvalue below kMinScaledInformation is a refusal
 // naming the weakest unknown (kUnobservable). χ² = Σ |r|² over dof = residuals −
 // unknowns; the variance factor χ²/dof and the upper-tail p of χ²; when p < 0.01
-// or p > 0.99 (the data noisier or quieter than the model) C is multiplied by
-// the variance factor and `scaled` is set.
+// (the data noisier than the model) C is multiplied by the variance factor and
+// `scaled` is set. Data that fit better than the model (a variance factor below
+// 1) never shrink C: a claim of more accuracy than the model would need more
+// than a quiet fit (an isotropic tip σ on anisotropic tip noise fits "too well").
 #ifndef SAWCAL_JOINT_HPP
 #define SAWCAL_JOINT_HPP
 
@@ -50,11 +52,13 @@ using Mat6 = Eigen::Matrix<double, 6, 6>;
 /// Smallest eigenvalue accepted of the unit-diagonal information matrix of the
 /// outputs (a unit-free condition: 1e-10 is a condition number of 1e10).
 constexpr double kMinScaledInformation = 1e-10;
-/// Two-sided level of the χ² test of the fit (p below it, or above 1 − it).
+/// Level of the χ² test of the fit: p below it means the data are noisier than the model.
 constexpr double kChiSquareTestLevel = 0.01;
 /// Default σ of a tooth sample given as tracker_p_tip, per axis, mm: a tip 150 mm
 /// from the probe's origin under 0.1 mm / 0.1° pose noise scatters by about
-/// 0.1 mm along the probe and 0.28 mm across it; 0.25 mm is their RMS over axes.
+/// 0.1 mm along the probe and 0.28 mm across it (RMS over axes 0.24 mm); the
+/// default rounds that up. An isotropic σ cannot state that anisotropy: prefer
+/// tracker_T_probe samples.
 constexpr double kDefaultTipSigmaMm = 0.25;
 
 struct JointOptions {
@@ -95,6 +99,9 @@ struct JointCovariance {
   Mat6 flange_T_saw{Mat6::Zero()};     ///< (rotation in the saw frame, translation in the flange)
   Mat3 probe_p_tip{Mat3::Zero()};      ///< zero when the tip was given
   std::array<Mat3, 3> flange_p{{Mat3::Zero(), Mat3::Zero(), Mat3::Zero()}};
+  /// p1, p2, p3 together (9 × 9, mm²): the diagonal blocks are flange_p, the
+  /// others their cross-covariances (shared tip and hand–eye).
+  Eigen::Matrix<double, 9, 9> teeth{Eigen::Matrix<double, 9, 9>::Zero()};
   /// The blade normal's tilt (rotations of the saw frame about its x and z
   /// axes, rad²): the block of flange_T_saw that moves its y axis.
   Eigen::Matrix2d blade_normal{Eigen::Matrix2d::Zero()};
@@ -112,7 +119,7 @@ struct JointResult {
   std::size_t dof{0U};          ///< residual components − unknowns
   double variance_factor{0.0};  ///< χ² / dof
   double chi2_p{1.0};           ///< P(χ²_dof ≥ χ²)
-  bool scaled{false};           ///< covariance multiplied by the variance factor
+  bool scaled{false};           ///< covariance multiplied by the variance factor (p < 0.01)
   double min_scaled_information{0.0};  ///< smallest eigenvalue of the unit-diagonal information
   int iterations{0};
   JointOptions options;
@@ -125,13 +132,23 @@ struct JointResult {
 
 /// The joint estimate. Refuses invalid options (kInvalidArgument), too few
 /// residuals for the unknowns (kTooFewSamples), a solve that does not converge
-/// (kNotConverged) and an unobservable direction (kUnobservable, the weakest
+/// (kNotConverged), residuals that are not finite (kNotFinite) and an unobservable direction (kUnobservable, the weakest
 /// unknown named in the reason, the eigenvalue as figure, its limit as
 /// threshold). The data are assumed validated (the stepwise pipeline's checks
 /// run first).
 // [impl->req~joint.estimate~1] [impl->req~joint.covariance~1] [impl->req~joint.refusals~1]
 [[nodiscard]] Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& initial,
                                                 const JointOptions& options);
+
+/// The covariance (JᵀJ)⁻¹ of the same problem evaluated at `at`, without
+/// solving and never scaled: at the truth of a simulated session, the
+/// Cramér–Rao lower bound of that session (the nuisance rotations taken at
+/// their measured values, which changes the bound only to second order). Its
+/// values are `at`'s; χ² is the fit of `at` to the data. The same refusals as
+/// EstimateJoint, except non-convergence.
+// [impl->req~joint.bound~1]
+[[nodiscard]] Result<JointResult> JointBoundAt(const JointData& data, const JointInitial& at,
+                                               const JointOptions& options);
 
 }  // namespace sawcal
 

@@ -19,6 +19,7 @@
 #include "sawcal/acquire/acquisition.hpp"
 #include "sawcal/calibration.hpp"
 #include "sawcal/io.hpp"
+#include "sawcal/sim/efficiency.hpp"
 #include "sawcal/sim/experiment.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/sim/sim_world.hpp"
@@ -338,6 +339,23 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
       }
     }
   }
+  if ((name == "all") || (name == "efficiency")) {
+    // [impl->req~sim.efficiency~1]
+    sim::EfficiencyOptions efficiency;
+    efficiency.sessions = options.trials;
+    efficiency.seed = options.seed;
+    const std::vector<sim::EfficiencyRow> rows = sim::RunEfficiency(efficiency);
+    out << sim::EfficiencyTable(rows) << "\n";
+    const std::string base = (std::filesystem::path(dir) / "efficiency").string();
+    for (const auto& [path, text] :
+         {std::pair<std::string, std::string>{base + ".csv", sim::EfficiencyCsv(rows)},
+          std::pair<std::string, std::string>{base + ".png", sim::EfficiencyPlot(rows)}}) {
+      const std::optional<std::string> failure = WriteFileAtomically(path, text);
+      if (failure) {
+        return output.IoFailure(*failure);
+      }
+    }
+  }
   if ((name == "all") || (name == "blade")) {
     // Cheap draws: 100 per Monte Carlo trial.
     const std::vector<sim::BladeRow> rows =
@@ -527,7 +545,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   experiment.noise.manifold.tracker_sigma_mm = 0.1;
   CLI::App* sim_cmd = app.add_subcommand("simulate", "Run the paper's simulation experiments: tables, CSV and PNG plots");
   sim_cmd->add_option("--experiment", experiment_name, "Experiment to run")
-      ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "all"}))
+      ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "all"}))
       ->required();
   sim_cmd->add_option("--trials", experiment.trials, "Monte Carlo trials")
       ->check(CLI::Range(1, 100000))->capture_default_str();

@@ -21,6 +21,28 @@ const char* EstimatorName(Estimator estimator) noexcept {
   return (estimator == Estimator::kJoint) ? "joint" : "stepwise";
 }
 
+JointSamples JointSamplesOf(const Session& session) {
+  JointSamples out;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    for (const RecordedToothSample& r : (*session.teeth)[k]) {
+      JointToothSample s;
+      s.base_T_flange = r.base_T_flange;
+      s.tracker_T_probe = r.tracker_T_probe;
+      s.tracker_p_tip = r.tracker_p_tip.value_or(Vec3::Zero());
+      out.teeth[k].push_back(s);
+    }
+  }
+  out.data.hand_eye = Span<const HandEyeStation>(*session.hand_eye);
+  if (session.pivot) {
+    out.data.pivot = Span<const Pose>(*session.pivot);
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    out.data.teeth[k] = Span<const JointToothSample>(out.teeth[k]);
+  }
+  out.data.known_probe_tip = session.probe_tip;
+  return out;
+}
+
 namespace {
 
 /// The joint estimate over the session, from the stepwise report's values; on
@@ -29,25 +51,8 @@ namespace {
 std::optional<InputError> RunJoint(const Session& session, const CalibrationOptions& options,
                                    CalibrationReport& report) {
   // [impl->req~joint.pipeline~1]
-  std::array<std::vector<JointToothSample>, 3> teeth;
-  for (std::size_t k = 0U; k < 3U; ++k) {
-    for (const RecordedToothSample& r : (*session.teeth)[k]) {
-      JointToothSample s;
-      s.base_T_flange = r.base_T_flange;
-      s.tracker_T_probe = r.tracker_T_probe;
-      s.tracker_p_tip = r.tracker_p_tip.value_or(Vec3::Zero());
-      teeth[k].push_back(s);
-    }
-  }
-  JointData data;
-  data.hand_eye = Span<const HandEyeStation>(*session.hand_eye);
-  if (session.pivot) {
-    data.pivot = Span<const Pose>(*session.pivot);
-  }
-  for (std::size_t k = 0U; k < 3U; ++k) {
-    data.teeth[k] = Span<const JointToothSample>(teeth[k]);
-  }
-  data.known_probe_tip = session.probe_tip;
+  const JointSamples input = JointSamplesOf(session);
+  const JointData& data = input.data;
   JointInitial initial;
   initial.base_T_tracker = report.hand_eye.result.base_T_fixed;
   initial.flange_T_marker = report.hand_eye.result.flange_T_mounted;

@@ -34,7 +34,7 @@ template <typename T>
 void PoseResidual(const Quat<T>& q_p, const V3<T>& t_p, const Eigen::Quaterniond& q_m, const Vec3& t_m,
                   double inv_sigma_rad, double inv_sigma_mm, T* r) {
   Quat<T> d = q_p.conjugate() * q_m.cast<T>();
-  if (d.w() < T(0.0)) {
+  if (d.w() < static_cast<T>(0.0)) {
     d.coeffs() = -d.coeffs();
   }
   const T wxyz[4] = {d.w(), d.x(), d.y(), d.z()};
@@ -42,8 +42,8 @@ void PoseResidual(const Quat<T>& q_p, const V3<T>& t_p, const Eigen::Quaterniond
   ceres::QuaternionToAngleAxis(wxyz, log_r);
   const V3<T> dt = q_p.conjugate() * (t_m.cast<T>() - t_p);
   for (int i = 0; i < 3; ++i) {
-    r[i] = log_r[i] * T(inv_sigma_rad);
-    r[3 + i] = dt[i] * T(inv_sigma_mm);
+    r[i] = log_r[i] * static_cast<T>(inv_sigma_rad);
+    r[3 + i] = dt[i] * static_cast<T>(inv_sigma_mm);
   }
 }
 
@@ -133,7 +133,7 @@ class ToothTipCost {
   bool operator()(const T* q_x, const T* t_x, const T* p, T* r) const {
     const V3<T> d = m_.cast<T>() - InTracker(q_x, t_x, f_, p);
     for (int i = 0; i < 3; ++i) {
-      r[i] = d[i] * T(inv_sigma_mm_);
+      r[i] = d[i] * static_cast<T>(inv_sigma_mm_);
     }
     return true;
   }
@@ -258,8 +258,11 @@ double Radius95(const Eigen::Matrix2d& covariance) noexcept {
   return std::sqrt(kChiSquare95Dof2 * std::max(0.0, eig.eigenvalues().maxCoeff()));
 }
 
-Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& initial, const JointOptions& options) {
-  // [impl->req~joint.estimate~1]
+namespace {
+
+/// The estimate (solve) or the information at the given values (no solve).
+Result<JointResult> Joint(const JointData& data, const JointInitial& initial, const JointOptions& options,
+                          bool solve) {
   if (!PositiveFinite(options.tracker_sigma_rad) || !PositiveFinite(options.tracker_sigma_mm) ||
       !PositiveFinite(options.tip_sigma_mm) || (options.max_iterations < 1)) {
     return make_unexpected(MakeError(ErrorCode::kInvalidArgument,
@@ -396,8 +399,10 @@ Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& ini
   solver_options.num_threads = 1;
   solver_options.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
-  ceres::Solve(solver_options, &problem, &summary);
-  if (!summary.IsSolutionUsable() || (summary.termination_type != ceres::CONVERGENCE)) {
+  if (solve) {
+    ceres::Solve(solver_options, &problem, &summary);
+  }
+  if (solve && (!summary.IsSolutionUsable() || (summary.termination_type != ceres::CONVERGENCE))) {
     return make_unexpected(MakeError(ErrorCode::kNotConverged, "joint estimate did not converge: iterations",
                                      static_cast<double>(summary.iterations.size()),
                                      static_cast<double>(options.max_iterations)));
@@ -409,7 +414,10 @@ Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& ini
   evaluate.parameter_blocks.insert(evaluate.parameter_blocks.end(), nuisance.begin(), nuisance.end());
   double cost = 0.0;
   ceres::CRSMatrix jacobian;
-  (void)problem.Evaluate(evaluate, &cost, nullptr, nullptr, &jacobian);
+  if (!problem.Evaluate(evaluate, &cost, nullptr, nullptr, &jacobian) || !std::isfinite(cost)) {
+    return make_unexpected(MakeError(ErrorCode::kNotFinite,
+                                     "joint estimate: a residual or its derivative is not finite at the values"));
+  }
   const int n = layout.size;
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n, n);
   std::vector<Eigen::Matrix<double, Eigen::Dynamic, 3>> b(nuisance.size(), Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(n, 3));
@@ -467,7 +475,9 @@ Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& ini
   out.dof = residuals - unknowns;
   out.variance_factor = out.chi2 / static_cast<double>(out.dof);
   out.chi2_p = ChiSquareUpperTail(out.chi2, static_cast<double>(out.dof));
-  out.scaled = (out.chi2_p < kChiSquareTestLevel) || (out.chi2_p > 1.0 - kChiSquareTestLevel);
+  // One-sided: data noisier than the model widen the covariance; data that fit
+  // better than the model are not taken as a reason to claim more accuracy.
+  out.scaled = solve && (out.chi2_p < kChiSquareTestLevel);
   if (out.scaled) {
     c *= out.variance_factor;
   }
@@ -483,7 +493,7 @@ Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& ini
     out.flange_p[k] = Load(u.teeth[k]);
     out.covariance.flange_p[k] = Block<3>(c, layout.teeth[k], layout.teeth[k]);
     for (std::size_t l = 0U; l < 3U; ++l) {
-      c_pp.block<3, 3>(3 * static_cast<int>(k), 3 * static_cast<int>(l)) =
+      c_pp.block<3, 3>(static_cast<Eigen::Index>(3U * k), static_cast<Eigen::Index>(3U * l)) =
           Block<3>(c, layout.teeth[k], layout.teeth[l]);
     }
   }
@@ -499,6 +509,7 @@ Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& ini
     return make_unexpected(e);
   }
   out.flange_T_saw = *frame;
+  out.covariance.teeth = c_pp;
   out.covariance.flange_T_saw = SawFrameCovariance(out.flange_p, *frame, c_pp);
   const std::array<int, 2> tilt = {0, 2};  // rotations about the saw's x and z axes move its y axis
   for (std::size_t i = 0U; i < 2U; ++i) {
@@ -508,6 +519,18 @@ Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& ini
     }
   }
   return out;
+}
+
+}  // namespace
+
+Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& initial, const JointOptions& options) {
+  // [impl->req~joint.estimate~1]
+  return Joint(data, initial, options, true);
+}
+
+Result<JointResult> JointBoundAt(const JointData& data, const JointInitial& at, const JointOptions& options) {
+  // [impl->req~joint.bound~1]
+  return Joint(data, at, options, false);
 }
 
 }  // namespace sawcal

@@ -26,7 +26,7 @@ struct RightQuaternionPlus {
     const Eigen::Map<const Eigen::Quaternion<T>> qy(y);
     const Eigen::Map<const Eigen::Quaternion<T>> qx(x);
     Eigen::Quaternion<T> d = qx.conjugate() * qy;
-    if (d.w() < T(0.0)) {
+    if (d.w() < static_cast<T>(0.0)) {
       d.coeffs() = -d.coeffs();
     }
     const T wxyz[4] = {d.w(), d.x(), d.y(), d.z()};

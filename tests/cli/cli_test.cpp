@@ -409,6 +409,14 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
     EXPECT_NE(csv.find("\n" + std::string(name) + ","), std::string::npos) << name;
     EXPECT_EQ(test::ReadFile(out + "/" + name + ".png").substr(1, 3), "PNG") << name;
   }
+  // The efficiency experiment: the bound's row and one per estimator.
+  EXPECT_NE(run.out.find("efficiency: RMS error against the Cramer-Rao bound"), std::string::npos);
+  const std::string efficiency = test::ReadFile(out + "/efficiency.csv");
+  EXPECT_EQ(efficiency.rfind("estimator,sessions,failures,point_rms_mm,point_crlb_mm,", 0), 0U) << efficiency;
+  for (const char* row : {"\ncrlb,2,0,", "\njoint,2,0,", "\nstepwise-direct,2,0,", "\nstepwise-elimination,2,0,"}) {
+    EXPECT_NE(efficiency.find(row), std::string::npos) << row;
+  }
+  EXPECT_EQ(test::ReadFile(out + "/efficiency.png").substr(1, 3), "PNG");
   // fig6a sweeps up to the hand-eye station count given (5, 10).
   const std::string fig6a = test::ReadFile(out + "/fig6a.csv");
   EXPECT_NE(fig6a.find(",he_stations,10,"), std::string::npos);
@@ -451,7 +459,7 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
   EXPECT_NE(blocked.err.find("cannot create directory"), std::string::npos) << blocked.err;
   EXPECT_EQ(dir.Files().size(), 1U);
   // A result path taken by a folder: the write fails, exit 3.
-  for (const char* name : {"table1", "blade"}) {
+  for (const char* name : {"table1", "blade", "efficiency"}) {
     const std::string out = dir.Path(std::string("taken-") + name);
     std::filesystem::create_directories(out + "/" + name + ".csv");
     const CliRun taken = RunSawcal({"simulate", "--experiment", name, "--trials", "1", "--out", out,

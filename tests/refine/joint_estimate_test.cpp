@@ -9,6 +9,8 @@
 #include "refine/right_quaternion.hpp"
 #include "sawcal/calibration.hpp"
 #include "sawcal/joint.hpp"
+#include "sawcal/saw_frame.hpp"
+#include "sawcal/sim/efficiency.hpp"
 #include "sawcal/statistics.hpp"
 #include "support/test_support.hpp"
 
@@ -64,8 +66,11 @@ TEST(JointEstimateTest, GivenNoiseFreeSessions_WhenEstimatingJointly_ThenTruthEx
       EXPECT_TRUE(PosesNear(g.truth.flange_T_saw, j.flange_T_saw, 1e-7, 1e-9));
       EXPECT_LT(j.chi2, 1e-12);
       EXPECT_LT(j.variance_factor, 1e-14);
-      EXPECT_TRUE(j.scaled);  // far quieter than the model: the covariance is scaled down to nothing
-      EXPECT_LT(j.covariance.flange_p[0].norm(), 1e-12);
+      EXPECT_DOUBLE_EQ(j.chi2_p, 1.0);
+      // Far quieter than the model, but a quiet fit never shrinks the stated
+      // uncertainty: the covariance stays the model's.
+      EXPECT_FALSE(j.scaled);
+      EXPECT_GT(j.covariance.flange_p[0].trace(), 1e-4);
       // 30 stations × 6, 60 pivot and 45 tooth samples × 6 (or × 3), less the unknowns.
       const std::size_t residuals = 30U * 6U + 60U * 6U + 45U * (tip_in_tracker ? 3U : 6U);
       const std::size_t unknowns = 12U + 3U + 3U + 9U + 3U * (60U + (tip_in_tracker ? 0U : 45U));
@@ -96,9 +101,28 @@ TEST(JointEstimateTest, GivenTrackerNoise_WhenEstimatingJointly_ThenTheErrorsAre
     const Vec3 tilt = RotationLog(g.truth.flange_T_saw.linear().transpose() * j.flange_T_saw.linear());
     normals += Mahalanobis<2>(Eigen::Vector2d(tilt.x(), tilt.z()), j.covariance.blade_normal);
     factor += j.variance_factor;
-    // Blocks agree with the whole: the normal's is the saw frame's tilt block.
-    EXPECT_DOUBLE_EQ(j.covariance.blade_normal(0, 1), j.covariance.flange_T_saw(0, 2));
-    EXPECT_DOUBLE_EQ(j.covariance.blade_normal(1, 1), j.covariance.flange_T_saw(2, 2));
+    // The normal's tilt block, checked independently: propagate the points'
+    // 9 × 9 covariance to the normal vector n(p1, p2, p3) by central
+    // differences; a saw-frame rotation δ moves n by R (δ × e_y) = R (−δz, 0, δx).
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      const Mat3 block = j.covariance.teeth.block<3, 3>(static_cast<Eigen::Index>(3U * k),
+                                                        static_cast<Eigen::Index>(3U * k));
+      EXPECT_EQ(block, j.covariance.flange_p[k]);
+    }
+    Eigen::Matrix<double, 3, 9> dn = Eigen::Matrix<double, 3, 9>::Zero();
+    for (int i = 0; i < 9; ++i) {
+      std::array<Vec3, 3> plus = j.flange_p;
+      std::array<Vec3, 3> minus = j.flange_p;
+      plus[static_cast<std::size_t>(i / 3)][i % 3] += 1e-5;
+      minus[static_cast<std::size_t>(i / 3)][i % 3] -= 1e-5;
+      dn.col(i) = (SawFrameFromPoints(plus[0], plus[1], plus[2])->linear().col(1) -
+                  SawFrameFromPoints(minus[0], minus[1], minus[2])->linear().col(1)) / 2e-5;
+    }
+    Eigen::Matrix<double, 3, 2> m;
+    m << 0.0, -1.0, 0.0, 0.0, 1.0, 0.0;
+    const Mat3 r = j.flange_T_saw.linear();
+    const Mat3 reported = r * m * j.covariance.blade_normal * m.transpose() * r.transpose();
+    EXPECT_LT(Relative(dn * j.covariance.teeth * dn.transpose(), reported), 1e-5);
     // The saw frame's origin is p1.
     EXPECT_LT(Relative(j.covariance.flange_T_saw.bottomRightCorner<3, 3>(), j.covariance.flange_p[0]), 1e-6);
     EXPECT_GT(j.covariance.probe_p_tip.trace(), 0.0);
@@ -292,6 +316,13 @@ TEST(JointEstimateTest, GivenUnusableProblems_WhenEstimatingJointly_ThenEachIsRe
   ASSERT_FALSE(coincident.has_value());
   EXPECT_EQ(coincident.error().code, ErrorCode::kCoincidentPoints);
   EXPECT_EQ(coincident.error().index, kNoIndex);
+  // Values at which a residual is not finite: refused as such, not as unobservable.
+  JointInitial nan_at = d.initial;
+  nan_at.flange_p[0].x() = std::nan("");
+  const Result<JointResult> not_finite = JointBoundAt(d.Data(), nan_at, JointOptions{});
+  ASSERT_FALSE(not_finite.has_value());
+  EXPECT_EQ(not_finite.error().code, ErrorCode::kNotFinite);
+  EXPECT_NE(Describe(not_finite.error()).find("not finite"), std::string::npos);
   // One station, one tip per tooth and no pivot: fewer residuals than unknowns.
   Direct tiny = d;
   tiny.hand_eye.resize(1U);
@@ -384,6 +415,40 @@ TEST(JointEstimateTest, GivenTheRotationManifold_WhenPerturbingAndTakingTheDiffe
   ASSERT_TRUE(manifold.PlusJacobian(x.data(), plus.data()));
   ASSERT_TRUE(manifold.MinusJacobian(x.data(), minus.data()));
   EXPECT_LT((minus * plus - Mat3::Identity()).norm(), 1e-12);
+}
+
+// [utest->req~joint.bound~1]
+TEST(JointEstimateTest, GivenTheTruth_WhenTakingTheBound_ThenTheInformationThereUnscaledAndQuadraticInSigma) {
+  Trace("req~joint.bound~1");
+  const sim::GeneratedSession g = Generate(59U, 0.1, 0.1);
+  const JointSamples samples = JointSamplesOf(g.session);
+  const JointInitial truth = sim::JointTruth(g.truth);
+  const Result<JointResult> bound = JointBoundAt(samples.data, truth, JointOptions{});
+  ASSERT_TRUE(bound.has_value()) << Describe(bound.error());
+  EXPECT_FALSE(bound->scaled);
+  EXPECT_EQ(bound->iterations, 0);
+  EXPECT_TRUE(PosesNear(g.truth.base_T_tracker, bound->base_T_tracker, 1e-9, 1e-12));  // its values are the truth
+  EXPECT_TRUE(PointsNear(g.truth.flange_p[2], bound->flange_p[2], 1e-12));
+  // The estimate minimises χ², so the truth fits worse; near the solution the
+  // information hardly changes, so the estimate's unscaled covariance is close.
+  const InputResult<CalibrationReport> estimate = Joint(g.session);
+  ASSERT_TRUE(estimate.has_value());
+  const JointResult& j = *estimate->joint;
+  ASSERT_FALSE(j.scaled);
+  EXPECT_GT(bound->chi2, j.chi2);
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    EXPECT_LT(Relative(j.covariance.flange_p[k], bound->covariance.flange_p[k]), 0.02) << k;
+  }
+  // Twice the σ: four times the covariance, a quarter of the χ².
+  JointOptions twice;
+  twice.tracker_sigma_mm = 0.2;
+  twice.tracker_sigma_rad = ToRadians(0.2);
+  twice.tip_sigma_mm = 2.0 * kDefaultTipSigmaMm;
+  const Result<JointResult> wide = JointBoundAt(samples.data, truth, twice);
+  ASSERT_TRUE(wide.has_value());
+  EXPECT_LT(Relative(wide->covariance.flange_p[0], 4.0 * bound->covariance.flange_p[0]), 1e-9);
+  EXPECT_LT(Relative(wide->covariance.flange_T_saw, 4.0 * bound->covariance.flange_T_saw), 1e-6);
+  EXPECT_NEAR(wide->chi2, 0.25 * bound->chi2, 1e-9 * bound->chi2);
 }
 
 // [utest->req~statistics.chi-square~1]

@@ -1,5 +1,6 @@
 // Tests of the paper's simulation experiments: noise models, trial worlds on the
 // arm model, the Monte Carlo runner, the tables and CSV, the blade sensitivity.
+#include "sawcal/sim/efficiency.hpp"
 #include "sawcal/sim/experiment.hpp"
 
 #include <algorithm>
@@ -427,6 +428,49 @@ TEST(BladeSensitivityTest, GivenPointNoiseAndTriangleSizes_WhenRebuildingTheFram
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 7);
   EXPECT_NE(BladeTable(rows).find("predicted"), std::string::npos);
   EXPECT_EQ(BladePlot(rows).substr(1, 3), "PNG");
+}
+
+// [utest->req~sim.efficiency~1]
+TEST(EfficiencyTest, GivenAFewSessions_WhenRunningTheEfficiencyExperiment_ThenTheBoundAndEachEstimatorAgainstIt) {
+  Trace("req~sim.efficiency~1");
+  EfficiencyOptions o;
+  o.sessions = 6U;
+  o.seed = 300U;
+  const std::vector<EfficiencyRow> rows = RunEfficiency(o);
+  ASSERT_EQ(rows.size(), 4U);
+  const std::array<const char*, 4> names = {"crlb", "joint", "stepwise-direct", "stepwise-elimination"};
+  for (std::size_t i = 0U; i < rows.size(); ++i) {
+    EXPECT_EQ(rows[i].estimator, names[i]);
+    EXPECT_EQ(rows[i].sessions, 6U);
+    EXPECT_EQ(rows[i].failures, 0U);
+    EXPECT_DOUBLE_EQ(rows[i].point_bound_mm, rows[0].point_bound_mm);  // one bound for every estimator
+  }
+  EXPECT_DOUBLE_EQ(rows[0].point_rms_mm, rows[0].point_bound_mm);
+  EXPECT_GT(rows[0].point_bound_mm, 0.05);
+  EXPECT_LT(rows[0].point_bound_mm, 0.5);
+  // Six sessions: the joint estimate near the bound, position elimination far above it.
+  EXPECT_LT(rows[1].point_rms_mm / rows[1].point_bound_mm, 1.5);
+  EXPECT_GT(rows[3].point_rms_mm, 1.5 * rows[1].point_rms_mm);
+  EXPECT_GE(rows[1].point_inside_95, 0.0);
+  EXPECT_LE(rows[1].point_inside_95, 1.0);
+  EXPECT_NEAR(rows[1].variance_factor, 1.0, 0.2);
+  EXPECT_LT(rows[2].point_inside_95, 0.0);  // the stepwise rows report no coverage
+  // Data noisier than the model: the bound (of the model) stays, the errors grow.
+  EfficiencyOptions noisy = o;
+  noisy.data_scale = 2.0;
+  const std::vector<EfficiencyRow> doubled = RunEfficiency(noisy);
+  // (the nuisance rotations are taken at their measured values: a second-order change)
+  EXPECT_NEAR(doubled[0].point_bound_mm, rows[0].point_bound_mm, 1e-3 * rows[0].point_bound_mm);
+  EXPECT_GT(doubled[1].point_rms_mm, 1.5 * rows[1].point_rms_mm);
+  EXPECT_NEAR(doubled[1].variance_factor, 4.0, 0.8);
+  const std::string csv = EfficiencyCsv(rows);
+  EXPECT_EQ(csv.rfind("estimator,sessions,failures,point_rms_mm,point_crlb_mm,point_ratio,", 0), 0U);
+  EXPECT_NE(csv.find("\ncrlb,6,0,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("\nstepwise-direct,6,0,"), std::string::npos) << csv;
+  const std::string table = EfficiencyTable(rows);
+  EXPECT_NE(table.find("| joint | 6 |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| crlb | 6 |"), std::string::npos) << table;
+  EXPECT_EQ(EfficiencyPlot(rows).substr(1, 3), "PNG");
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "sawcal/calibration.hpp"
+#include "sawcal/sim/efficiency.hpp"
 #include "sawcal/statistics.hpp"
 #include "support/test_support.hpp"
 
@@ -30,13 +31,14 @@ struct Coverage {
 
 /// `sessions` sessions from `first_seed`, the data's noise `data_scale` × the
 /// model's 0.1 mm / 0.1° (the estimate always assumes the model).
-Coverage Simulate(int sessions, std::uint64_t first_seed, double data_scale) {
+Coverage Simulate(int sessions, std::uint64_t first_seed, double data_scale, bool tip_in_tracker = false) {
   Coverage c;
   for (int s = 0; s < sessions; ++s) {
     sim::GeneratorOptions o;
     o.seed = first_seed + static_cast<std::uint64_t>(s);
     o.noise.tracker_sigma_mm = 0.1 * data_scale;
     o.noise.tracker_sigma_rad = ToRadians(0.1 * data_scale);
+    o.tooth_tip_in_tracker = tip_in_tracker;
     const sim::GeneratedSession g = sim::GenerateSession(o);
     const InputResult<CalibrationReport> r = Calibrate(g.session, CalibrationOptions{});
     EXPECT_TRUE(r.has_value()) << o.seed << ": " << r.error().reason;
@@ -110,11 +112,51 @@ TEST(JointCoverageTest, GivenDataTwiceAndHalfAsNoisyAsTheModel_WhenEstimatingJoi
   EXPECT_NEAR(twice.variance_factor / sessions, 4.0, 0.4);
   EXPECT_EQ(twice.scaled, sessions);
   ExpectCoverage(twice);
+  // Quieter data are found too, but never shrink the stated uncertainty: the
+  // model's covariance stays, conservative (four times the data's).
   const Coverage half = Simulate(sessions, 30000U, 0.5);
   Print("noise 0.5x", half, sessions);
   EXPECT_NEAR(half.variance_factor / sessions, 0.25, 0.025);
-  EXPECT_EQ(half.scaled, sessions);
-  ExpectCoverage(half);
+  EXPECT_EQ(half.scaled, 0);
+  EXPECT_GE(static_cast<double>(half.points_inside) / half.points, 0.99);
+  EXPECT_GE(static_cast<double>(half.normals_inside) / half.normals, 0.99);
+}
+
+// [utest->req~joint.coverage~1]
+TEST(JointCoverageTest, GivenToothSamplesAsTipsInTheTracker_WhenEstimatingJointly_ThenTheIsotropicTipModelStillCovers) {
+  Trace("req~joint.coverage~1");
+  // The tip's real scatter is anisotropic (0.1 mm along the probe, 0.28 mm
+  // across); the model's isotropic 0.25 mm is an approximation, so the check
+  // is that the regions are not too small.
+  const int sessions = 300;
+  const Coverage tips = Simulate(sessions, 40000U, 1.0, true);
+  Print("tips in tracker", tips, sessions);
+  EXPECT_GE(static_cast<double>(tips.points_inside) / tips.points, 0.93);
+  EXPECT_GE(static_cast<double>(tips.normals_inside) / tips.normals, 0.93);
+  EXPECT_NEAR(tips.variance_factor / sessions, 1.0, 0.1);
+}
+
+// [utest->req~joint.efficiency~1]
+TEST(JointEfficiencyTest, GivenFiveHundredSessions_WhenComparingWithTheBound_ThenTheJointEstimateReachesIt) {
+  Trace("req~joint.efficiency~1");
+  sim::EfficiencyOptions o;
+  o.sessions = 500U;
+  o.seed = 2026U;
+  const std::vector<sim::EfficiencyRow> rows = sim::RunEfficiency(o);
+  std::printf("%s", sim::EfficiencyTable(rows).c_str());
+  ASSERT_EQ(rows.size(), 4U);
+  const sim::EfficiencyRow& joint = rows[1];
+  ASSERT_EQ(joint.estimator, "joint");
+  EXPECT_EQ(joint.failures, 0U);
+  EXPECT_LE(joint.point_rms_mm, 1.05 * joint.point_bound_mm);
+  EXPECT_LE(joint.normal_rms_deg, 1.05 * joint.normal_bound_deg);
+  // Unbiased estimates cannot beat the bound by much (sampling spread only).
+  EXPECT_GE(joint.point_rms_mm, 0.9 * joint.point_bound_mm);
+  // The joint estimate is at least as good as either stepwise tooth method.
+  for (std::size_t i = 2U; i < 4U; ++i) {
+    EXPECT_LE(joint.point_rms_mm, rows[i].point_rms_mm) << rows[i].estimator;
+    EXPECT_LE(joint.normal_rms_deg, rows[i].normal_rms_deg) << rows[i].estimator;
+  }
 }
 
 }  // namespace
