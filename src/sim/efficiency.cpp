@@ -117,10 +117,10 @@ std::vector<EfficiencyRow> RunEfficiency(const EfficiencyOptions& options) {
     const GeneratedSession session = GenerateSession(g);
     const JointSamples samples = JointSamplesOf(session.session);
     const Result<JointResult> bound = JointBoundAt(samples.data, JointTruth(session.truth), JointOptions{});
-    if (!bound) {
-      ++bound_sums.failures;  // LCOV_EXCL_LINE the generator's sessions are all observable
-      continue;               // LCOV_EXCL_LINE
-    }
+    if (!bound) {  // LCOV_EXCL_START the generator's sessions are all observable; kept for safety
+      ++bound_sums.failures;
+      continue;
+    }  // LCOV_EXCL_STOP
     ++bound_sums.sessions;
     for (std::size_t e = 0U; e < estimators.size(); ++e) {
       const InputResult<CalibrationReport> r = Calibrate(session.session, estimators[e].calibration);
