@@ -71,6 +71,14 @@ struct ToothResult {
 
 /// The paper's eq. 17 metric for a given point (mean over pairs; see ToothResult).
 // [impl->req~tooth.metric~1]
+/// Fills result's residual_rms_mm, residual_max_mm, metric_mm and
+/// metric_eq17_printed_mm for the point result.flange_p, the residual of station
+/// n being |base_T_flange_n·flange_p − (base_R_tracker·tracker_p_n + offset)|
+/// (offset: base_p_tracker, or the elimination's estimate of it). At least two
+/// samples.
+void SummariseTooth(Span<const ToothSample> samples, const Mat3& base_R_tracker, const Vec3& offset,
+                    ToothResult& result) noexcept;
+
 [[nodiscard]] double ToothMetric(Span<const ToothSample> samples, const Mat3& base_R_tracker,
                                  const Vec3& flange_p) noexcept;
 

@@ -93,18 +93,25 @@ Result<ToothResult> CalibrateToothPoint(Span<const ToothSample> samples, const P
   } else {
     out.flange_p = sol.x;
   }
+  SummariseTooth(samples, r_bt, offset, out);
+  return out;
+}
+
+void SummariseTooth(Span<const ToothSample> samples, const Mat3& base_R_tracker, const Vec3& offset,
+                    ToothResult& result) noexcept {
+  const std::size_t n = samples.size();
   double sum_sq = 0.0;
+  result.residual_max_mm = 0.0;
   for (std::size_t i = 0U; i < n; ++i) {
-    const Vec3 e = samples[i].base_T_flange * out.flange_p - (r_bt * samples[i].tracker_p_tip + offset);
+    const Vec3 e = samples[i].base_T_flange * result.flange_p - (base_R_tracker * samples[i].tracker_p_tip + offset);
     sum_sq += e.squaredNorm();
-    out.residual_max_mm = std::max(out.residual_max_mm, e.norm());
+    result.residual_max_mm = std::max(result.residual_max_mm, e.norm());
   }
-  out.residual_rms_mm = std::sqrt(sum_sq / static_cast<double>(n));
-  out.metric_mm = ToothMetric(samples, r_bt, out.flange_p);
+  result.residual_rms_mm = std::sqrt(sum_sq / static_cast<double>(n));
+  result.metric_mm = ToothMetric(samples, base_R_tracker, result.flange_p);
   const double pairs = static_cast<double>(n) * static_cast<double>(n - 1U) / 2.0;
   const double printed = static_cast<double>(n) * static_cast<double>(n + 1U) / 2.0;
-  out.metric_eq17_printed_mm = out.metric_mm * pairs / printed;
-  return out;
+  result.metric_eq17_printed_mm = result.metric_mm * pairs / printed;
 }
 
 }  // namespace sawcal

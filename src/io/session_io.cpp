@@ -83,6 +83,7 @@ std::optional<InputError> TooLong(const Json& array, const std::string& path) {
 /// (empty: the session names none): one session holds one recording's samples.
 std::optional<InputError> CheckOrigin(const Json& sample, const std::string& item, const std::string& session_id) {
   // [impl->req~session.one-recording~1]
+  constexpr const char* kOneRecording = "; a session holds the samples of one recording";
   const auto tag = sample.find("recording");
   const std::string path = JoinKey(item, "recording");
   if (tag == sample.end()) {
@@ -90,8 +91,7 @@ std::optional<InputError> CheckOrigin(const Json& sample, const std::string& ite
       return std::nullopt;
     }
     return Fail(path, "missing: every sample of recording '" + session_id +
-                          "' carries its id, so this one was added from elsewhere; a session holds the samples "
-                          "of one recording");
+                          "' carries its id, so this one was added from elsewhere" + kOneRecording);
   }
   if (!tag->is_string()) {
     return Fail(path, std::string("expected a string, found ") + io::TypeName(*tag));
@@ -102,11 +102,10 @@ std::optional<InputError> CheckOrigin(const Json& sample, const std::string& ite
   }
   if (session_id.empty()) {
     return Fail(path, "a sample of recording '" + from +
-                          "' in a session that names no recording (recording.id); a session holds the samples "
-                          "of one recording");
+                          "' in a session that names no recording (recording.id)" + kOneRecording);
   }
-  return Fail(path, "a sample of recording '" + from + "' in the session of recording '" +
-                        session_id + "'; a session holds the samples of one recording");
+  return Fail(path, "a sample of recording '" + from + "' in the session of recording '" + session_id + "'" +
+                        kOneRecording);
 }
 
 InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const std::string& path,

@@ -45,6 +45,20 @@ JointSamples JointSamplesOf(const Session& session) {
 
 namespace {
 
+/// A tooth's recorded samples as tips in the tracker: tracker_T_probe · probe_p_tip,
+/// or the tracker_p_tip given.
+std::vector<ToothSample> ToothSamplesOf(const std::vector<RecordedToothSample>& recorded, const Vec3& probe_p_tip) {
+  std::vector<ToothSample> samples;
+  samples.reserve(recorded.size());
+  for (const RecordedToothSample& r : recorded) {
+    ToothSample s;
+    s.base_T_flange = r.base_T_flange;
+    s.tracker_p_tip = r.tracker_T_probe ? static_cast<Vec3>(*r.tracker_T_probe * probe_p_tip) : *r.tracker_p_tip;
+    samples.push_back(s);
+  }
+  return samples;
+}
+
 /// The joint estimate over the session, from the stepwise report's values; on
 /// success the report takes its values (the stepwise tooth diagnostics are
 /// recomputed about the joint points).
@@ -86,23 +100,8 @@ std::optional<InputError> RunJoint(const Session& session, const CalibrationOpti
   for (std::size_t k = 0U; k < 3U; ++k) {
     ToothResult& t = report.teeth[k].result;
     t.flange_p = joint->flange_p[k];
-    std::vector<ToothSample> samples;
-    double sum = 0.0;
-    double worst = 0.0;
-    for (const RecordedToothSample& r : (*session.teeth)[k]) {
-      ToothSample s;
-      s.base_T_flange = r.base_T_flange;
-      s.tracker_p_tip = r.tracker_T_probe ? static_cast<Vec3>(*r.tracker_T_probe * report.probe_tip) : *r.tracker_p_tip;
-      const double e = (s.base_T_flange * t.flange_p - joint->base_T_tracker * s.tracker_p_tip).norm();
-      sum += e * e;
-      worst = std::max(worst, e);
-      samples.push_back(s);
-    }
-    t.metric_mm = ToothMetric(samples, joint->base_T_tracker.linear(), t.flange_p);
-    const double stations = static_cast<double>(samples.size());
-    t.metric_eq17_printed_mm = t.metric_mm * (stations - 1.0) / (stations + 1.0);  // pairs over t(t+1)/2
-    t.residual_rms_mm = std::sqrt(sum / static_cast<double>(samples.size()));
-    t.residual_max_mm = worst;
+    SummariseTooth(ToothSamplesOf((*session.teeth)[k], report.probe_tip), joint->base_T_tracker.linear(),
+                   joint->base_T_tracker.translation(), t);
   }
   report.flange_T_saw = joint->flange_T_saw;
   report.joint = *joint;
@@ -220,21 +219,8 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
   const char* const names[3] = {"teeth.p1", "teeth.p2", "teeth.p3"};
   std::array<Vec3, 3> flange_p;
   for (std::size_t k = 0U; k < 3U; ++k) {
-    const std::vector<RecordedToothSample>& recorded = (*session.teeth)[k];
-    std::vector<ToothSample> samples;
-    samples.reserve(recorded.size());
-    for (const RecordedToothSample& r : recorded) {
-      ToothSample s;
-      s.base_T_flange = r.base_T_flange;
-      if (r.tracker_T_probe) {
-        s.tracker_p_tip = *r.tracker_T_probe * report.probe_tip;
-      } else {
-        s.tracker_p_tip = *r.tracker_p_tip;
-      }
-      samples.push_back(s);
-    }
-    const Result<ToothResult> t =
-        CalibrateToothPoint(samples, report.hand_eye.result.base_T_fixed, options.tspp);
+    const Result<ToothResult> t = CalibrateToothPoint(ToothSamplesOf((*session.teeth)[k], report.probe_tip),
+                                                      report.hand_eye.result.base_T_fixed, options.tspp);
     if (!t) {
       return tl::make_unexpected(ToInputError(t.error(), names[k]));
     }
