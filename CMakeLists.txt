@@ -69,7 +69,8 @@ endfunction()
 # Pure math core: no I/O, throws nothing, no heap in the closed-form solvers.
 sawcal_library(sawcal_core
   src/core/result.cpp src/core/geometry.cpp src/core/pivot.cpp src/core/hand_eye.cpp
-  src/core/tooth_point.cpp src/core/saw_frame.cpp src/core/statistics.cpp)
+  src/core/tooth_point.cpp src/core/saw_frame.cpp src/core/statistics.cpp
+  src/core/propagation.cpp)
 target_link_libraries(sawcal_core PUBLIC Eigen3::Eigen tl::expected)
 
 # The one boundary to Ceres: nonlinear refinement (allocates, may CHECK-abort on

@@ -11,9 +11,11 @@
 #include <rapidcheck.h>
 #include <rapidcheck/gtest.h>
 
+#include "sawcal/calibration.hpp"
 #include "sawcal/hand_eye.hpp"
 #include "sawcal/pivot.hpp"
 #include "sawcal/saw_frame.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "sawcal/tooth_point.hpp"
 
 namespace sawcal {
@@ -189,6 +191,78 @@ RC_GTEST_PROP(HandEyeProperty, ResultFollowsAChangeOfBaseOrTrackerFrameAndIgnore
   const Pose expected = new_base_T_base * ref->base_T_fixed * new_tracker_T_tracker.inverse(Eigen::Isometry);
   RC_ASSERT(Near(expected, sut->base_T_fixed, 1e-6, 1e-9));
   RC_ASSERT(Near(ref->flange_T_mounted, sut->flange_T_mounted, 1e-6, 1e-9));
+}
+
+/// A session seen from another base frame and another tracker frame, every
+/// section's samples in another order.
+Session MovedSession(const Session& s, const Pose& new_base_T_base, const Pose& new_tracker_T_tracker) {
+  Session out = s;
+  const std::vector<std::size_t> he = GenPermutation(s.hand_eye->size());
+  for (std::size_t i = 0U; i < he.size(); ++i) {
+    (*out.hand_eye)[i].base_T_flange = new_base_T_base * (*s.hand_eye)[he[i]].base_T_flange;
+    (*out.hand_eye)[i].tracker_T_marker = new_tracker_T_tracker * (*s.hand_eye)[he[i]].tracker_T_marker;
+  }
+  const std::vector<std::size_t> pv = GenPermutation(s.pivot->size());
+  for (std::size_t i = 0U; i < pv.size(); ++i) {
+    (*out.pivot)[i] = new_tracker_T_tracker * (*s.pivot)[pv[i]];
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    const std::vector<RecordedToothSample>& from = (*s.teeth)[k];
+    const std::vector<std::size_t> order = GenPermutation(from.size());
+    for (std::size_t i = 0U; i < order.size(); ++i) {
+      RecordedToothSample& t = (*out.teeth)[k][i];
+      t = from[order[i]];
+      t.base_T_flange = new_base_T_base * t.base_T_flange;
+      if (t.tracker_T_probe) {
+        t.tracker_T_probe = new_tracker_T_tracker * *t.tracker_T_probe;
+      } else {
+        t.tracker_p_tip = new_tracker_T_tracker * *t.tracker_p_tip;
+      }
+    }
+  }
+  return out;
+}
+
+// [utest->req~joint.estimate~1] [utest->req~joint.covariance~1] [utest->req~stepwise.uncertainty~1]
+RC_GTEST_PROP(EstimatorProperty, BothEstimatesAndTheirCovariancesFollowAFrameChangeAndIgnoreOrder, ()) {
+  ::testing::Test::RecordProperty("requirements",
+                                  "req~joint.estimate~1,req~joint.covariance~1,req~stepwise.uncertainty~1");
+  sim::GeneratorOptions o;
+  o.seed = static_cast<std::uint64_t>(*rc::gen::inRange(1, 1000000));
+  o.hand_eye_stations = 12U;
+  o.pivot_samples = 16U;
+  o.tooth_stations = 8U;
+  o.tooth_tip_in_tracker = *rc::gen::arbitrary<bool>();
+  o.noise.tracker_sigma_mm = 0.1;
+  o.noise.tracker_sigma_rad = 0.1 * 3.14159265358979323846 / 180.0;
+  const sim::GeneratedSession g = sim::GenerateSession(o);
+  const Pose new_base_T_base = GenPose(500.0);
+  const Pose new_tracker_T_tracker = GenPose(500.0);
+  const Session moved = MovedSession(g.session, new_base_T_base, new_tracker_T_tracker);
+  for (const Estimator estimator : {Estimator::kJoint, Estimator::kStepwise}) {
+    CalibrationOptions options;
+    options.estimator = estimator;
+    const InputResult<CalibrationReport> ref = Calibrate(g.session, options);
+    RC_PRE(ref.has_value());  // a draw too noisy for its small session is refused, rightly
+    const InputResult<CalibrationReport> sut = Calibrate(moved, options);
+    RC_ASSERT(sut.has_value());
+    const JointCovariance& c_ref =
+        (estimator == Estimator::kJoint) ? ref->joint->covariance : ref->stepwise_uncertainty->covariance;
+    const JointCovariance& c_sut =
+        (estimator == Estimator::kJoint) ? sut->joint->covariance : sut->stepwise_uncertainty->covariance;
+    // The points, the marker and the tip live in frames the change does not touch.
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      RC_ASSERT((sut->teeth[k].result.flange_p - ref->teeth[k].result.flange_p).norm() < 1e-5);
+      RC_ASSERT((c_sut.flange_p[k] - c_ref.flange_p[k]).norm() <= 1e-4 * c_ref.flange_p[k].norm());
+    }
+    RC_ASSERT((c_sut.teeth - c_ref.teeth).norm() <= 1e-4 * c_ref.teeth.norm());
+    RC_ASSERT((c_sut.flange_T_marker - c_ref.flange_T_marker).norm() <= 1e-4 * c_ref.flange_T_marker.norm());
+    RC_ASSERT((c_sut.blade_normal - c_ref.blade_normal).norm() <= 1e-4 * c_ref.blade_normal.norm());
+    RC_ASSERT(Near(ref->hand_eye.result.flange_T_mounted, sut->hand_eye.result.flange_T_mounted, 1e-5, 1e-8));
+    const Pose expected =
+        new_base_T_base * ref->hand_eye.result.base_T_fixed * new_tracker_T_tracker.inverse(Eigen::Isometry);
+    RC_ASSERT(Near(expected, sut->hand_eye.result.base_T_fixed, 1e-5, 1e-8));
+  }
 }
 
 // [utest->req~hand-eye.eye-in-hand~1] [utest->req~hand-eye.shah~1]

@@ -16,10 +16,17 @@ r = json.load(open(sys.argv[1]))
 print("flange_T_saw (saw pose in the flange frame, mm):")
 for row in r["flange_T_saw"]:
     print("  " + "  ".join(f"{v:11.5f}" for v in row))
+u = r.get("uncertainty") or {}
+print(f"estimator: {r['estimator']} (stepwise tooth method / initial value: {r['tspp_method']})")
 for p in ("p1", "p2", "p3"):
     t = r["teeth"][p]
-    print(f"tooth {p}: flange_p = {', '.join(f'{v:.4f}' for v in t['flange_p'])} mm, "
-          f"eq.17 metric {t['metric_mm']:.4f} mm ({t['method']})")
+    sd = f", sd {u['teeth'][p]['sd_mm']:.3f} mm (95 % radius {u['teeth'][p]['r95_mm']:.3f})" if u else ""
+    print(f"tooth {p}: flange_p = {', '.join(f'{v:.4f}' for v in t['flange_p'])} mm{sd}, "
+          f"eq.17 metric {t['metric_mm']:.4f} mm")
+if u:
+    print(f"blade normal: sd {u['blade_normal']['sd_deg']:.2f} deg (95 % cone {u['blade_normal']['r95_deg']:.2f}); "
+          f"fit: variance factor {u['variance_factor']:.3f}, chi2 p {u['chi2_p']:.3f}"
+          f"{' (covariance scaled)' if u['scaled'] else ''}")
 he = r["hand_eye"]
 print(f"hand-eye ({he['solver']}, {he['stations']} stations): residual RMS {he['residual_rms_mm']:.4f} mm, "
       f"{he['residual_rms_deg']:.4f} deg")

@@ -16,6 +16,7 @@
 #include "sawcal/hand_eye.hpp"
 #include "sawcal/joint.hpp"
 #include "sawcal/pivot.hpp"
+#include "sawcal/propagation.hpp"
 #include "sawcal/refine.hpp"
 #include "sawcal/saw_frame.hpp"
 #include "sawcal/session.hpp"
@@ -42,6 +43,10 @@ struct CalibrationOptions {
   /// The joint estimate's noise model; its tracker σ are taken from
   /// refine_options, so one noise model serves both.
   double tip_sigma_mm{kDefaultTipSigmaMm};
+  /// The joint estimate's robot noise model (JointOptions); zero: exact. The
+  /// stepwise estimate assumes an exact robot.
+  double robot_sigma_rad{0.0};
+  double robot_sigma_mm{0.0};
 };
 
 struct PivotReport {
@@ -60,6 +65,33 @@ struct ToothReport {
   ToothResult result;
 };
 
+/// The stepwise estimate's uncertainty: each step's first-order propagation
+/// (propagation.hpp) chained through the steps: the hand–eye covariance is the
+/// inverse of its information; the probe tip's comes from the pivot samples
+/// (zero when the session gives probe_tip); a tooth point's is its own samples'
+/// part plus the tip's and base_T_tracker's carried by its derivatives, which
+/// also correlate the three points. χ² and dof add over the steps (hand–eye,
+/// pivot when run, each tooth); when the sum fails the χ² test (p <
+/// kChiSquareTestLevel) every covariance is multiplied by the variance factor,
+/// one-sided as in the joint estimate.
+struct StepwiseUncertainty {
+  JointCovariance covariance;
+  double chi2{0.0};
+  double dof{0.0};  ///< summed over the steps (a tooth's is mean-matched: propagation.hpp)
+  double variance_factor{0.0};
+  double chi2_p{1.0};
+  bool scaled{false};
+  double hand_eye_chi2{0.0};  ///< the hand–eye step's share of chi2
+  double pivot_chi2{0.0};     ///< the pivot's share (zero without pivot samples)
+  std::array<double, 3> tooth_chi2{{0.0, 0.0, 0.0}};
+  PoseNoise noise;
+  double tip_sigma_mm{kDefaultTipSigmaMm};
+  /// The joint estimate's robot noise model (JointOptions); zero: exact. The
+  /// stepwise estimate assumes an exact robot.
+  double robot_sigma_rad{0.0};
+  double robot_sigma_mm{0.0};
+};
+
 struct CalibrationReport {
   HandEyeReport hand_eye;
   std::optional<PivotReport> pivot;  ///< present when the session had pivot samples
@@ -71,6 +103,9 @@ struct CalibrationReport {
   /// The joint estimate (estimator kJoint): its values are the report's, and
   /// its covariance and fit statistics the result's uncertainty.
   std::optional<JointResult> joint;
+  /// The stepwise estimate's uncertainty (estimator kStepwise with the refined
+  /// hand–eye; a closed-form hand–eye has no propagated uncertainty).
+  std::optional<StepwiseUncertainty> stepwise_uncertainty;
 };
 
 /// Pivot calibration of session.pivot (required).
@@ -89,6 +124,13 @@ struct CalibrationReport {
 // [impl->req~pipeline.calibrate~1] [impl->req~pipeline.probe-tip~1] [impl->req~pipeline.accuracy~1]
 [[nodiscard]] InputResult<CalibrationReport> Calibrate(const Session& session,
                                                        const CalibrationOptions& options);
+
+/// The stepwise uncertainty of `report` (Calibrate's stepwise values for this
+/// session and these options; its hand–eye refined).
+// [impl->req~stepwise.uncertainty~1]
+[[nodiscard]] InputResult<StepwiseUncertainty> StepwiseUncertaintyOf(const Session& session,
+                                                                     const CalibrationOptions& options,
+                                                                     const CalibrationReport& report);
 
 /// A session's tooth samples as the joint estimate takes them, and the views of
 /// JointData into the session and into `teeth` (the session must outlive them).

@@ -65,6 +65,13 @@ struct JointOptions {
   double tracker_sigma_rad{ToRadians(0.1)};  ///< per-axis rotation σ of a tracker pose
   double tracker_sigma_mm{0.1};              ///< per-axis translation σ of a tracker pose
   double tip_sigma_mm{kDefaultTipSigmaMm};   ///< per-axis σ of a tracker_p_tip sample
+  /// Per-axis σ of a recorded robot pose base_T_flange (the same on-manifold
+  /// model: F_recorded = F · [Exp(ω) ε; 0 1]); both zero (the default): the
+  /// robot is exact. When positive every robot pose is a nuisance unknown too,
+  /// tied to its record by a prior residual and marginalised with the probe
+  /// rotations (a tooth sample's two in one block).
+  double robot_sigma_rad{0.0};
+  double robot_sigma_mm{0.0};
   int max_iterations{100};
 };
 

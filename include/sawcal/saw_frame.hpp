@@ -10,6 +10,10 @@
 #ifndef SAWCAL_SAW_FRAME_HPP
 #define SAWCAL_SAW_FRAME_HPP
 
+#include <array>
+
+#include <Eigen/Core>
+
 #include "sawcal/geometry.hpp"
 
 namespace sawcal {
@@ -26,6 +30,18 @@ constexpr double kMinSawTriangleHeightMm = 0.5;
 /// figure = that distance).
 // [impl->req~saw-frame.construction~1] [impl->req~saw-frame.degenerate~1]
 [[nodiscard]] Result<Pose> SawFrameFromPoints(const Vec3& p1, const Vec3& p2, const Vec3& p3) noexcept;
+
+/// Covariance of flange_T_saw (rotation vector of the saw frame, rad; translation
+/// in the flange, mm) from the 9 × 9 covariance of p1, p2, p3 (mm²), to first
+/// order: G C Gᵀ with G the frame construction's derivative by central
+/// differences. `frame` is SawFrameFromPoints(p).
+// [impl->req~joint.covariance~1]
+[[nodiscard]] Eigen::Matrix<double, 6, 6> SawFrameCovariance(const std::array<Vec3, 3>& p, const Pose& frame,
+                                                             const Eigen::Matrix<double, 9, 9>& points) noexcept;
+
+/// The blade normal's (the saw y axis's) tilt covariance, rad²: the block of a
+/// flange_T_saw covariance for rotations about the saw's x and z axes.
+[[nodiscard]] Eigen::Matrix2d BladeNormalCovariance(const Eigen::Matrix<double, 6, 6>& flange_T_saw) noexcept;
 
 }  // namespace sawcal
 

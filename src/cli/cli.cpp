@@ -456,6 +456,8 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   std::string tspp = "elimination";
   std::string estimator = "joint";
   double tip_sigma_mm = kDefaultTipSigmaMm;
+  double joint_robot_sigma_mm = 0.0;
+  double joint_robot_sigma_deg = 0.0;
   std::string solver = "park";
   bool no_refine = false;
   bool robust = false;
@@ -489,6 +491,14 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   calibrate->add_option("--tip-sigma-mm", tip_sigma_mm,
                         "Joint noise model: sigma of a tooth sample given as tracker_p_tip, mm per axis")
       ->check(Real(1e-6, 100.0))
+      ->capture_default_str();
+  calibrate->add_option("--robot-sigma-mm", joint_robot_sigma_mm,
+                        "Joint noise model: robot translation sigma, mm per axis (0: exact; with --robot-sigma-deg)")
+      ->check(Real(0.0, 100.0))
+      ->capture_default_str();
+  calibrate->add_option("--robot-sigma-deg", joint_robot_sigma_deg,
+                        "Joint noise model: robot rotation sigma, degrees per axis (0: exact; with --robot-sigma-mm)")
+      ->check(Real(0.0, 10.0))
       ->capture_default_str();
   add_hand_eye_options(calibrate);
 
@@ -660,6 +670,14 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   options.tspp = (tspp == "direct") ? ToothMethod::kDirect : ToothMethod::kElimination;
   options.estimator = (estimator == "stepwise") ? Estimator::kStepwise : Estimator::kJoint;
   options.tip_sigma_mm = tip_sigma_mm;
+  options.robot_sigma_mm = joint_robot_sigma_mm;
+  options.robot_sigma_rad = ToRadians(joint_robot_sigma_deg);
+  if (calibrate->parsed() && ((joint_robot_sigma_mm > 0.0) != (joint_robot_sigma_deg > 0.0))) {
+    return output.UsageFailure("--robot-sigma-mm and --robot-sigma-deg: give both, or neither (an exact robot)");
+  }
+  if (calibrate->parsed() && (joint_robot_sigma_mm > 0.0) && (options.estimator == Estimator::kStepwise)) {
+    return output.UsageFailure("--robot-sigma-mm/--robot-sigma-deg: only the joint estimate models robot noise");
+  }
   for (const HandEyeSolver s : kAllHandEyeSolvers) {
     if (solver == HandEyeSolverName(s)) {
       options.solver = s;

@@ -44,4 +44,32 @@ Result<Pose> SawFrameFromPoints(const Vec3& p1, const Vec3& p2, const Vec3& p3) 
   return flange_T_saw;
 }
 
+
+Eigen::Matrix<double, 6, 6> SawFrameCovariance(const std::array<Vec3, 3>& p, const Pose& frame,
+                                               const Eigen::Matrix<double, 9, 9>& points) noexcept {
+  // [impl->req~joint.covariance~1]
+  constexpr double kStepMm = 1e-5;
+  Eigen::Matrix<double, 6, 9> g = Eigen::Matrix<double, 6, 9>::Zero();
+  for (int i = 0; i < 9; ++i) {
+    std::array<Eigen::Matrix<double, 6, 1>, 2> moved;
+    for (int s = 0; s < 2; ++s) {
+      std::array<Vec3, 3> q = p;
+      q[static_cast<std::size_t>(i / 3)][i % 3] += (s == 0) ? kStepMm : -kStepMm;
+      const Result<Pose> f = SawFrameFromPoints(q[0], q[1], q[2]);
+      const Pose m = f ? *f : frame;  // a frame the construction accepted cannot fail 1e-5 mm away
+      moved[static_cast<std::size_t>(s)].head<3>() = RotationLog(frame.linear().transpose() * m.linear());
+      moved[static_cast<std::size_t>(s)].tail<3>() = m.translation() - frame.translation();
+    }
+    g.col(i) = (moved[0] - moved[1]) / (2.0 * kStepMm);
+  }
+  return g * points * g.transpose();
+}
+
+Eigen::Matrix2d BladeNormalCovariance(const Eigen::Matrix<double, 6, 6>& flange_T_saw) noexcept {
+  // Rotations about the saw's x and z axes move its y axis (the normal); about y they do not.
+  Eigen::Matrix2d out;
+  out << flange_T_saw(0, 0), flange_T_saw(0, 2), flange_T_saw(2, 0), flange_T_saw(2, 2);
+  return out;
+}
+
 }  // namespace sawcal

@@ -92,10 +92,10 @@ Json MatrixToJson(const Eigen::MatrixXd& m) {
   return rows;
 }
 
-/// The `uncertainty` object of a calibration result (see the README).
+/// The keys every estimator's `uncertainty` object has (see the README).
 // [impl->req~joint.result-keys~1]
-Json UncertaintyJson(const JointResult& joint) {
-  const JointCovariance& c = joint.covariance;
+Json CovarianceJson(const JointCovariance& c, double variance_factor, double chi2, double dof, double chi2_p,
+                    bool scaled) {
   Json u = Json::object();
   u["convention"] =
       "covariances at the estimate, after scaling when 'scaled'; a pose's 6x6 is ordered (rotation vector of "
@@ -116,16 +116,41 @@ Json UncertaintyJson(const JointResult& joint) {
   u["base_T_tracker_cov"] = MatrixToJson(c.base_T_tracker);
   u["flange_T_marker_cov"] = MatrixToJson(c.flange_T_marker);
   u["probe_tip_cov_mm2"] = MatrixToJson(c.probe_p_tip);
-  u["variance_factor"] = joint.variance_factor;
-  u["chi2"] = joint.chi2;
-  u["dof"] = joint.dof;
-  u["chi2_p"] = joint.chi2_p;
-  u["scaled"] = joint.scaled;
+  u["variance_factor"] = variance_factor;
+  u["chi2"] = chi2;
+  u["dof"] = dof;
+  u["chi2_p"] = chi2_p;
+  u["scaled"] = scaled;
+  return u;
+}
+
+Json UncertaintyJson(const JointResult& joint) {
+  Json u = CovarianceJson(joint.covariance, joint.variance_factor, joint.chi2, static_cast<double>(joint.dof),
+                          joint.chi2_p, joint.scaled);
+  u["dof"] = joint.dof;  // a count here (an integer in the file)
+  u["method"] = "joint: the inverse Fisher information at the estimate, nuisance rotations marginalised";
   u["min_scaled_information"] = joint.min_scaled_information;
   u["tracker_sigma_mm"] = joint.options.tracker_sigma_mm;
   u["tracker_sigma_deg"] = ToDegrees(joint.options.tracker_sigma_rad);
   u["tip_sigma_mm"] = joint.options.tip_sigma_mm;
+  u["robot_sigma_mm"] = joint.options.robot_sigma_mm;
+  u["robot_sigma_deg"] = ToDegrees(joint.options.robot_sigma_rad);
   u["iterations"] = joint.iterations;
+  return u;
+}
+
+// [impl->req~stepwise.uncertainty~1]
+Json UncertaintyJson(const StepwiseUncertainty& s) {
+  Json u = CovarianceJson(s.covariance, s.variance_factor, s.chi2, s.dof, s.chi2_p, s.scaled);
+  u["method"] = "stepwise: first-order propagation of tracker noise through the pivot, hand-eye and tooth steps";
+  u["chi2_by_step"] = {{"hand_eye", s.hand_eye_chi2},
+                       {"pivot", s.pivot_chi2},
+                       {"p1", s.tooth_chi2[0]},
+                       {"p2", s.tooth_chi2[1]},
+                       {"p3", s.tooth_chi2[2]}};
+  u["tracker_sigma_mm"] = s.noise.sigma_mm;
+  u["tracker_sigma_deg"] = ToDegrees(s.noise.sigma_rad);
+  u["tip_sigma_mm"] = s.tip_sigma_mm;
   return u;
 }
 
@@ -182,6 +207,13 @@ std::string CalibrationReportToJson(const CalibrationReport& report) {
   root["tspp_method"] = ToothMethodName(report.teeth[0].result.method);
   if (report.joint) {
     root["uncertainty"] = UncertaintyJson(*report.joint);
+  } else if (report.stepwise_uncertainty) {
+    root["uncertainty"] = UncertaintyJson(*report.stepwise_uncertainty);
+  } else {
+    root["uncertainty"] = nullptr;
+    root["uncertainty_unavailable"] =
+        "the stepwise estimate with a closed-form hand-eye (--no-refine) has no propagated uncertainty; "
+        "refine the hand-eye or use --estimator joint";
   }
   root["metric_definition"] =
       "teeth.*.metric_mm is the paper's eq. 17 summed over station pairs and divided by the "

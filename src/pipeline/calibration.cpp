@@ -6,6 +6,12 @@
 #include <optional>
 #include <string>
 #include <utility>
+#include <vector>
+
+#include <Eigen/Eigenvalues>
+
+#include "sawcal/saw_frame.hpp"
+#include "sawcal/statistics.hpp"
 
 namespace sawcal {
 
@@ -81,6 +87,8 @@ std::optional<InputError> RunJoint(const Session& session, const CalibrationOpti
   joint_options.tracker_sigma_mm = options.refine_options.tracker_sigma_mm;
   joint_options.tracker_sigma_rad = options.refine_options.tracker_sigma_rad;
   joint_options.tip_sigma_mm = options.tip_sigma_mm;
+  joint_options.robot_sigma_rad = options.robot_sigma_rad;
+  joint_options.robot_sigma_mm = options.robot_sigma_mm;
   const Result<JointResult> joint = EstimateJoint(data, initial, joint_options);
   if (!joint) {
     return ToInputError(joint.error(), "$");
@@ -108,7 +116,115 @@ std::optional<InputError> RunJoint(const Session& session, const CalibrationOpti
   return std::nullopt;
 }
 
+using Mat12 = Eigen::Matrix<double, 12, 12>;
+
+/// Inverse of a positive-definite information matrix, scaled to unit diagonal
+/// first; false when its smallest scaled eigenvalue is below kMinScaledInformation.
+bool InvertInformation(const Mat12& information, Mat12& covariance) {
+  const Eigen::Matrix<double, 12, 1> scale = information.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  const Mat12 unit = scale.asDiagonal() * information * scale.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Mat12> eig(unit);
+  if (!(eig.eigenvalues()(0) >= kMinScaledInformation)) {
+    return false;  // LCOV_EXCL_LINE reached only through StepwiseUncertaintyOf's excluded refusal (full-rank stations)
+  }
+  const Mat12 unit_inverse =
+      eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
+  covariance = scale.asDiagonal() * unit_inverse * scale.asDiagonal();
+  return true;
+}
+
 }  // namespace
+
+InputResult<StepwiseUncertainty> StepwiseUncertaintyOf(const Session& session, const CalibrationOptions& options,
+                                                       const CalibrationReport& report) {
+  // [impl->req~stepwise.uncertainty~1] [impl->req~stepwise.coverage~1]
+  StepwiseUncertainty out;
+  out.noise = PoseNoise{options.refine_options.tracker_sigma_rad, options.refine_options.tracker_sigma_mm};
+  out.tip_sigma_mm = options.tip_sigma_mm;
+  const Pose& x = report.hand_eye.result.base_T_fixed;
+
+  const Result<HandEyePropagation> he = HandEyeInformation(*session.hand_eye, report.hand_eye.result, out.noise);
+  Mat12 c_he = Mat12::Zero();
+  if (!he || !InvertInformation(he->information, c_he)) {
+    // LCOV_EXCL_START the hand–eye step accepted these stations (two rotation axes), so their information has full rank
+    return tl::make_unexpected(InputError{
+        "hand_eye", "the stepwise uncertainty cannot be computed: the stations' information matrix is singular"});
+    // LCOV_EXCL_STOP
+  }
+  out.hand_eye_chi2 = he->chi2;
+  out.dof = static_cast<double>(he->dof);
+  out.covariance.base_T_tracker = c_he.topLeftCorner<6, 6>();
+  out.covariance.flange_T_marker = c_he.bottomRightCorner<6, 6>();
+  const Mat6 c_x = out.covariance.base_T_tracker;
+
+  if (report.pivot) {
+    const Result<PointPropagation> pivot = PropagatePivot(*session.pivot, report.pivot->result, out.noise);
+    if (!pivot) {
+      return tl::make_unexpected(ToInputError(pivot.error(), "pivot"));  // LCOV_EXCL_LINE the pivot step accepted these samples
+    }
+    out.pivot_chi2 = pivot->chi2;
+    out.dof += pivot->dof;
+    if (report.probe_tip_source == "pivot") {
+      out.covariance.probe_p_tip = pivot->covariance;
+    }
+  }
+  const Mat3& c_tip = out.covariance.probe_p_tip;
+
+  const char* const names[3] = {"teeth.p1", "teeth.p2", "teeth.p3"};
+  std::array<PointPropagation, 3> tooth;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    const std::vector<RecordedToothSample>& recorded = (*session.teeth)[k];
+    std::vector<Mat3> tip_cov;
+    std::vector<Mat3> tip_gain;
+    for (const RecordedToothSample& r : recorded) {
+      if (r.tracker_T_probe) {
+        tip_cov.push_back(TipCovariance(*r.tracker_T_probe, report.probe_tip, out.noise));
+        tip_gain.push_back(r.tracker_T_probe->linear());
+      } else {
+        tip_cov.push_back((options.tip_sigma_mm * options.tip_sigma_mm) * Mat3::Identity());
+        tip_gain.push_back(Mat3::Zero());
+      }
+    }
+    const Result<PointPropagation> t =
+        PropagateTooth(ToothSamplesOf(recorded, report.probe_tip), tip_cov, tip_gain, x, report.teeth[k].result,
+                       c_tip, c_x);
+    if (!t) {
+      return tl::make_unexpected(ToInputError(t.error(), names[k]));  // LCOV_EXCL_LINE the tooth step accepted these samples
+    }
+    tooth[k] = *t;
+    out.tooth_chi2[k] = t->chi2;
+    out.dof += t->dof;
+  }
+  Eigen::Matrix<double, 9, 9> c_pp = Eigen::Matrix<double, 9, 9>::Zero();
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    for (std::size_t l = 0U; l < 3U; ++l) {
+      Mat3 block = tooth[k].d_probe_tip * c_tip * tooth[l].d_probe_tip.transpose() +
+                   tooth[k].d_base_T_tracker * c_x * tooth[l].d_base_T_tracker.transpose();
+      if (k == l) {
+        block += tooth[k].covariance;
+      }
+      c_pp.block<3, 3>(static_cast<Eigen::Index>(3U * k), static_cast<Eigen::Index>(3U * l)) = block;
+    }
+  }
+  out.chi2 = out.hand_eye_chi2 + out.pivot_chi2 + out.tooth_chi2[0] + out.tooth_chi2[1] + out.tooth_chi2[2];
+  out.variance_factor = out.chi2 / out.dof;
+  out.chi2_p = ChiSquareUpperTail(out.chi2, out.dof);
+  out.scaled = out.chi2_p < kChiSquareTestLevel;
+  const double factor = out.scaled ? out.variance_factor : 1.0;
+  out.covariance.base_T_tracker *= factor;
+  out.covariance.flange_T_marker *= factor;
+  out.covariance.probe_p_tip *= factor;
+  out.covariance.teeth = factor * c_pp;
+  std::array<Vec3, 3> points;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    const Eigen::Index at = static_cast<Eigen::Index>(3U * k);
+    out.covariance.flange_p[k] = out.covariance.teeth.block<3, 3>(at, at);
+    points[k] = report.teeth[k].result.flange_p;
+  }
+  out.covariance.flange_T_saw = SawFrameCovariance(points, report.flange_T_saw, out.covariance.teeth);
+  out.covariance.blade_normal = BladeNormalCovariance(out.covariance.flange_T_saw);
+  return out;
+}
 
 InputResult<PivotReport> RunPivot(const Session& session) {
   // [impl->req~pipeline.sections~1]
@@ -235,6 +351,13 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
   }
   report.flange_T_saw = *frame;
   report.estimator = options.estimator;
+  if ((options.estimator == Estimator::kStepwise) && options.refine) {
+    InputResult<StepwiseUncertainty> u = StepwiseUncertaintyOf(session, options, report);
+    if (!u) {
+      return tl::make_unexpected(u.error());  // LCOV_EXCL_LINE StepwiseUncertaintyOf refuses nothing the steps accepted
+    }
+    report.stepwise_uncertainty = std::move(*u);
+  }
   if (options.estimator == Estimator::kJoint) {
     const std::optional<InputError> refused = RunJoint(session, options, report);
     if (refused) {

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <memory>
@@ -28,6 +29,8 @@ template <typename T>
 using V3 = Eigen::Matrix<T, 3, 1>;
 
 using RightQuaternionManifold = ceres::AutoDiffManifold<refine::RightQuaternionPlus, 4, 3>;
+using RobotPoseManifold = ceres::AutoDiffManifold<refine::RobotPosePlus, 7, 6>;
+using RobotProbeManifold = ceres::AutoDiffManifold<refine::RobotProbePlus, 11, 9>;
 
 /// The whitened residual of a measured pose (q_m, t_m) against a predicted one.
 template <typename T>
@@ -144,6 +147,93 @@ class ToothTipCost {
   double inv_sigma_mm_;
 };
 
+// With robot noise (JointOptions::robot_sigma_*), each robot pose F is an
+// unknown too: a block f = (q_f, t_f) of 7 values, or, for a tooth pose sample,
+// (q_f, t_f, q_j) of 11 so that one sample's nuisance unknowns are one block;
+// a prior residual ties it to the recorded pose.
+
+/// The point X⁻¹ · F · p in the tracker frame, F an unknown block.
+template <typename T>
+V3<T> InTrackerFree(const T* q_x, const T* t_x, const T* f, const T* p) {
+  const Eigen::Map<const Quat<T>> qx(q_x);
+  const Eigen::Map<const V3<T>> tx(t_x);
+  const Eigen::Map<const Quat<T>> qf(f);
+  const Eigen::Map<const V3<T>> tf(f + 4);
+  const V3<T> in_base = qf * Eigen::Map<const V3<T>>(p) + tf;
+  return qx.conjugate() * (in_base - tx);
+}
+
+/// The recorded robot pose against the unknown one (the first 7 values of the block).
+class RobotPriorCost {
+ public:
+  RobotPriorCost(const Pose& f, Sigmas sigma) : f_(f), sigma_(sigma) {}
+  template <typename T>
+  bool operator()(const T* f, T* r) const {
+    const Eigen::Map<const Quat<T>> qf(f);
+    PoseResidual(Quat<T>(qf), V3<T>(Eigen::Map<const V3<T>>(f + 4)), f_.q, f_.t, sigma_.inv_rad, sigma_.inv_mm, r);
+    return true;
+  }
+
+ private:
+  Measured f_;
+  Sigmas sigma_;
+};
+
+/// Hand–eye station with F unknown. Blocks q_x, t_x, q_y, t_y, f.
+class StationCostFree {
+ public:
+  StationCostFree(const HandEyeStation& s, Sigmas sigma) : m_(s.tracker_T_marker), sigma_(sigma) {}
+  template <typename T>
+  bool operator()(const T* q_x, const T* t_x, const T* q_y, const T* t_y, const T* f, T* r) const {
+    const Eigen::Map<const Quat<T>> qx(q_x);
+    const Eigen::Map<const Quat<T>> qy(q_y);
+    const Eigen::Map<const Quat<T>> qf(f);
+    const Quat<T> q_p = qx.conjugate() * qf * qy;
+    const V3<T> t_p = InTrackerFree(q_x, t_x, f, t_y);
+    PoseResidual(q_p, t_p, m_.q, m_.t, sigma_.inv_rad, sigma_.inv_mm, r);
+    return true;
+  }
+
+ private:
+  Measured m_;
+  Sigmas sigma_;
+};
+
+/// Tooth pose sample with F unknown. Blocks (f, q_j), q_x, t_x, p_k, t.
+class ToothPoseCostFree {
+ public:
+  ToothPoseCostFree(const Pose& m, Sigmas sigma) : m_(m), sigma_(sigma) {}
+  template <typename T>
+  bool operator()(const T* f_q, const T* q_x, const T* t_x, const T* p, const T* tip, T* r) const {
+    const Eigen::Map<const Quat<T>> qj(f_q + 7);
+    const V3<T> t_p = InTrackerFree(q_x, t_x, f_q, p) - qj * Eigen::Map<const V3<T>>(tip);
+    PoseResidual(Quat<T>(qj), t_p, m_.q, m_.t, sigma_.inv_rad, sigma_.inv_mm, r);
+    return true;
+  }
+
+ private:
+  Measured m_;
+  Sigmas sigma_;
+};
+
+/// Tooth tip sample with F unknown. Blocks q_x, t_x, p_k, f.
+class ToothTipCostFree {
+ public:
+  ToothTipCostFree(const Vec3& m, double inv_sigma_mm) : m_(m), inv_sigma_mm_(inv_sigma_mm) {}
+  template <typename T>
+  bool operator()(const T* q_x, const T* t_x, const T* p, const T* f, T* r) const {
+    const V3<T> d = m_.cast<T>() - InTrackerFree(q_x, t_x, f, p);
+    for (int i = 0; i < 3; ++i) {
+      r[i] = d[i] * static_cast<T>(inv_sigma_mm_);
+    }
+    return true;
+  }
+
+ private:
+  Vec3 m_;
+  double inv_sigma_mm_;
+};
+
 /// The unknowns' storage (Ceres works on these arrays in place).
 struct Unknowns {
   std::array<double, 4> q_x{};
@@ -153,7 +243,8 @@ struct Unknowns {
   std::array<double, 3> tip{};
   std::array<double, 3> pivot{};
   std::array<std::array<double, 3>, 3> teeth{};
-  std::vector<std::array<double, 4>> rotations;  ///< one per probe sample
+  std::vector<std::array<double, 4>> rotations;  ///< one per probe sample (robot exact or pivot)
+  std::vector<std::array<double, 11>> flanges;   ///< with robot noise: one per robot pose (f, then q_j)
 };
 
 void Store(const Pose& pose, std::array<double, 4>& q, std::array<double, 3>& t) {
@@ -224,27 +315,6 @@ Eigen::Matrix<double, N, N> Block(const Eigen::MatrixXd& c, int row, int col) {
   return c.block<N, N>(row, col);
 }
 
-/// Covariance of flange_T_saw (rotation in the saw frame, translation in the
-/// flange) from that of the three points, by central differences of the frame
-/// construction: G · C_pp · Gᵀ.
-Mat6 SawFrameCovariance(const std::array<Vec3, 3>& p, const Pose& frame, const Eigen::Matrix<double, 9, 9>& c_pp) {
-  constexpr double kStepMm = 1e-5;
-  Eigen::Matrix<double, 6, 9> g = Eigen::Matrix<double, 6, 9>::Zero();
-  for (int i = 0; i < 9; ++i) {
-    std::array<Eigen::Matrix<double, 6, 1>, 2> moved;
-    for (int s = 0; s < 2; ++s) {
-      std::array<Vec3, 3> q = p;
-      q[static_cast<std::size_t>(i / 3)][i % 3] += (s == 0) ? kStepMm : -kStepMm;
-      const Result<Pose> f = SawFrameFromPoints(q[0], q[1], q[2]);
-      const Pose m = f ? *f : frame;  // a frame the solution passed cannot fail 1e-5 mm away
-      moved[static_cast<std::size_t>(s)].head<3>() = RotationLog(frame.linear().transpose() * m.linear());
-      moved[static_cast<std::size_t>(s)].tail<3>() = m.translation() - frame.translation();
-    }
-    g.col(i) = (moved[0] - moved[1]) / (2.0 * kStepMm);
-  }
-  return g * c_pp * g.transpose();
-}
-
 }  // namespace
 
 double Radius95(const Mat3& covariance) noexcept {
@@ -263,12 +333,16 @@ namespace {
 /// The estimate (solve) or the information at the given values (no solve).
 Result<JointResult> Joint(const JointData& data, const JointInitial& initial, const JointOptions& options,
                           bool solve) {
+  const bool robot_exact = (options.robot_sigma_rad == 0.0) && (options.robot_sigma_mm == 0.0);
+  const bool robot_noisy = PositiveFinite(options.robot_sigma_rad) && PositiveFinite(options.robot_sigma_mm);
   if (!PositiveFinite(options.tracker_sigma_rad) || !PositiveFinite(options.tracker_sigma_mm) ||
-      !PositiveFinite(options.tip_sigma_mm) || (options.max_iterations < 1)) {
+      !PositiveFinite(options.tip_sigma_mm) || (options.max_iterations < 1) || !(robot_exact || robot_noisy)) {
     return make_unexpected(MakeError(ErrorCode::kInvalidArgument,
-                                     "joint estimate options: sigmas must be positive and finite, "
-                                     "max_iterations at least 1"));
+                                     "joint estimate options: sigmas must be positive and finite (the robot's "
+                                     "both zero or both positive), max_iterations at least 1"));
   }
+  const Sigmas robot_sigma{robot_noisy ? 1.0 / options.robot_sigma_rad : 0.0,
+                           robot_noisy ? 1.0 / options.robot_sigma_mm : 0.0};
   const Sigmas sigma{1.0 / options.tracker_sigma_rad, 1.0 / options.tracker_sigma_mm};
   const double inv_tip = 1.0 / options.tip_sigma_mm;
   bool tip_used = !data.pivot.empty();
@@ -294,6 +368,11 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
     }
   }
   u.rotations.reserve(probe_samples);  // no reallocation: Ceres keeps pointers into it
+  std::size_t robot_poses = data.hand_eye.size();
+  for (const Span<const JointToothSample>& tooth : data.teeth) {
+    robot_poses += tooth.size();
+  }
+  u.flanges.reserve(robot_noisy ? robot_poses : 0U);
 
   ceres::Problem::Options problem_options;
   ceres::Problem problem(problem_options);
@@ -330,14 +409,55 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   }
 
   std::size_t residuals = 0U;
+  std::vector<double*> nuisance;
+  std::vector<int> nuisance_size;  // tangent sizes: 3 (a probe rotation), 6 (a robot pose), 9 (both)
+  nuisance.reserve(probe_samples + u.flanges.capacity());
+  // With robot noise: an unknown robot pose (and, with `probe`, the sample's
+  // probe rotation in the same block) and its prior residual.
+  const auto add_flange = [&](const Pose& recorded, const Pose* probe) {
+    u.flanges.emplace_back();
+    std::array<double, 11>& f = u.flanges.back();
+    std::array<double, 4> q{};
+    std::array<double, 3> t{};
+    Store(recorded, q, t);
+    std::copy(q.begin(), q.end(), f.begin());
+    std::copy(t.begin(), t.end(), f.begin() + 4);
+    if (probe != nullptr) {
+      Store(*probe, q, t);
+      std::copy(q.begin(), q.end(), f.begin() + 7);
+      // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds and cost functions.
+      problem.AddParameterBlock(f.data(), 11, new RobotProbeManifold());
+      // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RobotPriorCost, 6, 11>(
+                                   new RobotPriorCost(recorded, robot_sigma)),
+                               nullptr, f.data());
+    } else {
+      // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
+      problem.AddParameterBlock(f.data(), 7, new RobotPoseManifold());
+      // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RobotPriorCost, 6, 7>(
+                                   new RobotPriorCost(recorded, robot_sigma)),
+                               nullptr, f.data());
+    }
+    residuals += 6U;
+    nuisance.push_back(f.data());
+    nuisance_size.push_back((probe != nullptr) ? 9 : 6);
+    return f.data();
+  };
   for (const HandEyeStation& s : data.hand_eye) {
-    // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<StationCost, 6, 4, 3, 4, 3>(new StationCost(s, sigma)),
-                             nullptr, u.q_x.data(), u.t_x.data(), u.q_y.data(), u.t_y.data());
+    if (robot_noisy) {
+      double* f = add_flange(s.base_T_flange, nullptr);
+      // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<StationCostFree, 6, 4, 3, 4, 3, 7>(
+                                   new StationCostFree(s, sigma)),
+                               nullptr, u.q_x.data(), u.t_x.data(), u.q_y.data(), u.t_y.data(), f);
+    } else {
+      // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<StationCost, 6, 4, 3, 4, 3>(new StationCost(s, sigma)),
+                               nullptr, u.q_x.data(), u.t_x.data(), u.q_y.data(), u.t_y.data());
+    }
     residuals += 6U;
   }
-  std::vector<double*> nuisance;
-  nuisance.reserve(probe_samples);
   const auto add_rotation = [&](const Pose& measured) {
     std::array<double, 3> unused{};
     u.rotations.emplace_back();
@@ -345,6 +465,7 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
     // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
     problem.AddParameterBlock(u.rotations.back().data(), 4, new RightQuaternionManifold());
     nuisance.push_back(u.rotations.back().data());
+    nuisance_size.push_back(3);
     return u.rotations.back().data();
   };
   for (const Pose& m : data.pivot) {
@@ -356,7 +477,21 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   }
   for (std::size_t k = 0U; k < 3U; ++k) {
     for (const JointToothSample& s : data.teeth[k]) {
-      if (s.tracker_T_probe) {
+      if (robot_noisy && s.tracker_T_probe) {
+        double* f = add_flange(s.base_T_flange, &*s.tracker_T_probe);
+        // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothPoseCostFree, 6, 11, 4, 3, 3, 3>(
+                                     new ToothPoseCostFree(*s.tracker_T_probe, sigma)),
+                                 nullptr, f, u.q_x.data(), u.t_x.data(), u.teeth[k].data(), u.tip.data());
+        residuals += 6U;
+      } else if (robot_noisy) {
+        double* f = add_flange(s.base_T_flange, nullptr);
+        // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothTipCostFree, 3, 4, 3, 3, 7>(
+                                     new ToothTipCostFree(s.tracker_p_tip, inv_tip)),
+                                 nullptr, u.q_x.data(), u.t_x.data(), u.teeth[k].data(), f);
+        residuals += 3U;
+      } else if (s.tracker_T_probe) {
         double* q = add_rotation(*s.tracker_T_probe);
         // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
         problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothPoseCost, 6, 4, 4, 3, 3, 3>(
@@ -372,7 +507,11 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
       }
     }
   }
-  const std::size_t unknowns = static_cast<std::size_t>(layout.size) + 3U * nuisance.size();
+  int nuisance_columns = 0;
+  for (const int size : nuisance_size) {
+    nuisance_columns += size;
+  }
+  const std::size_t unknowns = static_cast<std::size_t>(layout.size) + static_cast<std::size_t>(nuisance_columns);
   if (residuals <= unknowns) {
     return make_unexpected(MakeError(ErrorCode::kTooFewSamples,
                                      "joint estimate: no more residual components than unknowns",
@@ -419,13 +558,33 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
                                      "joint estimate: a residual or its derivative is not finite at the values"));
   }
   const int n = layout.size;
+  // Each residual touches at most one nuisance block (the Schur ordering above):
+  // the column of each nuisance unknown names its block and its place in it.
+  std::vector<int> column_block(static_cast<std::size_t>(nuisance_columns));
+  std::vector<int> column_offset(static_cast<std::size_t>(nuisance_columns));
+  {
+    std::size_t column = 0U;
+    for (std::size_t j = 0U; j < nuisance_size.size(); ++j) {
+      for (int i = 0; i < nuisance_size[j]; ++i, ++column) {
+        column_block[column] = static_cast<int>(j);
+        column_offset[column] = i;
+      }
+    }
+  }
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(n, n);
-  std::vector<Eigen::Matrix<double, Eigen::Dynamic, 3>> b(nuisance.size(), Eigen::Matrix<double, Eigen::Dynamic, 3>::Zero(n, 3));
-  std::vector<Mat3> d(nuisance.size(), Mat3::Zero());
+  std::vector<Eigen::MatrixXd> b;
+  std::vector<Eigen::MatrixXd> d;
+  b.reserve(nuisance.size());
+  d.reserve(nuisance.size());
+  for (const int size : nuisance_size) {
+    b.emplace_back(Eigen::MatrixXd::Zero(n, size));
+    d.emplace_back(Eigen::MatrixXd::Zero(size, size));
+  }
   Eigen::VectorXd row_main(n);
+  Eigen::Matrix<double, 9, 1> row_nuisance;
   for (int r = 0; r < jacobian.num_rows; ++r) {
     row_main.setZero();
-    Vec3 row_nuisance = Vec3::Zero();
+    row_nuisance.setZero();
     int block = -1;
     for (int e = jacobian.rows[static_cast<std::size_t>(r)]; e < jacobian.rows[static_cast<std::size_t>(r) + 1U];
          ++e) {
@@ -434,20 +593,22 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
       if (col < n) {
         row_main[col] = v;
       } else {
-        block = (col - n) / 3;
-        row_nuisance[(col - n) % 3] = v;
+        block = column_block[static_cast<std::size_t>(col - n)];
+        row_nuisance[column_offset[static_cast<std::size_t>(col - n)]] = v;
       }
     }
     a.selfadjointView<Eigen::Lower>().rankUpdate(row_main);
     if (block >= 0) {
-      b[static_cast<std::size_t>(block)] += row_main * row_nuisance.transpose();
-      d[static_cast<std::size_t>(block)] += row_nuisance * row_nuisance.transpose();
+      const std::size_t j = static_cast<std::size_t>(block);
+      const Eigen::Index size = d[j].rows();
+      b[j].noalias() += row_main * row_nuisance.head(size).transpose();
+      d[j].noalias() += row_nuisance.head(size) * row_nuisance.head(size).transpose();
     }
   }
   Eigen::MatrixXd s = a.selfadjointView<Eigen::Lower>();
   for (std::size_t j = 0U; j < nuisance.size(); ++j) {
-    const Eigen::LDLT<Mat3> ldlt(d[j]);
-    s -= b[j] * ldlt.solve(b[j].transpose());
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(d[j]);
+    s.noalias() -= b[j] * ldlt.solve(b[j].transpose());
   }
   const Eigen::VectorXd diagonal = s.diagonal();
   Eigen::VectorXd scale(n);
@@ -511,20 +672,14 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   out.flange_T_saw = *frame;
   out.covariance.teeth = c_pp;
   out.covariance.flange_T_saw = SawFrameCovariance(out.flange_p, *frame, c_pp);
-  const std::array<int, 2> tilt = {0, 2};  // rotations about the saw's x and z axes move its y axis
-  for (std::size_t i = 0U; i < 2U; ++i) {
-    for (std::size_t j = 0U; j < 2U; ++j) {
-      out.covariance.blade_normal(static_cast<int>(i), static_cast<int>(j)) =
-          out.covariance.flange_T_saw(tilt[i], tilt[j]);
-    }
-  }
+  out.covariance.blade_normal = BladeNormalCovariance(out.covariance.flange_T_saw);
   return out;
 }
 
 }  // namespace
 
 Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& initial, const JointOptions& options) {
-  // [impl->req~joint.estimate~1]
+  // [impl->req~joint.estimate~1] [impl->req~joint.robot-noise~1]
   return Joint(data, initial, options, true);
 }
 

@@ -35,6 +35,44 @@ struct RightQuaternionPlus {
   }
 };
 
+/// A robot pose (x, y, z, w, t) moved as the robot noise model perturbs it:
+/// rotation on the right (RightQuaternionPlus), translation added (the parent
+/// frame). Ambient 7, tangent 6.
+struct RobotPosePlus {
+  template <typename T>
+  bool Plus(const T* x, const T* delta, T* x_plus_delta) const {
+    (void)RightQuaternionPlus().Plus(x, delta, x_plus_delta);
+    for (int i = 0; i < 3; ++i) {
+      x_plus_delta[4 + i] = x[4 + i] + delta[3 + i];
+    }
+    return true;
+  }
+  template <typename T>
+  bool Minus(const T* y, const T* x, T* y_minus_x) const {
+    (void)RightQuaternionPlus().Minus(y, x, y_minus_x);
+    for (int i = 0; i < 3; ++i) {
+      y_minus_x[3 + i] = y[4 + i] - x[4 + i];
+    }
+    return true;
+  }
+};
+
+/// A robot pose and a probe rotation of one tooth sample in one block (so that
+/// the sample's nuisance unknowns form one Schur-eliminated block): ambient
+/// 7 + 4, tangent 6 + 3.
+struct RobotProbePlus {
+  template <typename T>
+  bool Plus(const T* x, const T* delta, T* x_plus_delta) const {
+    (void)RobotPosePlus().Plus(x, delta, x_plus_delta);
+    return RightQuaternionPlus().Plus(x + 7, delta + 6, x_plus_delta + 7);
+  }
+  template <typename T>
+  bool Minus(const T* y, const T* x, T* y_minus_x) const {
+    (void)RobotPosePlus().Minus(y, x, y_minus_x);
+    return RightQuaternionPlus().Minus(y + 7, x + 7, y_minus_x + 6);
+  }
+};
+
 }  // namespace refine
 }  // namespace sawcal
 

@@ -121,9 +121,9 @@ TEST(CliTest, GivenValidSession_WhenCalibratingToStdoutAndToFile_ThenSameDocumen
   EXPECT_EQ(json::parse(direct.out)["tspp_method"], "direct");
 }
 
-// [utest->req~joint.result-keys~1]
-TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAndTheJointsUncertaintyKeys) {
-  Trace("req~joint.result-keys~1");
+// [utest->req~joint.result-keys~1] [utest->req~stepwise.uncertainty~1] [utest->req~joint.robot-noise~1]
+TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAndItsUncertaintyKeys) {
+  Trace("req~joint.result-keys~1,req~stepwise.uncertainty~1,req~joint.robot-noise~1");
   const ScratchDir dir;
   sim::GeneratorOptions o;
   o.seed = 61U;
@@ -135,30 +135,36 @@ TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAnd
   const json r = json::parse(joint.out);
   EXPECT_EQ(r["estimator"], "joint");
   EXPECT_EQ(r["probe_tip_source"], "joint");
+  // Every estimator's uncertainty has the same keys.
+  const auto check_keys = [](const json& u) {
+    for (const char* p : {"p1", "p2", "p3"}) {
+      const json& t = u["teeth"][p];
+      ASSERT_EQ(t["cov_mm2"].size(), 3U);
+      ASSERT_EQ(t["cov_mm2"][0].size(), 3U);
+      const double trace = t["cov_mm2"][0][0].get<double>() + t["cov_mm2"][1][1].get<double>() +
+                           t["cov_mm2"][2][2].get<double>();
+      EXPECT_NEAR(t["sd_mm"].get<double>(), std::sqrt(trace), 1e-12);
+      EXPECT_GT(t["r95_mm"].get<double>(), t["sd_mm"].get<double>());  // √(7.8 λmax) > √(λ1+λ2+λ3)
+      EXPECT_LT(t["r95_mm"].get<double>(), 2.0);
+    }
+    EXPECT_DOUBLE_EQ(u["tcp_r95_mm"].get<double>(), u["teeth"]["p1"]["r95_mm"].get<double>());
+    EXPECT_GT(u["blade_normal"]["sd_deg"].get<double>(), 0.1);
+    EXPECT_GT(u["blade_normal"]["r95_deg"].get<double>(), u["blade_normal"]["sd_deg"].get<double>());
+    for (const char* key : {"flange_T_saw_cov", "base_T_tracker_cov", "flange_T_marker_cov"}) {
+      ASSERT_EQ(u[key].size(), 6U) << key;
+      EXPECT_EQ(u[key][5].size(), 6U) << key;
+      EXPECT_GT(u[key][0][0].get<double>(), 0.0) << key;
+    }
+    EXPECT_EQ(u["probe_tip_cov_mm2"].size(), 3U);
+    EXPECT_GT(u["probe_tip_cov_mm2"][0][0].get<double>(), 0.0);
+    EXPECT_NEAR(u["variance_factor"].get<double>(), 1.0, 0.3);
+    EXPECT_NEAR(u["variance_factor"].get<double>(), u["chi2"].get<double>() / u["dof"].get<double>(), 1e-12);
+    EXPECT_GT(u["chi2_p"].get<double>(), 0.0);
+    EXPECT_TRUE(u["scaled"].is_boolean());
+    EXPECT_TRUE(u["method"].is_string());
+  };
   const json& u = r["uncertainty"];
-  for (const char* p : {"p1", "p2", "p3"}) {
-    const json& t = u["teeth"][p];
-    ASSERT_EQ(t["cov_mm2"].size(), 3U);
-    ASSERT_EQ(t["cov_mm2"][0].size(), 3U);
-    const double trace = t["cov_mm2"][0][0].get<double>() + t["cov_mm2"][1][1].get<double>() +
-                         t["cov_mm2"][2][2].get<double>();
-    EXPECT_NEAR(t["sd_mm"].get<double>(), std::sqrt(trace), 1e-12);
-    EXPECT_GT(t["r95_mm"].get<double>(), t["sd_mm"].get<double>());  // √(7.8 λmax) > √(λ1+λ2+λ3)
-    EXPECT_LT(t["r95_mm"].get<double>(), 1.0);
-  }
-  EXPECT_DOUBLE_EQ(u["tcp_r95_mm"].get<double>(), u["teeth"]["p1"]["r95_mm"].get<double>());
-  EXPECT_GT(u["blade_normal"]["sd_deg"].get<double>(), 0.1);
-  EXPECT_GT(u["blade_normal"]["r95_deg"].get<double>(), u["blade_normal"]["sd_deg"].get<double>());
-  for (const char* key : {"flange_T_saw_cov", "base_T_tracker_cov", "flange_T_marker_cov"}) {
-    ASSERT_EQ(u[key].size(), 6U) << key;
-    EXPECT_EQ(u[key][5].size(), 6U) << key;
-    EXPECT_GT(u[key][0][0].get<double>(), 0.0) << key;
-  }
-  EXPECT_EQ(u["probe_tip_cov_mm2"].size(), 3U);
-  EXPECT_NEAR(u["variance_factor"].get<double>(), 1.0, 0.3);
-  EXPECT_NEAR(u["variance_factor"].get<double>(), u["chi2"].get<double>() / u["dof"].get<double>(), 1e-12);
-  EXPECT_GT(u["chi2_p"].get<double>(), 0.0);
-  EXPECT_TRUE(u["scaled"].is_boolean());
+  check_keys(u);
   EXPECT_DOUBLE_EQ(u["tracker_sigma_mm"].get<double>(), 0.1);
   EXPECT_DOUBLE_EQ(u["tip_sigma_mm"].get<double>(), kDefaultTipSigmaMm);
   // The noise model is the command line's.
@@ -173,8 +179,43 @@ TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAnd
   const json s = json::parse(stepwise.out);
   EXPECT_EQ(s["estimator"], "stepwise");
   EXPECT_EQ(s["probe_tip_source"], "pivot");
-  EXPECT_FALSE(s.contains("uncertainty"));
   EXPECT_NE(s["teeth"]["p1"]["flange_p"], r["teeth"]["p1"]["flange_p"]);
+  // The stepwise estimate fills the same keys by propagating its own steps,
+  // and says it is the less certain one: it uses the same data less well.
+  const json& su = s["uncertainty"];
+  check_keys(su);
+  for (const char* p : {"p1", "p2", "p3"}) {
+    EXPECT_GT(su["teeth"][p]["sd_mm"].get<double>(), u["teeth"][p]["sd_mm"].get<double>()) << p;
+  }
+  EXPECT_GT(su["probe_tip_cov_mm2"][0][0].get<double>(), u["probe_tip_cov_mm2"][0][0].get<double>());
+  EXPECT_NEAR(su["chi2"].get<double>(),
+              su["chi2_by_step"]["hand_eye"].get<double>() + su["chi2_by_step"]["pivot"].get<double>() +
+                  su["chi2_by_step"]["p1"].get<double>() + su["chi2_by_step"]["p2"].get<double>() +
+                  su["chi2_by_step"]["p3"].get<double>(),
+              1e-9);
+  // A closed-form hand–eye has no propagated uncertainty, and the result says so.
+  const CliRun closed = RunSawcal({"calibrate", session, "--estimator", "stepwise", "--no-refine"});
+  ASSERT_EQ(closed.exit_code, kExitOk) << closed.err;
+  const json c = json::parse(closed.out);
+  EXPECT_TRUE(c["uncertainty"].is_null());
+  EXPECT_NE(c["uncertainty_unavailable"].get<std::string>().find("--no-refine"), std::string::npos);
+  // A robot noise model widens the joint's uncertainty; half a model, or one for the stepwise estimate, is a usage error.
+  const CliRun robot = RunSawcal({"calibrate", session, "--robot-sigma-mm", "0.1", "--robot-sigma-deg", "0.05"});
+  ASSERT_EQ(robot.exit_code, kExitOk) << robot.err;
+  const json ru = json::parse(robot.out)["uncertainty"];
+  EXPECT_DOUBLE_EQ(ru["robot_sigma_mm"].get<double>(), 0.1);
+  EXPECT_NEAR(ru["robot_sigma_deg"].get<double>(), 0.05, 1e-12);
+  EXPECT_DOUBLE_EQ(u["robot_sigma_mm"].get<double>(), 0.0);
+  EXPECT_GT(ru["teeth"]["p1"]["sd_mm"].get<double>(), u["teeth"]["p1"]["sd_mm"].get<double>());
+  const CliRun half = RunSawcal({"calibrate", session, "--robot-sigma-mm", "0.1"});
+  EXPECT_EQ(half.exit_code, kExitUsage);
+  EXPECT_NE(half.err.find("give both"), std::string::npos) << half.err;
+  EXPECT_EQ(RunSawcal({"calibrate", session, "--estimator", "stepwise", "--robot-sigma-mm", "0.1", "--robot-sigma-deg",
+                       "0.1"})
+                .exit_code,
+            kExitUsage);
+  EXPECT_EQ(RunSawcal({"calibrate", session, "--robot-sigma-deg", "-1", "--robot-sigma-mm", "0.1"}).exit_code,
+            kExitUsage);
   EXPECT_EQ(RunSawcal({"calibrate", session, "--estimator", "best"}).exit_code, kExitUsage);
   EXPECT_EQ(RunSawcal({"calibrate", session, "--tip-sigma-mm", "0"}).exit_code, kExitUsage);
   EXPECT_EQ(RunSawcal({"calibrate", session, "--tip-sigma-mm", "nan"}).exit_code, kExitUsage);

@@ -269,6 +269,98 @@ Direct FromSession(const sim::GeneratedSession& g) {
   return d;
 }
 
+// [utest->req~joint.robot-noise~1]
+TEST(JointEstimateTest, GivenTheRobotPoseManifolds_WhenPerturbingAndTakingTheDifference_ThenRotationOnTheRightAndTranslationAdded) {
+  Trace("req~joint.robot-noise~1");
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(0.4, Eigen::Vector3d(0.3, -1.0, 0.2).normalized()));
+  const Eigen::Quaterniond r(Eigen::AngleAxisd(1.1, Eigen::Vector3d(1.0, 0.5, 0.5).normalized()));
+  const std::array<double, 11> x = {q.x(), q.y(), q.z(), q.w(), 10.0, -20.0, 300.0, r.x(), r.y(), r.z(), r.w()};
+  Eigen::Matrix<double, 9, 1> delta;
+  delta << 0.01, -0.02, 0.03, 0.5, -0.25, 1.0, -0.04, 0.02, 0.06;
+  std::array<double, 11> moved{};
+  ASSERT_TRUE(refine::RobotProbePlus().Plus(x.data(), delta.data(), moved.data()));
+  const Eigen::Quaterniond qf(moved[3], moved[0], moved[1], moved[2]);
+  EXPECT_LT(qf.angularDistance(q * Eigen::Quaterniond(RotationExp(delta.head<3>()))), 1e-12);
+  EXPECT_LT((Vec3(moved[4], moved[5], moved[6]) - Vec3(10.5, -20.25, 301.0)).norm(), 1e-12);
+  const Eigen::Quaterniond qj(moved[10], moved[7], moved[8], moved[9]);
+  EXPECT_LT(qj.angularDistance(r * Eigen::Quaterniond(RotationExp(delta.tail<3>()))), 1e-12);
+  Eigen::Matrix<double, 9, 1> back;
+  ASSERT_TRUE(refine::RobotProbePlus().Minus(moved.data(), x.data(), back.data()));
+  EXPECT_LT((back - delta).norm(), 1e-12);
+  // The 7-value robot pose alone (the first 7 values, the first 6 of δ).
+  std::array<double, 7> pose{};
+  ASSERT_TRUE(refine::RobotPosePlus().Plus(x.data(), delta.data(), pose.data()));
+  Eigen::Matrix<double, 6, 1> pose_back;
+  ASSERT_TRUE(refine::RobotPosePlus().Minus(pose.data(), x.data(), pose_back.data()));
+  EXPECT_LT((pose_back - delta.head<6>()).norm(), 1e-12);
+  // As Ceres uses them: each Minus Jacobian inverts its Plus Jacobian at x.
+  const ceres::AutoDiffManifold<refine::RobotProbePlus, 11, 9> probe;
+  Eigen::Matrix<double, 11, 9, Eigen::RowMajor> plus11;
+  Eigen::Matrix<double, 9, 11, Eigen::RowMajor> minus11;
+  ASSERT_TRUE(probe.PlusJacobian(x.data(), plus11.data()));
+  ASSERT_TRUE(probe.MinusJacobian(x.data(), minus11.data()));
+  EXPECT_LT((minus11 * plus11 - Eigen::Matrix<double, 9, 9>::Identity()).norm(), 1e-12);
+  const ceres::AutoDiffManifold<refine::RobotPosePlus, 7, 6> robot;
+  Eigen::Matrix<double, 7, 6, Eigen::RowMajor> plus7;
+  Eigen::Matrix<double, 6, 7, Eigen::RowMajor> minus7;
+  ASSERT_TRUE(robot.PlusJacobian(x.data(), plus7.data()));
+  ASSERT_TRUE(robot.MinusJacobian(x.data(), minus7.data()));
+  EXPECT_LT((minus7 * plus7 - Eigen::Matrix<double, 6, 6>::Identity()).norm(), 1e-12);
+}
+
+// [utest->req~joint.robot-noise~1]
+TEST(JointEstimateTest, GivenRobotNoiseInTheModel_WhenEstimatingJointly_ThenExactDataStayExactAndTheUncertaintyGrows) {
+  Trace("req~joint.robot-noise~1");
+  for (const bool tip_in_tracker : {false, true}) {
+    // Noise-free data: the robot poses stay where they were recorded, the estimate is the truth.
+    const sim::GeneratedSession exact = Generate(61U, 0.0, 0.0, tip_in_tracker);
+    CalibrationOptions options;
+    options.robot_sigma_mm = 0.1;
+    options.robot_sigma_rad = ToRadians(0.05);
+    const InputResult<CalibrationReport> r = Calibrate(exact.session, options);
+    ASSERT_TRUE(r.has_value()) << r.error().reason;
+    const JointResult& j = *r->joint;
+    EXPECT_TRUE(PosesNear(exact.truth.base_T_tracker, j.base_T_tracker, 1e-7, 1e-9));
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      EXPECT_TRUE(PointsNear(exact.truth.flange_p[k], j.flange_p[k], 1e-6)) << k;
+    }
+    EXPECT_LT(j.chi2, 1e-12);
+    EXPECT_DOUBLE_EQ(j.options.robot_sigma_mm, 0.1);
+    // The same residual count and unknowns in pairs: the dof does not change.
+    const InputResult<CalibrationReport> rigid = Calibrate(exact.session, CalibrationOptions{});
+    ASSERT_TRUE(rigid.has_value());
+    EXPECT_EQ(j.dof, rigid->joint->dof);
+    // A robot that may be off leaves every output less certain.
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      EXPECT_GT(j.covariance.flange_p[k].trace(), 1.1 * rigid->joint->covariance.flange_p[k].trace()) << k;
+    }
+    EXPECT_GT(j.covariance.base_T_tracker.trace(), rigid->joint->covariance.base_T_tracker.trace());
+  }
+  // Noisy robot, modelled: the errors are those the covariance states (Mahalanobis over a few sessions).
+  double m2 = 0.0;
+  int points = 0;
+  for (std::uint64_t seed = 62U; seed < 68U; ++seed) {
+    sim::GeneratorOptions o;
+    o.seed = seed;
+    o.noise.tracker_sigma_mm = 0.1;
+    o.noise.tracker_sigma_rad = ToRadians(0.1);
+    o.noise.robot_sigma_mm = 0.1;
+    o.noise.robot_sigma_rad = ToRadians(0.05);
+    const sim::GeneratedSession g = sim::GenerateSession(o);
+    CalibrationOptions options;
+    options.robot_sigma_mm = 0.1;
+    options.robot_sigma_rad = ToRadians(0.05);
+    const InputResult<CalibrationReport> r = Calibrate(g.session, options);
+    ASSERT_TRUE(r.has_value()) << r.error().reason;
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      m2 += Mahalanobis<3>(r->joint->flange_p[k] - g.truth.flange_p[k], r->joint->covariance.flange_p[k]);
+      ++points;
+    }
+  }
+  EXPECT_GT(m2 / points, 1.0);  // 3 expected; 18 points: a loose check, the Release-only test is the tight one
+  EXPECT_LT(m2 / points, 6.0);
+}
+
 // [utest->req~joint.refusals~1]
 TEST(JointEstimateTest, GivenUnusableProblems_WhenEstimatingJointly_ThenEachIsRefusedWithItsFigure) {
   Trace("req~joint.refusals~1");
@@ -277,7 +369,13 @@ TEST(JointEstimateTest, GivenUnusableProblems_WhenEstimatingJointly_ThenEachIsRe
   ASSERT_TRUE(EstimateJoint(d.Data(), d.initial, JointOptions{}).has_value());
   for (const auto& set : std::vector<void (*)(JointOptions&)>{
            [](JointOptions& o) { o.tracker_sigma_mm = 0.0; }, [](JointOptions& o) { o.tracker_sigma_rad = -1.0; },
-           [](JointOptions& o) { o.tip_sigma_mm = std::nan(""); }, [](JointOptions& o) { o.max_iterations = 0; }}) {
+           [](JointOptions& o) { o.tip_sigma_mm = std::nan(""); }, [](JointOptions& o) { o.max_iterations = 0; },
+           [](JointOptions& o) { o.robot_sigma_mm = 0.1; },  // the robot's rotation σ left at zero
+           [](JointOptions& o) { o.robot_sigma_rad = -0.001; },
+           [](JointOptions& o) {
+             o.robot_sigma_mm = std::nan("");
+             o.robot_sigma_rad = 0.001;
+           }}) {
     JointOptions bad;
     set(bad);
     const Result<JointResult> r = EstimateJoint(d.Data(), d.initial, bad);

@@ -31,7 +31,9 @@ struct Coverage {
 
 /// `sessions` sessions from `first_seed`, the data's noise `data_scale` × the
 /// model's 0.1 mm / 0.1° (the estimate always assumes the model).
-Coverage Simulate(int sessions, std::uint64_t first_seed, double data_scale, bool tip_in_tracker = false) {
+Coverage Simulate(int sessions, std::uint64_t first_seed, double data_scale, bool tip_in_tracker = false,
+                  const CalibrationOptions& options = CalibrationOptions{}, double robot_sigma_mm = 0.0,
+                  double robot_sigma_rad = 0.0) {
   Coverage c;
   for (int s = 0; s < sessions; ++s) {
     sim::GeneratorOptions o;
@@ -39,32 +41,38 @@ Coverage Simulate(int sessions, std::uint64_t first_seed, double data_scale, boo
     o.noise.tracker_sigma_mm = 0.1 * data_scale;
     o.noise.tracker_sigma_rad = ToRadians(0.1 * data_scale);
     o.tooth_tip_in_tracker = tip_in_tracker;
+    o.noise.robot_sigma_mm = robot_sigma_mm;
+    o.noise.robot_sigma_rad = robot_sigma_rad;
     const sim::GeneratedSession g = sim::GenerateSession(o);
-    const InputResult<CalibrationReport> r = Calibrate(g.session, CalibrationOptions{});
+    const InputResult<CalibrationReport> r = Calibrate(g.session, options);
     EXPECT_TRUE(r.has_value()) << o.seed << ": " << r.error().reason;
     if (!r) {
       continue;
     }
-    const JointResult& j = *r->joint;
+    // The report's values are the estimator's; the covariance is the joint's or the stepwise propagation's.
+    const bool joint = (options.estimator == Estimator::kJoint);
+    EXPECT_EQ(r->joint.has_value(), joint);
+    EXPECT_EQ(r->stepwise_uncertainty.has_value(), !joint);
+    const JointCovariance& cov = joint ? r->joint->covariance : r->stepwise_uncertainty->covariance;
     for (std::size_t k = 0U; k < 3U; ++k) {
-      const Vec3 e = j.flange_p[k] - g.truth.flange_p[k];
-      const double m2 = e.dot(j.covariance.flange_p[k].ldlt().solve(e));
+      const Vec3 e = r->teeth[k].result.flange_p - g.truth.flange_p[k];
+      const double m2 = e.dot(cov.flange_p[k].ldlt().solve(e));
       ++c.points;
       c.points_inside += (m2 <= kChiSquare95Dof3) ? 1 : 0;
       c.points_mahalanobis += m2;
       c.points_error2 += e.squaredNorm();
-      c.points_predicted2 += j.covariance.flange_p[k].trace();
+      c.points_predicted2 += cov.flange_p[k].trace();
     }
-    const Vec3 tilt = RotationLog(g.truth.flange_T_saw.linear().transpose() * j.flange_T_saw.linear());
+    const Vec3 tilt = RotationLog(g.truth.flange_T_saw.linear().transpose() * r->flange_T_saw.linear());
     const Eigen::Vector2d t(tilt.x(), tilt.z());
-    const double n2 = t.dot(j.covariance.blade_normal.ldlt().solve(t));
+    const double n2 = t.dot(cov.blade_normal.ldlt().solve(t));
     ++c.normals;
     c.normals_inside += (n2 <= kChiSquare95Dof2) ? 1 : 0;
     c.normals_mahalanobis += n2;
     c.normals_error2 += t.squaredNorm();
-    c.normals_predicted2 += j.covariance.blade_normal.trace();
-    c.variance_factor += j.variance_factor;
-    c.scaled += j.scaled ? 1 : 0;
+    c.normals_predicted2 += cov.blade_normal.trace();
+    c.variance_factor += joint ? r->joint->variance_factor : r->stepwise_uncertainty->variance_factor;
+    c.scaled += (joint ? r->joint->scaled : r->stepwise_uncertainty->scaled) ? 1 : 0;
   }
   return c;
 }
@@ -134,6 +142,53 @@ TEST(JointCoverageTest, GivenToothSamplesAsTipsInTheTracker_WhenEstimatingJointl
   EXPECT_GE(static_cast<double>(tips.points_inside) / tips.points, 0.93);
   EXPECT_GE(static_cast<double>(tips.normals_inside) / tips.normals, 0.93);
   EXPECT_NEAR(tips.variance_factor / sessions, 1.0, 0.1);
+}
+
+// [utest->req~joint.robot-noise~1]
+TEST(JointCoverageTest, GivenANoisyRobot_WhenTheJointEstimateModelsIt_ThenTheRegionsCoverAndWithoutItTheyDoNot) {
+  Trace("req~joint.robot-noise~1");
+  const int sessions = 200;
+  const double mm = 0.1;
+  const double rad = ToRadians(0.05);
+  CalibrationOptions modelled;
+  modelled.robot_sigma_mm = mm;
+  modelled.robot_sigma_rad = rad;
+  const Coverage with = Simulate(sessions, 70000U, 1.0, false, modelled, mm, rad);
+  Print("robot noise modelled", with, sessions);
+  ExpectCoverage(with);
+  EXPECT_NEAR(with.variance_factor / sessions, 1.0, 0.1);
+  EXPECT_NEAR(std::sqrt(with.points_error2 / with.points_predicted2), 1.0, 0.1);
+  // The same data with the robot taken as exact: the fit sees noise it cannot place.
+  const Coverage without = Simulate(sessions, 70000U, 1.0, false, CalibrationOptions{}, mm, rad);
+  Print("robot noise ignored", without, sessions);
+  EXPECT_GT(without.variance_factor / sessions, 1.15);
+}
+
+// [utest->req~stepwise.coverage~1]
+TEST(StepwiseCoverageTest, GivenSessionsAtTheModelsNoise_WhenEstimatingStepwise_ThenItsPropagatedRegionsCoverTheTruth) {
+  Trace("req~stepwise.coverage~1");
+  const int sessions = 300;
+  for (const ToothMethod method : {ToothMethod::kDirect, ToothMethod::kElimination}) {
+    CalibrationOptions options;
+    options.estimator = Estimator::kStepwise;
+    options.tspp = method;
+    const Coverage c = Simulate(sessions, 50000U, 1.0, false, options);
+    Print(method == ToothMethod::kDirect ? "stepwise direct" : "stepwise elimination", c, sessions);
+    ExpectCoverage(c);
+    EXPECT_NEAR(std::sqrt(c.points_error2 / c.points_predicted2), 1.0, 0.1);
+    EXPECT_NEAR(std::sqrt(c.normals_error2 / c.normals_predicted2), 1.0, 0.1);
+    EXPECT_NEAR(c.variance_factor / sessions, 1.0, 0.1);
+  }
+  // Twice the model's noise: the summed χ² finds it and the scaled regions still cover.
+  // (Direct: elimination at 2x puts the teeth so far off that some sessions'
+  // points are refused as collinear, rightly.)
+  CalibrationOptions options;
+  options.estimator = Estimator::kStepwise;
+  options.tspp = ToothMethod::kDirect;
+  const Coverage twice = Simulate(200, 60000U, 2.0, false, options);
+  Print("stepwise direct, noise 2x", twice, 200);
+  EXPECT_NEAR(twice.variance_factor / 200, 4.0, 0.4);
+  ExpectCoverage(twice);
 }
 
 // [utest->req~joint.efficiency~1]
