@@ -70,7 +70,7 @@ class StrictJsonScan final : public nlohmann::json_sax<Json> {
   bool key(string_t& val) override {
     Frame& f = frames_.back();
     if (!f.keys.insert(val).second) {
-      refusal_ = InputError{JoinKey(Path(), val.c_str()), "key appears more than once in its object"};
+      refusal_ = InputError{JoinKey(Path(), val), "key appears more than once in its object"};
       return false;
     }
     f.key = val;
@@ -136,7 +136,7 @@ class StrictJsonScan final : public nlohmann::json_sax<Json> {
   std::string Path() const {
     std::string path = "$";
     for (std::size_t i = 0U; i + 1U < frames_.size(); ++i) {
-      path = frames_[i].object ? JoinKey(path, frames_[i].key.c_str()) : JoinIndex(path, frames_[i].index);
+      path = frames_[i].object ? JoinKey(path, frames_[i].key) : JoinIndex(path, frames_[i].index);
     }
     return path;
   }
@@ -148,11 +148,60 @@ class StrictJsonScan final : public nlohmann::json_sax<Json> {
 
 }  // namespace
 
-std::string JoinKey(const std::string& path, const char* key) {
-  if (path == "$") {
-    return key;
+namespace {
+
+bool IsPlainKey(std::string_view key) {
+  if (key.empty()) {
+    return false;
   }
-  return path + "." + key;
+  for (const char ch : key) {
+    const bool plain = ((ch >= 'a') && (ch <= 'z')) || ((ch >= 'A') && (ch <= 'Z')) || ((ch >= '0') && (ch <= '9')) ||
+                       (ch == '_') || (ch == '-');
+    if (!plain) {
+      return false;
+    }
+  }
+  return true;
+}
+
+/// ["key"], with '"' and '\\' escaped, other bytes outside printable ASCII
+/// as \xNN, and "..." after kMaxKeyShown characters.
+std::string BracketedKey(std::string_view key) {
+  std::string out = "[\"";
+  std::size_t shown = 0U;
+  for (const char ch : key) {
+    if (shown == kMaxKeyShown) {
+      out += "...";
+      break;
+    }
+    const auto byte = static_cast<unsigned char>(ch);
+    if ((ch == '"') || (ch == '\\')) {
+      out += '\\';
+      out += ch;
+    } else if ((byte < 0x20U) || (byte > 0x7EU)) {
+      static constexpr const char* kHex = "0123456789abcdef";
+      out += "\\x";
+      out += kHex[(byte >> 4U) & 0x0FU];
+      out += kHex[byte & 0x0FU];
+    } else {
+      out += ch;
+    }
+    ++shown;
+  }
+  out += "\"]";
+  return out;
+}
+
+}  // namespace
+
+std::string JoinKey(const std::string& path, std::string_view key) {
+  if (!IsPlainKey(key)) {
+    return path + BracketedKey(key);
+  }
+  if (path == "$") {
+    return std::string(key);
+  }
+  return path + "." + std::string(key);
 }
 
 std::string JoinIndex(const std::string& path, std::size_t index) {

@@ -2,7 +2,9 @@
 #ifndef SAWCAL_SRC_IO_JSON_VALUES_HPP
 #define SAWCAL_SRC_IO_JSON_VALUES_HPP
 
+#include <cstddef>
 #include <string>
+#include <string_view>
 
 #include <nlohmann/json.hpp>
 
@@ -14,8 +16,15 @@ namespace io {
 
 using Json = nlohmann::json;
 
-/// "a" + "b" → "a.b"; "$" + "b" → "b".
-[[nodiscard]] std::string JoinKey(const std::string& path, const char* key);
+/// "a" + "b" → "a.b"; "$" + "b" → "b". A key that is not a plain name (empty,
+/// or holding anything but ASCII letters, digits, '_' and '-') is written in
+/// brackets, quoted and escaped: "$" + "" → "$[\"\"]", "a" + "x.y" → "a[\"x.y\"]",
+/// bytes outside printable ASCII as \xNN, cut after kMaxKeyShown characters.
+/// A path built from a file's own keys is therefore never empty and never
+/// ambiguous.
+[[nodiscard]] std::string JoinKey(const std::string& path, std::string_view key);
+/// The longest key written out in full in a path.
+inline constexpr std::size_t kMaxKeyShown = 40U;
 /// "a" + 3 → "a[3]".
 [[nodiscard]] std::string JoinIndex(const std::string& path, std::size_t index);
 

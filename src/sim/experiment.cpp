@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <thread>
 
+#include "sawcal/joint.hpp"
 #include "sawcal/refine.hpp"
 #include "sawcal/saw_frame.hpp"
 #include "sawcal/sim/plot.hpp"
@@ -176,44 +177,169 @@ std::vector<HandEyeStation> MeasureHandEye(const Trial& trial, std::size_t count
   return out;
 }
 
-std::vector<ToothSample> MeasureTooth(const Trial& trial, std::size_t tooth, std::size_t count,
-                                      const ExperimentNoise& noise) {
-  std::vector<ToothSample> out;
+namespace {
+
+/// The measured (robot, probe) poses of one tooth's first `count` stations.
+struct ToothStationMeasurement {
+  Pose base_T_flange;
+  Pose tracker_T_probe;
+};
+
+std::vector<ToothStationMeasurement> MeasureToothStations(const Trial& trial, std::size_t tooth, std::size_t count,
+                                                          const ExperimentNoise& noise) {
+  std::vector<ToothStationMeasurement> out;
   const std::vector<TrialStation>& stations = trial.teeth.at(tooth);
   const std::size_t n = std::min(count, stations.size());
   out.reserve(n);
+  ExperimentNoise tooth_noise = noise;
+  tooth_noise.gain = noise.gain * noise.tooth_scale;
   for (std::size_t i = 0U; i < n; ++i) {
     const TrialStation& s = stations[i];
-    ToothSample m;
-    m.base_T_flange = noise.robot ? ApplyNoise(s.base_T_flange, s.robot_noise, noise, true) : s.base_T_flange;
-    ExperimentNoise tooth_noise = noise;
-    tooth_noise.gain = noise.gain * noise.tooth_scale;
-    const Pose probe = ApplyNoise(s.tracker_T_measured, s.tracker_noise, tooth_noise, false);
-    m.tracker_p_tip = probe * trial.truth.probe_p_tip;
-    out.push_back(m);
+    out.push_back(ToothStationMeasurement{
+        noise.robot ? ApplyNoise(s.base_T_flange, s.robot_noise, noise, true) : s.base_T_flange,
+        ApplyNoise(s.tracker_T_measured, s.tracker_noise, tooth_noise, false)});
   }
   return out;
 }
 
-std::vector<Configuration> AllConfigurations() {
+}  // namespace
+
+std::vector<ToothSample> MeasureTooth(const Trial& trial, std::size_t tooth, std::size_t count,
+                                      const ExperimentNoise& noise) {
+  std::vector<ToothSample> out;
+  for (const ToothStationMeasurement& m : MeasureToothStations(trial, tooth, count, noise)) {
+    ToothSample sample;
+    sample.base_T_flange = m.base_T_flange;
+    sample.tracker_p_tip = m.tracker_T_probe * trial.truth.probe_p_tip;
+    out.push_back(sample);
+  }
+  return out;
+}
+
+std::vector<Configuration> AllConfigurations(bool joint) {
   std::vector<Configuration> out;
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     for (const bool refined : {false, true}) {
       for (const ToothMethod tspp : {ToothMethod::kDirect, ToothMethod::kElimination}) {
-        out.push_back(Configuration{solver, refined, tspp});
+        out.push_back(Configuration{solver, refined, tspp, false});
       }
+    }
+  }
+  if (joint) {
+    for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+      out.push_back(Configuration{solver, true, ToothMethod::kDirect, true});
     }
   }
   return out;
 }
 
+std::array<double, 2> RobotSigma(const ExperimentNoise& noise) noexcept {
+  if (!noise.robot) {
+    return {0.0, 0.0};
+  }
+  const double gain = (noise.gain > 0.0) ? noise.gain : kReferenceGain;
+  if (noise.kind == NoiseKind::kPaper) {
+    return {gain * noise.rotation_unit_rad, gain * noise.translation_sigma_mm};
+  }
+  const double scale = gain / kReferenceGain;
+  return {scale * noise.manifold.robot_sigma_rad, scale * noise.manifold.robot_sigma_mm};
+}
+
+namespace {
+
+/// Smallest σ of a tip sample the joint is given when the probe poses are exact.
+constexpr double kExactTipSigmaMm = 1e-3;
+
+/// One tooth's first `count` samples for the joint estimate, with the trial's
+/// noise: the probe poses when their noise is the marker's (tooth_scale 1, the
+/// joint's pose model then exact); otherwise the tips, whose per-axis σ
+/// TipSigma gives.
+std::vector<JointToothSample> MeasureToothForJoint(const Trial& trial, std::size_t tooth, std::size_t count,
+                                                   const ExperimentNoise& noise) {
+  std::vector<JointToothSample> out;
+  for (const ToothStationMeasurement& m : MeasureToothStations(trial, tooth, count, noise)) {
+    JointToothSample sample;
+    sample.base_T_flange = m.base_T_flange;
+    if (noise.tooth_scale == 1.0) {
+      sample.tracker_T_probe = m.tracker_T_probe;
+    } else {
+      sample.tracker_p_tip = m.tracker_T_probe * trial.truth.probe_p_tip;
+    }
+    out.push_back(sample);
+  }
+  return out;
+}
+
+/// Per-axis σ of a tip sample at tooth_scale s: the RMS over axes of the tip's
+/// covariance under the pose noise, s·√(σ_mm² + (2/3)·σ_rad²·|t|²), at least
+/// kExactTipSigmaMm (exact probe poses).
+double TipSigma(const ExperimentNoise& noise, const Vec3& probe_p_tip) noexcept {
+  const std::array<double, 2> sigma = TrackerSigma(noise);
+  const double lever = probe_p_tip.norm();
+  const double rms = noise.tooth_scale * std::sqrt((sigma[1] * sigma[1]) + ((2.0 / 3.0) * sigma[0] * sigma[0] * lever * lever));
+  return std::max(rms, kExactTipSigmaMm);
+}
+
+/// The joint estimate from a stepwise start (its hand–eye succeeded, hence
+/// hand_eye_ok); ok, and the errors, when the joint estimate succeeds.
+Outcome EvaluateJoint(const Trial& trial, const std::vector<HandEyeStation>& he,
+                      const std::array<std::vector<ToothSample>, 3>& teeth,
+                      const std::array<std::vector<JointToothSample>, 3>& probes, const HandEyeResult& start,
+                      const std::array<Vec3, 3>& start_points, const ExperimentNoise& noise) {
+  Outcome o;
+  o.hand_eye_ok = true;
+  JointData data;
+  data.hand_eye = Span<const HandEyeStation>(he);
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    data.teeth[k] = Span<const JointToothSample>(probes[k]);
+  }
+  data.known_probe_tip = trial.truth.probe_p_tip;
+  JointInitial initial;
+  initial.base_T_tracker = start.base_T_fixed;
+  initial.flange_T_marker = start.flange_T_mounted;
+  initial.probe_p_tip = trial.truth.probe_p_tip;
+  initial.flange_p = start_points;
+  JointOptions options;
+  const std::array<double, 2> tracker = TrackerSigma(noise);
+  options.tracker_sigma_rad = tracker[0];
+  options.tracker_sigma_mm = tracker[1];
+  const std::array<double, 2> robot = RobotSigma(noise);
+  options.robot_sigma_rad = robot[0];
+  options.robot_sigma_mm = robot[1];
+  options.tip_sigma_mm = TipSigma(noise, trial.truth.probe_p_tip);
+  const Result<JointResult> joint = EstimateJoint(data, initial, options);
+  if (!joint) {
+    return o;
+  }
+  const Pose& x = joint->base_T_tracker;
+  o.hand_eye_rotation_deg = ToDegrees(RotationAngle(x.linear().transpose() * trial.truth.base_T_tracker.linear()));
+  o.hand_eye_translation_mm = (x.translation() - trial.truth.base_T_tracker.translation()).norm();
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    ToothResult tooth;
+    tooth.flange_p = joint->flange_p[k];
+    SummariseTooth(Span<const ToothSample>(teeth[k]), x.linear(), x.translation(), tooth);
+    o.eq17_mm += tooth.metric_eq17_printed_mm / 3.0;
+    o.tooth_error_mm += (joint->flange_p[k] - trial.truth.flange_p[k]).norm() / 3.0;
+  }
+  o.normal_error_deg =
+      ToDegrees(AngleBetween(joint->flange_T_saw.linear().col(1), trial.truth.flange_T_saw.linear().col(1)));
+  o.ok = true;
+  return o;
+}
+
+}  // namespace
+
 std::vector<Outcome> EvaluateTrial(const Trial& trial, std::size_t hand_eye_stations, std::size_t tooth_stations,
-                                   const ExperimentNoise& noise) {
-  // [impl->req~sim.experiments~1]
+                                   const ExperimentNoise& noise, bool joint) {
+  // [impl->req~sim.experiments~1] [impl->req~sim.experiment-joint~1]
   const std::vector<HandEyeStation> he = MeasureHandEye(trial, hand_eye_stations, noise);
   std::array<std::vector<ToothSample>, 3> teeth;
+  std::array<std::vector<JointToothSample>, 3> probes;
   for (std::size_t k = 0U; k < 3U; ++k) {
     teeth[k] = MeasureTooth(trial, k, tooth_stations, noise);
+    if (joint) {
+      probes[k] = MeasureToothForJoint(trial, k, tooth_stations, noise);
+    }
   }
   RefineOptions refine;
   const std::array<double, 2> sigma = TrackerSigma(noise);
@@ -221,6 +347,7 @@ std::vector<Outcome> EvaluateTrial(const Trial& trial, std::size_t hand_eye_stat
   refine.tracker_sigma_mm = sigma[1];
 
   std::vector<Outcome> out;
+  std::vector<Outcome> joint_out;
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     const Result<HandEyeResult> closed = SolveHandEye(he, solver);
     Result<HandEyeResult> refined = closed;
@@ -254,11 +381,21 @@ std::vector<Outcome> EvaluateTrial(const Trial& trial, std::size_t hand_eye_stat
             o.ok = true;
           }
           o.hand_eye_ok = true;
+          if (joint && (result == &refined) && (tspp == ToothMethod::kDirect)) {
+            Outcome no_start;  // the tooth step failed: the joint estimate has no start
+            no_start.hand_eye_ok = true;
+            joint_out.push_back(ok ? EvaluateJoint(trial, he, teeth, probes, **result, p, noise) : no_start);
+          }
+        } else if (joint && (result == &refined) && (tspp == ToothMethod::kDirect)) {
+          joint_out.push_back(Outcome{});
+        } else {
+          // no hand–eye: this configuration failed
         }
         out.push_back(o);
       }
     }
   }
+  out.insert(out.end(), joint_out.begin(), joint_out.end());
   return out;
 }
 
@@ -301,7 +438,10 @@ ExperimentResult RunExperiment(Experiment experiment, const ExperimentOptions& o
       values = options.gain_sweep;
       break;
   }
-  const std::vector<Configuration> configs = AllConfigurations();
+  // The joint estimate only in table2 (the method comparison); the sweeps keep
+  // to the paper's configurations.
+  const bool joint = (experiment == Experiment::kTable2);
+  const std::vector<Configuration> configs = AllConfigurations(joint);
   // outcomes[trial][value] = one Outcome per configuration; empty when the world failed.
   std::vector<std::vector<std::vector<Outcome>>> outcomes(options.trials);
   const auto run_trial = [&](std::size_t t) {
@@ -323,7 +463,7 @@ ExperimentResult RunExperiment(Experiment experiment, const ExperimentOptions& o
       } else {
         // tables: the defaults
       }
-      per_value.push_back(EvaluateTrial(*trial, he_n, tooth_n, noise));
+      per_value.push_back(EvaluateTrial(*trial, he_n, tooth_n, noise, joint));
     }
     outcomes[t] = std::move(per_value);
   };
@@ -429,7 +569,7 @@ std::string ExperimentCsv(const ExperimentResult& result) {
       "experiment,solver,refined,tspp,variable,value,trials,failures,eq17_mean_mm,eq17_sd_mm,"
       "tooth_error_mean_mm,tooth_error_sd_mm,normal_error_mean_deg,normal_error_sd_deg,"
       "hand_eye_rotation_mean_deg,hand_eye_rotation_sd_deg,hand_eye_translation_mean_mm,"
-      "hand_eye_translation_sd_mm\n";
+      "hand_eye_translation_sd_mm,estimator\n";
   for (const Row& r : result.rows) {
     out += std::string(ExperimentName(result.experiment)) + "," + HandEyeSolverName(r.config.solver) + "," +
            (r.config.refined ? "yes" : "no") + "," + (r.hand_eye_only ? "-" : ToothMethodName(r.config.tspp)) +
@@ -438,7 +578,8 @@ std::string ExperimentCsv(const ExperimentResult& result) {
            Number(r.tooth_error_mm.mean) + "," + Number(r.tooth_error_mm.sd) + "," +
            Number(r.normal_error_deg.mean) + "," + Number(r.normal_error_deg.sd) + "," +
            Number(r.hand_eye_rotation_deg.mean) + "," + Number(r.hand_eye_rotation_deg.sd) + "," +
-           Number(r.hand_eye_translation_mm.mean) + "," + Number(r.hand_eye_translation_mm.sd) + "\n";
+           Number(r.hand_eye_translation_mm.mean) + "," + Number(r.hand_eye_translation_mm.sd) + "," +
+           (r.config.joint ? "joint" : "stepwise") + "\n";
   }
   return out;
 }
@@ -469,17 +610,26 @@ std::string ExperimentTable(const ExperimentResult& result) {
     out += name + ": tooth-point error, mean over " + std::to_string(trials) +
            " trials: true |p - p_true| mm [eq. 17 metric mm] {blade normal deg}\n";
     out += "solver       direct                     elimination                direct, refined"
-           "            elimination, refined\n";
+           "            elimination, refined       joint\n";
+    const auto cell = [](const Row& r) {
+      return Fixed(r.tooth_error_mm.mean, 6, 3) + " [" + Fixed(r.eq17_mm.mean, 6, 3) + "] {" +
+             Fixed(r.normal_error_deg.mean, 5, 2) + "}  ";
+    };
     for (const HandEyeSolver solver : kAllHandEyeSolvers) {
       std::string line = Padded(HandEyeSolverName(solver), 13);
       for (const bool refined : {false, true}) {
         for (const ToothMethod tspp : {ToothMethod::kDirect, ToothMethod::kElimination}) {
           for (const Row& r : result.rows) {
-            if ((r.config.solver == solver) && (r.config.refined == refined) && (r.config.tspp == tspp)) {
-              line += Fixed(r.tooth_error_mm.mean, 6, 3) + " [" + Fixed(r.eq17_mm.mean, 6, 3) + "] {" +
-                      Fixed(r.normal_error_deg.mean, 5, 2) + "}  ";
+            if ((r.config.solver == solver) && !r.config.joint && (r.config.refined == refined) &&
+                (r.config.tspp == tspp)) {
+              line += cell(r);
             }
           }
+        }
+      }
+      for (const Row& r : result.rows) {
+        if ((r.config.solver == solver) && r.config.joint) {
+          line += cell(r);
         }
       }
       out += line + "\n";
@@ -527,7 +677,7 @@ constexpr std::array<plot::Rgb, 6> kSolverColours = {{
 
 const Row* FindRow(const ExperimentResult& result, const Configuration& c, double value) {
   for (const Row& r : result.rows) {
-    if ((r.config.solver == c.solver) && (r.config.refined == c.refined) &&
+    if ((r.config.solver == c.solver) && (r.config.joint == c.joint) && (r.config.refined == c.refined) &&
         (r.hand_eye_only || (r.config.tspp == c.tspp)) && (r.value == value)) {
       return &r;
     }
@@ -564,7 +714,7 @@ std::string ExperimentPlot(const ExperimentResult& result) {
         s.label = refined ? "refined" : "closed form";
         s.color = refined ? kSolverColours[2] : kSolverColours[0];
         for (const HandEyeSolver solver : kAllHandEyeSolvers) {
-          const Row* r = FindRow(result, Configuration{solver, refined, ToothMethod::kDirect}, value);
+          const Row* r = FindRow(result, Configuration{solver, refined, ToothMethod::kDirect, false}, value);
           Push(s, (r == nullptr) ? Statistic{std::nan(""), std::nan("")}
                                  : (rotation ? r->hand_eye_rotation_deg : r->hand_eye_translation_mm));
         }
@@ -590,7 +740,7 @@ std::string ExperimentPlot(const ExperimentResult& result) {
           s.color = kSolverColours[colour];
           ++colour;
           for (const HandEyeSolver solver : kAllHandEyeSolvers) {
-            const Row* r = FindRow(result, Configuration{solver, refined, tspp}, value);
+            const Row* r = FindRow(result, Configuration{solver, refined, tspp, false}, value);
             const Statistic none{std::nan(""), std::nan("")};
             Push(s, (r == nullptr) ? none
                                    : ((metric == 0) ? r->tooth_error_mm
@@ -633,7 +783,7 @@ std::string ExperimentPlot(const ExperimentResult& result) {
         s.label = solvers[si];
         s.color = kSolverColours[si];
         for (const double v : values) {
-          const Row* r = FindRow(result, Configuration{kAllHandEyeSolvers[si], refined, tspp}, v);
+          const Row* r = FindRow(result, Configuration{kAllHandEyeSolvers[si], refined, tspp, false}, v);
           if (r != nullptr) {
             s.x.push_back(v);
             Push(s, r->tooth_error_mm);

@@ -220,7 +220,7 @@ TEST(SessionTest, GivenDuplicateKeysOrANulByte_WhenParsing_ThenRefusedWithThePat
   struct Case {
     const char* name;
     std::string text;
-    const char* path;
+    std::string path;
     std::string reason;
   };
   const std::vector<Case> cases = {
@@ -230,6 +230,16 @@ TEST(SessionTest, GivenDuplicateKeysOrANulByte_WhenParsing_ThenRefusedWithThePat
       {"a tooth sample's pose twice", dup_sample, "teeth.p1[1].tracker_T_probe", "key appears more than once"},
       {"a NUL and more after a valid document", full + std::string(1U, '\0') + "{not json", "$",
        "NUL byte at offset " + std::to_string(full.size())},
+      // Keys that are not plain names are bracketed, so the path is never empty
+      // (the fuzzer's find: two empty keys at the top once gave path "").
+      {"two empty keys at the top", R"({"":"mm","":[0e999,0,5]})", R"($[""])", "key appears more than once"},
+      {"an empty key twice in a station", after_brace(R"("hand_eye":[{"":1,"":2}])"), R"(hand_eye[0][""])",
+       "key appears more than once"},
+      {"a dotted key twice", R"({"a.b":1,"a.b":2})", R"($["a.b"])", "key appears more than once"},
+      {"a quote, a backslash and a control byte", "{\"q\\\"b\\\\\\u0001\":1,\"q\\\"b\\\\\\u0001\":2}",
+       R"($["q\"b\\\x01"])", "key appears more than once"},
+      {"a long key, cut", "{\"" + std::string(60U, 'k') + ".\":1,\"" + std::string(60U, 'k') + ".\":2}",
+       "$[\"" + std::string(40U, 'k') + "...\"]", "key appears more than once"},
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);

@@ -189,16 +189,21 @@ TEST(ExperimentWorldTest, GivenAToothTiltLimit_WhenGenerating_ThenEveryToothStat
   EXPECT_EQ(refused.error().code, ErrorCode::kTooFewSamples);
 }
 
-// [utest->req~sim.experiment-world~1] [utest->req~sim.experiments~1]
+// [utest->req~sim.experiment-world~1] [utest->req~sim.experiments~1] [utest->req~sim.experiment-joint~1]
 TEST(ExperimentTest, GivenNoNoise_WhenEvaluatingATrial_ThenEveryConfigurationRecoversTheTruth) {
-  Trace("req~sim.experiment-world~1,req~sim.experiments~1");
+  Trace("req~sim.experiment-world~1,req~sim.experiments~1,req~sim.experiment-joint~1");
   const Result<Trial> trial = GenerateTrial(WorldOptions{}, 1U);
   ASSERT_TRUE(trial.has_value());
   ExperimentNoise noise;
   noise.gain = 0.0;
-  const std::vector<Outcome> outcomes = EvaluateTrial(*trial, 20U, 10U, noise);
-  ASSERT_EQ(outcomes.size(), AllConfigurations().size());
-  ASSERT_EQ(outcomes.size(), 24U);
+  const std::vector<Outcome> outcomes = EvaluateTrial(*trial, 20U, 10U, noise, true);
+  ASSERT_EQ(outcomes.size(), AllConfigurations(true).size());
+  ASSERT_EQ(outcomes.size(), 30U);
+  ASSERT_EQ(EvaluateTrial(*trial, 20U, 10U, noise, false).size(), AllConfigurations(false).size());
+  ASSERT_EQ(AllConfigurations(false).size(), 24U);
+  for (std::size_t i = 0U; i < 30U; ++i) {
+    EXPECT_EQ(AllConfigurations(true)[i].joint, i >= 24U) << i;
+  }
   for (const Outcome& o : outcomes) {
     EXPECT_TRUE(o.ok);
     EXPECT_LT(o.hand_eye_rotation_deg, 1e-6);
@@ -227,7 +232,7 @@ TEST(ExperimentTest, GivenEachExperiment_WhenRunSmall_ThenItHasOneRowPerConfigur
   for (const Experiment e : kAllExperiments) {
     SCOPED_TRACE(ExperimentName(e));
     const ExperimentResult r = RunExperiment(e, options);
-    std::size_t expected = 24U;
+    std::size_t expected = 30U;  // table2: 24 stepwise and 6 joint configurations
     if (e == Experiment::kTable1) {
       expected = 12U;
     } else if (e != Experiment::kTable2) {
@@ -247,7 +252,7 @@ TEST(ExperimentTest, GivenEachExperiment_WhenRunSmall_ThenItHasOneRowPerConfigur
     std::getline(lines, header);
     for (const char* column : {"solver", "refined", "tspp", "variable", "value", "eq17_mean_mm", "eq17_sd_mm",
                                "tooth_error_mean_mm", "tooth_error_sd_mm", "normal_error_mean_deg",
-                               "normal_error_sd_deg"}) {
+                               "normal_error_sd_deg", "estimator"}) {
       EXPECT_NE(header.find(column), std::string::npos) << column;
     }
     std::size_t count = 0U;
@@ -280,16 +285,18 @@ TEST(ExperimentTest, GivenOneAndTwoThreads_WhenRunning_ThenTheCsvIsBitIdenticalA
   EXPECT_NE(ExperimentCsv(RunExperiment(Experiment::kFig7, options)), one);
 }
 
-// [utest->req~sim.experiments~1]
+// [utest->req~sim.experiments~1] [utest->req~sim.experiment-joint~1]
 TEST(ExperimentTest, GivenThePaperNoise_WhenRunningTable2_ThenErrorsMatchTheModelAndRefinedSolversAgree) {
-  Trace("req~sim.experiments~1");
+  Trace("req~sim.experiments~1,req~sim.experiment-joint~1");
   ExperimentOptions options;
   options.trials = 8U;
   const ExperimentResult r = RunExperiment(Experiment::kTable2, options);
   // 1 mm per axis on each probe pose dominates: |mean of 50| of a 3-D Gaussian of
   // σ/√50 per axis has mean 1.596·σ/√50 = 0.226 mm; the hand–eye adds a little.
-  std::array<double, 2> lo{1e9, 1e9};
-  std::array<double, 2> hi{0.0, 0.0};
+  std::array<double, 3> lo{1e9, 1e9, 1e9};
+  std::array<double, 3> hi{0.0, 0.0, 0.0};
+  std::size_t joint_rows = 0U;
+  double best_stepwise = 1e9;
   for (const Row& row : r.rows) {
     EXPECT_GT(row.tooth_error_mm.mean, 0.18);
     EXPECT_LT(row.tooth_error_mm.mean, 0.32);
@@ -297,16 +304,34 @@ TEST(ExperimentTest, GivenThePaperNoise_WhenRunningTable2_ThenErrorsMatchTheMode
     // E|N(0, 2σ² I)|·(t − 1)/(t + 1) = 2.26·49/51 = 2.17 mm.
     EXPECT_GT(row.eq17_mm.mean, 1.9);
     EXPECT_LT(row.eq17_mm.mean, 2.4);
+    EXPECT_EQ(row.failures, 0U);
+    if (row.config.joint) {
+      ++joint_rows;
+    } else {
+      best_stepwise = std::min(best_stepwise, row.tooth_error_mm.mean);
+    }
     if (row.config.refined) {
-      const std::size_t m = (row.config.tspp == ToothMethod::kDirect) ? 0U : 1U;
+      const std::size_t m = row.config.joint ? 2U : ((row.config.tspp == ToothMethod::kDirect) ? 0U : 1U);
       lo[m] = std::min(lo[m], row.tooth_error_mm.mean);
       hi[m] = std::max(hi[m], row.tooth_error_mm.mean);
     }
   }
-  // Refined results agree across the solvers (they start from different closed forms).
-  for (std::size_t m = 0U; m < 2U; ++m) {
+  // Refined results agree across the solvers (they start from different closed
+  // forms), and so do the joint ones (one optimum, whatever the start).
+  EXPECT_EQ(joint_rows, std::size(kAllHandEyeSolvers));
+  for (std::size_t m = 0U; m < 3U; ++m) {
     EXPECT_LT(hi[m] - lo[m], 0.001 * lo[m]) << "method " << m;
   }
+  // The maximum-likelihood estimate is about as good as the best step-by-step
+  // one (8 trials of a noise that is not its model; the 100-trial claims are
+  // the Release-only JointMethodComparisonTest's).
+  EXPECT_LT(lo[2], 1.05 * best_stepwise);
+  // The CSV names the estimator of every row.
+  const std::string csv = ExperimentCsv(r);
+  EXPECT_NE(csv.find(",estimator\n"), std::string::npos);
+  EXPECT_NE(csv.find(",joint\n"), std::string::npos);
+  EXPECT_NE(csv.find(",stepwise\n"), std::string::npos);
+  EXPECT_NE(ExperimentTable(r).find("joint"), std::string::npos);
 }
 
 // [utest->req~sim.experiments~1]
@@ -317,7 +342,7 @@ TEST(ExperimentTest, GivenToothStationsThatBarelyTurn_WhenComparingMethods_ThenE
   options.world.tooth_tilt_max_rad = ToRadians(15.0);
   const ExperimentResult r = RunExperiment(Experiment::kTable2, options);
   for (const Row& direct : r.rows) {
-    if (direct.config.tspp != ToothMethod::kDirect) {
+    if ((direct.config.tspp != ToothMethod::kDirect) || direct.config.joint) {
       continue;
     }
     for (const Row& elim : r.rows) {
@@ -353,9 +378,63 @@ TEST(ExperimentTest, GivenTooFewToothStations_WhenEvaluating_ThenTheHandEyeSucce
   Trace("req~sim.experiments~1");
   const Result<Trial> trial = GenerateTrial(WorldOptions{}, 2U);
   ASSERT_TRUE(trial.has_value());
-  for (const Outcome& o : EvaluateTrial(*trial, 10U, 2U, ExperimentNoise{})) {
+  for (const Outcome& o : EvaluateTrial(*trial, 10U, 2U, ExperimentNoise{}, true)) {
     EXPECT_TRUE(o.hand_eye_ok);
     EXPECT_FALSE(o.ok);
+  }
+  // Two hand–eye stations: no closed form, so no configuration (joint included) has a hand–eye.
+  const std::vector<Outcome> none = EvaluateTrial(*trial, 2U, 10U, ExperimentNoise{}, true);
+  ASSERT_EQ(none.size(), 30U);
+  for (const Outcome& o : none) {
+    EXPECT_FALSE(o.hand_eye_ok);
+    EXPECT_FALSE(o.ok);
+  }
+}
+
+// [utest->req~sim.experiment-joint~1]
+TEST(ExperimentTest, GivenARobotNoiseTheJointCannotState_WhenEvaluating_ThenOnlyTheJointConfigurationsFail) {
+  Trace("req~sim.experiment-joint~1");
+  const Result<Trial> trial = GenerateTrial(WorldOptions{}, 3U);
+  ASSERT_TRUE(trial.has_value());
+  // Robot rotation noise without translation noise: the joint's robot model
+  // takes both σ or neither, so it refuses rather than assume an exact robot.
+  ExperimentNoise noise;
+  noise.kind = NoiseKind::kManifold;
+  noise.robot = true;
+  noise.manifold.robot_sigma_rad = ToRadians(0.05);
+  noise.manifold.robot_sigma_mm = 0.0;
+  const std::array<double, 2> robot = RobotSigma(noise);
+  EXPECT_DOUBLE_EQ(robot[0], ToRadians(0.05));
+  EXPECT_EQ(robot[1], 0.0);
+  const std::vector<Outcome> outcomes = EvaluateTrial(*trial, 20U, 10U, noise, true);
+  ASSERT_EQ(outcomes.size(), 30U);
+  for (std::size_t i = 0U; i < outcomes.size(); ++i) {
+    EXPECT_EQ(outcomes[i].ok, i < 24U) << i;
+    EXPECT_TRUE(outcomes[i].hand_eye_ok) << i;
+  }
+  // Both σ: the robot poses become nuisance unknowns and the joint succeeds,
+  // as it does under the paper's robot noise (the same d as the tracker's).
+  noise.manifold.robot_sigma_mm = 0.05;
+  for (const Outcome& o : EvaluateTrial(*trial, 20U, 10U, noise, true)) {
+    EXPECT_TRUE(o.ok);
+  }
+  ExperimentNoise paper;
+  paper.robot = true;
+  const std::array<double, 2> paper_robot = RobotSigma(paper);
+  EXPECT_DOUBLE_EQ(paper_robot[0], paper.gain * paper.rotation_unit_rad);
+  EXPECT_DOUBLE_EQ(paper_robot[1], paper.gain * paper.translation_sigma_mm);
+  paper.robot = false;
+  EXPECT_EQ(RobotSigma(paper)[0], 0.0);
+  paper.robot = true;
+  paper.gain = 0.0;  // the d = 0.05 figures, as TrackerSigma
+  EXPECT_DOUBLE_EQ(RobotSigma(paper)[1], 0.05 * paper.translation_sigma_mm);
+  // Exact probe poses (tooth_scale 0): the joint is given the tips, nearly exact.
+  ExperimentNoise exact_probe;
+  exact_probe.tooth_scale = 0.0;
+  const std::vector<Outcome> exact = EvaluateTrial(*trial, 20U, 10U, exact_probe, true);
+  for (std::size_t i = 24U; i < exact.size(); ++i) {
+    EXPECT_TRUE(exact[i].ok);
+    EXPECT_LT(exact[i].tooth_error_mm, 0.01) << i;
   }
 }
 

@@ -1,11 +1,13 @@
 // The joint estimate's uncertainty checked by coverage over hundreds of seeded
 // sessions with known truth (../shared/spec/joint-estimate.md, "How to check an
 // uncertainty"). Release-only: a few seconds optimised, minutes instrumented.
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
 #include "sawcal/calibration.hpp"
 #include "sawcal/sim/efficiency.hpp"
+#include "sawcal/sim/experiment.hpp"
 #include "sawcal/statistics.hpp"
 #include "support/test_support.hpp"
 
@@ -211,6 +213,59 @@ TEST(JointEfficiencyTest, GivenFiveHundredSessions_WhenComparingWithTheBound_The
   for (std::size_t i = 2U; i < 4U; ++i) {
     EXPECT_LE(joint.point_rms_mm, rows[i].point_rms_mm) << rows[i].estimator;
     EXPECT_LE(joint.normal_rms_deg, rows[i].normal_rms_deg) << rows[i].estimator;
+  }
+}
+
+/// Smallest mean tooth error and blade-normal error of the stepwise rows, and
+/// the joint rows' largest.
+struct MethodComparison {
+  double best_stepwise_mm{1e9};
+  double best_stepwise_deg{1e9};
+  double joint_mm{0.0};
+  double joint_deg{0.0};
+  std::size_t joint_rows{0U};
+};
+
+MethodComparison Compare(const sim::ExperimentResult& r) {
+  MethodComparison c;
+  for (const sim::Row& row : r.rows) {
+    EXPECT_EQ(row.failures, 0U);
+    if (row.config.joint) {
+      ++c.joint_rows;
+      c.joint_mm = std::max(c.joint_mm, row.tooth_error_mm.mean);
+      c.joint_deg = std::max(c.joint_deg, row.normal_error_deg.mean);
+    } else {
+      c.best_stepwise_mm = std::min(c.best_stepwise_mm, row.tooth_error_mm.mean);
+      c.best_stepwise_deg = std::min(c.best_stepwise_deg, row.normal_error_deg.mean);
+    }
+  }
+  std::printf("joint %.4f mm / %.3f deg, best stepwise %.4f mm / %.3f deg\n", c.joint_mm, c.joint_deg,
+              c.best_stepwise_mm, c.best_stepwise_deg);
+  return c;
+}
+
+// [utest->req~sim.experiment-joint~1]
+TEST(JointMethodComparisonTest, GivenTheTable2Regimes_WhenComparingOverAHundredTrials_ThenTheJointEstimateWins) {
+  Trace("req~sim.experiment-joint~1");
+  sim::ExperimentOptions paper;
+  paper.trials = 100U;
+  const MethodComparison p = Compare(sim::RunExperiment(sim::Experiment::kTable2, paper));
+  EXPECT_EQ(p.joint_rows, 6U);
+  // The paper's noise is not the joint's pose model (it perturbs rotation
+  // vectors), so only parity is claimed there.
+  EXPECT_LE(p.joint_mm, 1.02 * p.best_stepwise_mm);
+  // The realistic tracker (on-manifold 0.1 mm / 0.1 deg, the joint's model),
+  // the stations of a tooth turning freely and within 45 deg.
+  for (const double tilt_deg : {180.0, 45.0}) {
+    sim::ExperimentOptions realistic;
+    realistic.trials = 100U;
+    realistic.noise.kind = sim::NoiseKind::kManifold;
+    realistic.noise.manifold.tracker_sigma_mm = 0.1;
+    realistic.noise.manifold.tracker_sigma_rad = ToRadians(0.1);
+    realistic.world.tooth_tilt_max_rad = ToRadians(tilt_deg);
+    const MethodComparison m = Compare(sim::RunExperiment(sim::Experiment::kTable2, realistic));
+    EXPECT_LT(m.joint_mm, 0.8 * m.best_stepwise_mm) << tilt_deg;
+    EXPECT_LT(m.joint_deg, 0.8 * m.best_stepwise_deg) << tilt_deg;
   }
 }
 

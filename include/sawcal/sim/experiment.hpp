@@ -131,15 +131,31 @@ struct Configuration {
   HandEyeSolver solver{HandEyeSolver::kParkMartin};
   bool refined{false};
   ToothMethod tspp{ToothMethod::kDirect};
+  /// The joint maximum-likelihood estimate (joint.hpp) started from this
+  /// solver's refined hand–eye and direct tooth points (refined and tspp then
+  /// name that start). Its noise model is the trial's: the tracker σ of
+  /// TrackerSigma for the marker poses; the tooth samples given as
+  /// tracker_T_probe (the probe tip known) when the probe poses are as noisy as
+  /// the marker's (tooth_scale 1), otherwise as tracker_p_tip with the per-axis
+  /// σ s·√(σ_mm² + (2/3)·σ_rad²·|t|²) (at least 1e-3 mm: exact probe poses);
+  /// the robot exact unless the trial's robot poses are noisy (then RobotSigma).
+  bool joint{false};
 };
 
-/// Every solver × {closed form, refined} × {direct, elimination}, in that nesting.
-[[nodiscard]] std::vector<Configuration> AllConfigurations();
+/// Every solver × {closed form, refined} × {direct, elimination}, in that
+/// nesting; with `joint`, then one joint configuration per solver.
+[[nodiscard]] std::vector<Configuration> AllConfigurations(bool joint);
 
-/// Evaluates every configuration on one trial with the given station counts.
-// [impl->req~sim.experiments~1]
+/// Per-axis σ of the robot poses' noise at the model's gain (rotation rad,
+/// translation mm), zero when the robot poses are exact (noise.robot false).
+[[nodiscard]] std::array<double, 2> RobotSigma(const ExperimentNoise& noise) noexcept;
+
+/// Evaluates every configuration of AllConfigurations(joint) on one trial with
+/// the given station counts, in that order.
+// [impl->req~sim.experiments~1] [impl->req~sim.experiment-joint~1]
 [[nodiscard]] std::vector<Outcome> EvaluateTrial(const Trial& trial, std::size_t hand_eye_stations,
-                                                 std::size_t tooth_stations, const ExperimentNoise& noise);
+                                                 std::size_t tooth_stations, const ExperimentNoise& noise,
+                                                 bool joint);
 
 enum class Experiment : std::uint8_t { kTable1, kTable2, kFig6a, kFig6b, kFig7 };
 constexpr std::array<Experiment, 5> kAllExperiments = {Experiment::kTable1, Experiment::kTable2,
