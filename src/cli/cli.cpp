@@ -440,6 +440,36 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   return kExitOk;
 }
 
+/// A command-line word for a message: printable ASCII kept, any other byte as
+/// '?', cut after 40 characters.
+std::string PrintableWord(const std::string& word) {
+  constexpr std::size_t kMaxShown = 40U;
+  std::string out;
+  for (const char ch : word) {
+    if (out.size() == kMaxShown) {
+      out += "...";
+      break;
+    }
+    const auto byte = static_cast<unsigned char>(ch);
+    out += ((byte >= 0x20U) && (byte <= 0x7EU)) ? ch : '?';
+  }
+  return out;
+}
+
+bool IsSubcommand(const CLI::App& app, const std::string& word) {
+  const std::vector<const CLI::App*> subs = app.get_subcommands([](const CLI::App*) { return true; });
+  return std::any_of(subs.begin(), subs.end(), [&word](const CLI::App* sub) { return sub->get_name() == word; });
+}
+
+/// "calibrate, pivot, ..." in the order the subcommands were declared.
+std::string SubcommandNames(const CLI::App& app) {
+  std::string names;
+  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; })) {
+    names += (names.empty() ? "" : ", ") + sub->get_name();
+  }
+  return names;
+}
+
 }  // namespace
 
 int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
@@ -624,6 +654,12 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
       ->check(Real(0.0, 2.0))->capture_default_str();
   acquire_cmd->add_flag("--quiet", quiet, "No progress lines");
 
+  // CLI11 reports an unknown first word as "A subcommand is required": name it.
+  if (!args.empty() && !args.front().empty() && (args.front().front() != '-') &&
+      !IsSubcommand(app, args.front())) {
+    return output.UsageFailure("unknown subcommand '" + PrintableWord(args.front()) + "' (one of " +
+                               SubcommandNames(app) + ")");
+  }
   std::vector<std::string> reversed(args.rbegin(), args.rend());
   try {
     app.parse(reversed);

@@ -1,4 +1,5 @@
 // Tests of the `sawcal` command line, run in-process through RunCli.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -408,6 +409,20 @@ TEST(CliTest, GivenUsageMistakes_WhenRunning_ThenExit64AndNothingOnStdout) {
     EXPECT_TRUE(run.out.empty());
     EXPECT_EQ(run.err.rfind("sawcal: error: ", 0), 0U) << run.err;
   }
+  // An unknown subcommand is named, with the known ones (not "a subcommand is required").
+  const CliRun bake = RunSawcal({"bake", "a.json"});
+  EXPECT_EQ(bake.exit_code, kExitUsage);
+  EXPECT_NE(bake.err.find("unknown subcommand 'bake' (one of calibrate, pivot, hand-eye, frame,"), std::string::npos)
+      << bake.err;
+  EXPECT_EQ(std::count(bake.err.begin(), bake.err.end(), '\n'), 1);
+  // Its echo is printable and bounded.
+  const CliRun odd = RunSawcal({std::string("x\x01\n") + std::string(100U, 'y')});
+  EXPECT_EQ(odd.exit_code, kExitUsage);
+  EXPECT_NE(odd.err.find("unknown subcommand 'x??" + std::string(37U, 'y') + "...'"), std::string::npos) << odd.err;
+  EXPECT_EQ(std::count(odd.err.begin(), odd.err.end(), '\n'), 1);
+  // A known subcommand is not affected; an option first is left to the parser.
+  EXPECT_EQ(RunSawcal({"--bogus"}).exit_code, kExitUsage);
+  EXPECT_EQ(RunSawcal({"--version"}).exit_code, kExitOk);
 }
 
 // [utest->req~cli.exit-codes~1] [utest->req~cli.atomic-output~2]
