@@ -79,11 +79,12 @@ sawcal_library(sawcal_refine src/refine/hand_eye_refine.cpp src/refine/joint_est
 target_link_libraries(sawcal_refine PUBLIC sawcal_core PRIVATE Ceres::ceres)
 
 # Pipeline over a Session (no I/O).
-sawcal_library(sawcal_pipeline src/pipeline/calibration.cpp)
+sawcal_library(sawcal_pipeline src/pipeline/calibration.cpp src/pipeline/acceptance.cpp)
 target_link_libraries(sawcal_pipeline PUBLIC sawcal_core sawcal_refine)
 
 # I/O boundary: JSON exceptions stop here.
-sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/atomic_file.cpp src/io/report_json.cpp src/io/fault_script_io.cpp)
+sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/atomic_file.cpp src/io/report_json.cpp src/io/fault_script_io.cpp
+  src/io/acceptance_io.cpp src/io/sha256.cpp)
 target_link_libraries(sawcal_io PUBLIC sawcal_pipeline sawcal_sim PRIVATE nlohmann_json::nlohmann_json)
 
 # Simulated world and session generator.
@@ -105,6 +106,7 @@ target_link_libraries(sawcal_acquire PUBLIC sawcal_hw sawcal_io)
 # Command line (in-process entry point RunCli).
 sawcal_library(sawcal_cli src/cli/cli.cpp)
 target_link_libraries(sawcal_cli PUBLIC sawcal_io sawcal_sim sawcal_experiment sawcal_acquire PRIVATE CLI11::CLI11)
+target_compile_definitions(sawcal_cli PRIVATE SAWCAL_VERSION="${PROJECT_VERSION}")
 
 add_executable(sawcal tools/sawcal/main.cpp)
 target_link_libraries(sawcal PRIVATE sawcal_cli sawcal_warnings sawcal_instrumentation)
@@ -127,6 +129,7 @@ install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim s
         EXPORT sawcalTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(PROGRAMS tools/sawcal-report DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/sawcal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT sawcalTargets NAMESPACE sawcal:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sawcal)
 configure_package_config_file(cmake/sawcalConfig.cmake.in

@@ -4,7 +4,8 @@
 // are skipped, so the fuzzer never writes outside the scratch folder nor asks for
 // a large world, a Monte Carlo run or a whole acquisition (seconds each; their
 // options are range-checked by CLI11 and covered by the unit tests).
-// Invariant: a known exit code; exit 2 and 64 always print "sawcal: error: ".
+// Invariant: a known exit code; exit 2 and 64 always print "sawcal: error: ",
+// exit 5 (not accepted) "sawcal: not accepted: ".
 #include <unistd.h>
 
 #include <cstddef>
@@ -59,7 +60,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::ostringstream err;
   const int rc = sawcal::RunCli(args, out, err);
   Require((rc == sawcal::kExitOk) || (rc == sawcal::kExitInvalidInput) || (rc == sawcal::kExitIoError) ||
-          (rc == sawcal::kExitDeviceFailure) || (rc == sawcal::kExitUsage));
+          (rc == sawcal::kExitDeviceFailure) || (rc == sawcal::kExitUsage) || (rc == sawcal::kExitNotAccepted));
+  if (rc == sawcal::kExitNotAccepted) {
+    Require(err.str().rfind("sawcal: not accepted: ", 0) == 0U);
+  }
   if ((rc == sawcal::kExitInvalidInput) || (rc == sawcal::kExitUsage)) {
     Require(err.str().rfind("sawcal: error: ", 0) == 0U);
     Require(out.str().empty());

@@ -1,6 +1,8 @@
 // Fuzz target: the session reader and validator, then every pipeline step on
-// whatever parses. Invariant: no crash, no hang, no sanitizer finding; a refusal
-// always names a path and a reason; a success only holds finite numbers.
+// whatever parses, and its verdict; the same bytes as an acceptance file.
+// Invariant: no crash, no hang, no sanitizer finding; a refusal always names a
+// path and a reason; a success only holds finite numbers; a parsed acceptance
+// file prints and reads back to the same limits.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -20,10 +22,25 @@ void Require(bool condition) {
 
 void CheckRefusal(const sawcal::InputError& e) { Require(!e.path.empty() && !e.reason.empty()); }
 
+void CheckAcceptance(const std::string& text) {
+  const sawcal::InputResult<sawcal::AcceptanceLimits> limits = sawcal::ParseAcceptance(text, "fuzz");
+  if (!limits) {
+    CheckRefusal(limits.error());
+    return;
+  }
+  const sawcal::InputResult<sawcal::AcceptanceLimits> back =
+      sawcal::ParseAcceptance(sawcal::AcceptanceToJson(*limits), "fuzz");
+  Require(back.has_value());
+  for (std::size_t i = 0U; i < sawcal::AcceptanceLimits::kCount; ++i) {
+    Require(back->limits[i].value == limits->limits[i].value);
+  }
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
+  CheckAcceptance(text);
   const sawcal::InputResult<sawcal::Session> session = sawcal::ParseSession(text);
   if (!session) {
     CheckRefusal(session.error());
@@ -37,6 +54,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       Require(r->flange_T_saw.matrix().allFinite());
       Require(r->hand_eye.result.base_T_fixed.matrix().allFinite());
       Require(!sawcal::CalibrationReportToJson(*r).empty());
+      const sawcal::Verdict v = sawcal::JudgeCalibration(*session, *r, options, sawcal::AcceptanceLimits{});
+      Require(!v.checks.empty());
+      Require(!sawcal::CalibrationReportToJson(*r, v, sawcal::Provenance{"0", "s", "h", {"\xff"}}).empty());
     } else {
       CheckRefusal(r.error());
     }

@@ -7,8 +7,9 @@ target_link_libraries(sawcal_test_support PUBLIC sawcal_cli sawcal_hw GTest::gte
 
 add_executable(sawcal_unit_tests
   core/geometry_test.cpp core/pivot_test.cpp core/hand_eye_test.cpp core/tooth_point_test.cpp
-  core/saw_frame_test.cpp io/session_test.cpp pipeline/calibration_test.cpp pipeline/stepwise_uncertainty_test.cpp
-  cli/cli_test.cpp cli/cli_hardening_test.cpp
+  core/saw_frame_test.cpp io/session_test.cpp io/acceptance_io_test.cpp pipeline/calibration_test.cpp
+  pipeline/stepwise_uncertainty_test.cpp pipeline/acceptance_test.cpp
+  cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
   sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp io/fault_script_test.cpp
   external/external_data_test.cpp
@@ -65,6 +66,12 @@ endif()
 # known to come from our own generator), and calibrating it must land within
 # 1.5 mm of its truth.
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
+# tools/sawcal-report is tested through Python and rendered by Debian's Chromium (tools/install-deps.sh).
+# Debian's own Python 3 (the one python3-matplotlib and python3-pil install into), not whatever is first on PATH.
+find_program(SAWCAL_CHROMIUM chromium REQUIRED)
+find_program(SAWCAL_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+target_compile_definitions(sawcal_unit_tests PRIVATE SAWCAL_DEBIAN_PYTHON="${SAWCAL_DEBIAN_PYTHON}"
+  SAWCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SAWCAL_CHROMIUM="${SAWCAL_CHROMIUM}")
 add_test(NAME example_regenerates
   COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DEXAMPLES=${PROJECT_SOURCE_DIR}/examples
           -DOUT=${PROJECT_BINARY_DIR}/example-check -P ${PROJECT_SOURCE_DIR}/tests/example_regenerates.cmake)

@@ -7,6 +7,7 @@ packages=(
   libeigen3-dev libceres-dev libexpected-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev librapidcheck-dev libbenchmark-dev
   lcov clang clang-tidy cppcheck libclang-rt-14-dev
+  python3-matplotlib chromium
 )
 missing=()
 for p in "${packages[@]}"; do

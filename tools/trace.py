@@ -79,9 +79,9 @@ def scan_tags(root):
         for folder, dirs, files in os.walk(base):
             dirs[:] = sorted(d for d in dirs if d not in ("corpus", "__pycache__"))
             for name in sorted(files):
-                if not name.endswith(SOURCE_EXT):
-                    continue
                 path = os.path.join(folder, name)
+                if not name.endswith(SOURCE_EXT) and not is_script(path):
+                    continue
                 rel = os.path.relpath(path, root)
                 if rel == os.path.join("tools", "trace.py") or rel.startswith(os.path.join("tools", "tests")):
                     continue  # the tool's own examples are not project tags
@@ -90,6 +90,14 @@ def scan_tags(root):
                         for m in TAG.finditer(line):
                             tags.append((m.group(1), m.group(2), f"{rel}:{number}"))
     return tags
+
+
+def is_script(path):
+    """An executable without a suffix (tools/sawcal-report) that starts with '#!'."""
+    if "." in os.path.basename(path) or not os.access(path, os.X_OK):
+        return False
+    with open(path, "rb") as f:
+        return f.read(2) == b"#!"
 
 
 def read_results(paths):

@@ -63,6 +63,9 @@ struct HandEyeReport {
 
 struct ToothReport {
   ToothResult result;
+  /// Per station, |base_T_flange·flange_p − base_T_tracker·tracker_p_tip| with
+  /// the report's base_T_tracker and flange_p (the joint's values with the joint).
+  std::vector<double> residuals_mm;
 };
 
 /// The stepwise estimate's uncertainty: each step's first-order propagation

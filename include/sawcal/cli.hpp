@@ -2,20 +2,23 @@
 // thin main around RunCli).
 //
 //   sawcal calibrate SESSION [-o RESULT] [--estimator joint|stepwise] [--tspp direct|elimination]
-//                    [--tip-sigma-mm S] [hand-eye options]
-//   sawcal pivot SESSION [-o RESULT]
-//   sawcal hand-eye SESSION [-o RESULT] [hand-eye options]
-//   sawcal frame --p1 X,Y,Z --p2 X,Y,Z --p3 X,Y,Z [-o RESULT]
+//                    [--tip-sigma-mm S] [hand-eye options] [--accept LIMITS]
+//   sawcal calibrate --print-acceptance [--accept LIMITS]
+//   sawcal pivot SESSION [-o RESULT] [--accept LIMITS]
+//   sawcal hand-eye SESSION [-o RESULT] [hand-eye options] [--accept LIMITS]
+//   sawcal frame --p1 X,Y,Z --p2 X,Y,Z --p3 X,Y,Z [--point-sigma-mm S] [-o RESULT] [--accept LIMITS]
 //   sawcal simulate-session [--seed S] [noise and size options] -o SESSION --truth TRUTH
 //   sawcal simulate --experiment NAME [options]   (the paper's experiments, blade, efficiency)
 //   sawcal acquire --simulated [options] -o SESSION [--truth TRUTH]
 // (the README's "The command line" has every option).
 //
 // Result JSON goes to stdout (or -o -), or to RESULT (written atomically) with -o.
-// Exit codes: 0 success; 2 invalid or degenerate input (one line on stderr,
+// Exit codes: 0 computed and accepted (every acceptance check passed); 2 invalid or degenerate input (one line on stderr,
 // "sawcal: error: <json path>: <reason>", nothing on stdout, no file written);
 // 3 a file could not be read or written (stdout included), or an output names
-// something that is not a regular file; 4 acquisition stopped; 64 command-line
+// something that is not a regular file; 4 acquisition stopped; 5 computed and
+// written but not accepted (acceptance.hpp: one line per failed check,
+// "sawcal: not accepted: <check>: <value> <unit> (limit <limit> <unit>)"); 64 command-line
 // usage error (an output that is an input or another output included).
 #ifndef SAWCAL_CLI_HPP
 #define SAWCAL_CLI_HPP
@@ -33,7 +36,14 @@ constexpr int kExitIoError = 3;
 /// `acquire`: a device was lost or a phase could not be completed; the session
 /// file holds the samples accepted so far (run again to resume).
 constexpr int kExitDeviceFailure = 4;
+/// The result was computed and written (with "accepted": false) but fails at
+/// least one acceptance check; stderr names each failed check.
+// [impl->req~accept.exit~1]
+constexpr int kExitNotAccepted = 5;
 constexpr int kExitUsage = 64;
+
+/// `frame`: the per-axis σ of each point when --point-sigma-mm is not given.
+constexpr double kDefaultFramePointSigmaMm = 0.1;
 
 /// The result path that means standard output (`-o -`, and the default).
 constexpr const char* kStdoutPath = "-";

@@ -7,7 +7,9 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
+#include "sawcal/acceptance.hpp"
 #include "sawcal/calibration.hpp"
 #include "sawcal/session.hpp"
 #include "sawcal/sim/fault_script.hpp"
@@ -68,6 +70,48 @@ constexpr const char* kFaultSchema = "sawcal.faults.v1";
 [[nodiscard]] std::string HandEyeReportToJson(const HandEyeReport& report);
 [[nodiscard]] std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3,
                                          const Pose& flange_T_saw);
+
+/// What a judged result was computed from, for whoever reads or signs it.
+struct Provenance {
+  std::string sawcal_version;
+  std::string session_file;    ///< empty when there is none (frame)
+  std::string session_sha256;  ///< SHA-256 of the session file's bytes, lower-case hex
+  std::vector<std::string> arguments;  ///< the command line after the program name
+};
+
+/// SHA-256 (FIPS 180-4) of `bytes`, 64 lower-case hexadecimal digits.
+// [impl->req~accept.provenance~1]
+[[nodiscard]] std::string Sha256Hex(const std::string& bytes);
+
+/// The same documents with their verdict: "accepted" (true or false) the first
+/// key, then "acceptance": {"limits_source", "checks": [{"name", "value" (null
+/// when not computed), "limit", "unit", "bound", "passed"}]}, then
+/// "provenance": {"sawcal_version", "session_file", "session_sha256" (null
+/// without a session), "arguments"}, then the keys above. Text that is not
+/// UTF-8 (a path, an argument) is written with U+FFFD in place of bad bytes.
+// [impl->req~accept.result~1] [impl->req~accept.provenance~1]
+[[nodiscard]] std::string CalibrationReportToJson(const CalibrationReport& report, const Verdict& verdict,
+                                                  const Provenance& provenance);
+[[nodiscard]] std::string PivotReportToJson(const PivotReport& report, const Verdict& verdict,
+                                            const Provenance& provenance);
+[[nodiscard]] std::string HandEyeReportToJson(const HandEyeReport& report, const Verdict& verdict,
+                                              const Provenance& provenance);
+[[nodiscard]] std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose& flange_T_saw,
+                                         double point_sigma_mm, const Verdict& verdict, const Provenance& provenance);
+
+/// Parses an acceptance file (schema sawcal.acceptance.v1):
+/// {"schema", "comment"?, "limits": {KEY: {"limit": x, "unit": u, "bound"?,
+/// "meaning"?}}}, KEY one of AcceptanceLimits' keys, each optional (a key left
+/// out keeps its default). Refuses an unknown key or check, a unit or bound
+/// that is not the check's, a limit that is negative, not finite, above 1 for
+/// a probability or fraction, or not whole for a count, with the JSON path.
+/// `source` becomes the limits' source (the file's name).
+// [impl->req~accept.file~1]
+[[nodiscard]] InputResult<AcceptanceLimits> ParseAcceptance(const std::string& text, const std::string& source);
+
+/// The limits as an acceptance file (what `calibrate --print-acceptance` prints).
+// [impl->req~accept.file~1]
+[[nodiscard]] std::string AcceptanceToJson(const AcceptanceLimits& limits);
 
 }  // namespace sawcal
 

@@ -82,6 +82,27 @@ class Output {
     return kExitUsage;
   }
 
+  /// The result was written; each failed check gets one line on stderr.
+  int NotAccepted(const Verdict& verdict) const {
+    // [impl->req~accept.exit~1]
+    for (const AcceptanceCheck& c : verdict.checks) {
+      if (!c.passed) {
+        err_ << "sawcal: not accepted: " << Safe(DescribeFailedCheck(c)) << "\n";
+      }
+    }
+    return kExitNotAccepted;
+  }
+
+  /// Delivers a judged result: exit 0 when accepted, kExitNotAccepted when
+  /// written but not accepted, or the delivery's failure.
+  int DeliverJudged(const std::string& text, const std::string& path, const Verdict& verdict) const {
+    const int rc = Deliver(text, path);
+    if ((rc != kExitOk) || verdict.accepted) {
+      return rc;
+    }
+    return NotAccepted(verdict);
+  }
+
   int DeviceFailure(const std::string& what, std::size_t refusals) const {
     Error("acquisition stopped: " + Safe(what) + " (" + std::to_string(refusals) +
           " refusals logged; the session holds the samples accepted so far)");
@@ -119,7 +140,7 @@ class Output {
 
 /// Reads and parses a session; a missing file is an I/O failure (exit 3),
 /// anything wrong with its content is invalid input (exit 2).
-int LoadSession(const std::string& path, const Output& output, Session& session) {
+int LoadSession(const std::string& path, const Output& output, Session& session, std::string* sha256 = nullptr) {
   const InputResult<std::string> text = ReadTextFile(path, kMaxSessionBytes);
   if (!text) {
     if (text.error().reason.rfind("cannot", 0) == 0) {
@@ -132,6 +153,29 @@ int LoadSession(const std::string& path, const Output& output, Session& session)
     return output.InputFailure(parsed.error());
   }
   session = std::move(*parsed);
+  if (sha256 != nullptr) {
+    *sha256 = Sha256Hex(*text);
+  }
+  return kExitOk;
+}
+
+/// Reads the limits of --accept, or keeps the built-in defaults when none is
+/// named. A file that cannot be read is exit 3, bad content exit 2.
+int LoadAcceptance(const std::string& path, const Output& output, AcceptanceLimits& limits) {
+  // [impl->req~accept.file~1]
+  if (path.empty()) {
+    return kExitOk;
+  }
+  const InputResult<std::string> text = ReadTextFile(path, kMaxSessionBytes);
+  if (!text) {
+    return (text.error().reason.rfind("cannot", 0) == 0) ? output.IoFailure(text.error().reason)
+                                                        : output.InputFailure(InputError{"--accept", text.error().reason});
+  }
+  const InputResult<AcceptanceLimits> parsed = ParseAcceptance(*text, path);
+  if (!parsed) {
+    return output.InputFailure(InputError{"--accept " + parsed.error().path, parsed.error().reason});
+  }
+  limits = *parsed;
   return kExitOk;
 }
 
@@ -478,7 +522,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   CLI::App app{"sawcal: saw-blade calibration for surgical robots (pivot, hand-eye, tooth points, saw frame)",
                "sawcal"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "sawcal 0.1.0");
+  app.set_version_flag("--version", std::string("sawcal ") + SAWCAL_VERSION);
   app.set_help_all_flag("--help-all", "Print the help of every subcommand and exit");
 
   std::string session_path;
@@ -508,8 +552,17 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
     sub->add_flag("--robust", robust, "Huber loss (at 3 sigma) in the refinement");
   };
 
+  std::string accept_path;
+  const auto add_accept_option = [&accept_path](CLI::App* sub) {
+    sub->add_option("--accept", accept_path,
+                    "Acceptance limits (sawcal.acceptance.v1; default: the built-in limits, see --print-acceptance)");
+  };
+  bool print_acceptance = false;
   CLI::App* calibrate = app.add_subcommand("calibrate", "Whole pipeline: hand-eye, pivot, tooth points, saw frame");
-  calibrate->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
+  calibrate->add_option("session", session_path, "Session file (sawcal.session.v1)");
+  add_accept_option(calibrate);
+  calibrate->add_flag("--print-acceptance", print_acceptance,
+                      "Print the acceptance limits in force (the built-in ones, or --accept's) as a file, and exit");
   calibrate->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   calibrate->add_option("--tspp", tspp, "Tooth-point method of the stepwise estimate (the joint's initial value)")
       ->check(CLI::IsMember({"direct", "elimination"}))
@@ -534,10 +587,12 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
 
   CLI::App* pivot = app.add_subcommand("pivot", "Pivot calibration of the probe");
   pivot->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
+  add_accept_option(pivot);
   pivot->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
 
   CLI::App* hand_eye = app.add_subcommand("hand-eye", "Hand-eye calibration: base_T_tracker and flange_T_marker");
   hand_eye->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
+  add_accept_option(hand_eye);
   hand_eye->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   add_hand_eye_options(hand_eye);
 
@@ -549,6 +604,12 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   frame->add_option("--p2", p2_text, "Second tooth point X,Y,Z")->required();
   frame->add_option("--p3", p3_text, "Third tooth point X,Y,Z")->required();
   frame->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
+  double point_sigma_mm = kDefaultFramePointSigmaMm;
+  frame->add_option("--point-sigma-mm", point_sigma_mm,
+                    "Uncertainty of each point, mm per axis (the checks' radii and blade-normal cone)")
+      ->check(Real(1e-6, 100.0))
+      ->capture_default_str();
+  add_accept_option(frame);
 
   sim::GeneratorOptions gen;
   std::string truth_path;
@@ -682,6 +743,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   std::vector<NamedPath> inputs;
   if (calibrate->parsed() || pivot->parsed() || hand_eye->parsed()) {
     inputs.push_back({"SESSION", session_path});
+    inputs.push_back({"--accept", accept_path});
   } else if (simulate->parsed()) {
     outputs.push_back({"--truth", truth_path});
   } else if (acquire_cmd->parsed()) {
@@ -695,7 +757,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   } else if (sim_cmd->parsed()) {
     outputs.clear();  // a directory of its own files
   } else {
-    // frame: only -o
+    inputs.push_back({"--accept", accept_path});  // frame
   }
   const std::optional<int> refused = RefuseOutputs(output, outputs, inputs);
   if (refused) {
@@ -724,6 +786,24 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   options.refine_options.tracker_sigma_rad = ToRadians(sigma_deg);
   options.refine_options.robust = robust;
 
+  Provenance provenance;
+  provenance.sawcal_version = SAWCAL_VERSION;
+  provenance.arguments = args;
+  AcceptanceLimits limits;
+  if (calibrate->parsed() || pivot->parsed() || hand_eye->parsed() || frame->parsed()) {
+    const int loaded = LoadAcceptance(accept_path, output, limits);
+    if (loaded != kExitOk) {
+      return loaded;
+    }
+  }
+  if (print_acceptance) {
+    out << AcceptanceToJson(limits);
+    return out ? kExitOk : output.IoFailure("cannot write to standard output");
+  }
+  if (calibrate->parsed() && session_path.empty()) {
+    return output.UsageFailure("calibrate: the SESSION file is required (or --print-acceptance)");
+  }
+
   if (frame->parsed()) {
     const InputResult<Vec3> p1 = ParsePointArgument(p1_text, "--p1");
     const InputResult<Vec3> p2 = ParsePointArgument(p2_text, "--p2");
@@ -738,7 +818,9 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
     if (!saw) {
       return output.InputFailure(InputError{"--p1/--p2/--p3", Describe(saw.error())});
     }
-    return output.Deliver(SawFrameToJson(*p1, *p2, *p3, *saw), result_path);
+    const Verdict verdict = JudgeFrame({*p1, *p2, *p3}, *saw, point_sigma_mm, limits);
+    return output.DeliverJudged(SawFrameToJson(*p1, *p2, *p3, *saw, point_sigma_mm, verdict, provenance), result_path,
+                                verdict);
   }
 
   if (simulate->parsed()) {
@@ -784,20 +866,34 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   }
 
   Session session;
-  const int load = LoadSession(session_path, output, session);
+  const int load = LoadSession(session_path, output, session, &provenance.session_sha256);
   if (load != kExitOk) {
     return load;
   }
+  provenance.session_file = session_path;
+  // [impl->req~accept.exit~1]
   if (pivot->parsed()) {
     const InputResult<PivotReport> r = RunPivot(session);
-    return r ? output.Deliver(PivotReportToJson(*r), result_path) : output.InputFailure(r.error());
+    if (!r) {
+      return output.InputFailure(r.error());
+    }
+    const Verdict verdict = JudgePivot(*r, limits);
+    return output.DeliverJudged(PivotReportToJson(*r, verdict, provenance), result_path, verdict);
   }
   if (hand_eye->parsed()) {
     const InputResult<HandEyeReport> r = RunHandEye(session, options);
-    return r ? output.Deliver(HandEyeReportToJson(*r), result_path) : output.InputFailure(r.error());
+    if (!r) {
+      return output.InputFailure(r.error());
+    }
+    const Verdict verdict = JudgeHandEye(session, *r, options, limits);
+    return output.DeliverJudged(HandEyeReportToJson(*r, verdict, provenance), result_path, verdict);
   }
   const InputResult<CalibrationReport> r = Calibrate(session, options);
-  return r ? output.Deliver(CalibrationReportToJson(*r), result_path) : output.InputFailure(r.error());
+  if (!r) {
+    return output.InputFailure(r.error());
+  }
+  const Verdict verdict = JudgeCalibration(session, *r, options, limits);
+  return output.DeliverJudged(CalibrationReportToJson(*r, verdict, provenance), result_path, verdict);
 }
 
 }  // namespace sawcal

@@ -93,16 +93,9 @@ InputResult<sim::TrackerFault> ReadTrackerFault(const Json& entry, const std::st
 
 InputResult<sim::FaultScript> ParseFaultScript(const std::string& text) {
   // [impl->req~acquire.fault-script~1]
-  const InputResult<Json> doc = io::ParseDocument(text);
+  const InputResult<Json> doc = io::ParseSchemaDocument(text, kFaultSchema);
   if (!doc) {
     return tl::make_unexpected(doc.error());
-  }
-  if (!doc->is_object()) {
-    return tl::make_unexpected(Fail("$", std::string("expected an object, found ") + io::TypeName(*doc)));
-  }
-  const auto schema = doc->find("schema");
-  if ((schema == doc->end()) || !schema->is_string() || (schema->get<std::string>() != kFaultSchema)) {
-    return tl::make_unexpected(Fail("schema", std::string("expected \"") + kFaultSchema + "\""));
   }
   for (auto it = doc->begin(); it != doc->end(); ++it) {
     if ((it.key() != "schema") && (it.key() != "tracker") && (it.key() != "arm") && (it.key() != "operator")) {

@@ -344,5 +344,20 @@ InputResult<Json> ParseDocument(const std::string& text) {
   }
 }
 
+InputResult<Json> ParseSchemaDocument(const std::string& text, const char* schema) {
+  InputResult<Json> doc = ParseDocument(text);
+  if (!doc) {
+    return doc;
+  }
+  if (!doc->is_object()) {
+    return tl::make_unexpected(Fail("$", std::string("expected an object, found ") + TypeName(*doc)));
+  }
+  const auto named = doc->find("schema");
+  if ((named == doc->end()) || !named->is_string() || (named->get<std::string>() != schema)) {
+    return tl::make_unexpected(Fail("schema", std::string("expected \"") + schema + "\""));
+  }
+  return doc;
+}
+
 }  // namespace io
 }  // namespace sawcal

@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "sawcal/acceptance.hpp"
 #include "sawcal/geometry.hpp"
 #include "sawcal/io.hpp"
 
@@ -15,6 +16,8 @@ namespace sawcal {
 namespace io {
 
 using Json = nlohmann::json;
+/// Keys in insertion order (a result's verdict first; an acceptance file as printed).
+using OrderedJson = nlohmann::ordered_json;
 
 /// "a" + "b" → "a.b"; "$" + "b" → "b". A key that is not a plain name (empty,
 /// or holding anything but ASCII letters, digits, '_' and '-') is written in
@@ -43,6 +46,16 @@ inline constexpr std::size_t kMaxKeyShown = 40U;
 
 /// Parses a document, refusing empty, too deep, or malformed text (path "$").
 [[nodiscard]] InputResult<Json> ParseDocument(const std::string& text);
+
+/// ParseDocument, then: an object whose "schema" is `schema` (path "$" or
+/// "schema" on refusal). The documents sawcal reads besides sessions.
+[[nodiscard]] InputResult<Json> ParseSchemaDocument(const std::string& text, const char* schema);
+
+/// A result document with the verdict in front: "accepted" its first key,
+/// "acceptance" its second, "provenance" its third, then the result's own keys
+/// (io.hpp); bytes that are not UTF-8 written as U+FFFD.
+// [impl->req~accept.result~1] [impl->req~accept.provenance~1]
+[[nodiscard]] std::string WithVerdict(const Json& result, const Verdict& verdict, const Provenance& provenance);
 
 }  // namespace io
 }  // namespace sawcal

@@ -154,24 +154,22 @@ Json UncertaintyJson(const StepwiseUncertainty& s) {
   return u;
 }
 
-}  // namespace
-
-std::string PivotReportToJson(const PivotReport& report) {
+Json PivotDocument(const PivotReport& report) {
   Json root = Header(HandEyeSetup::kEyeToHand);
   root["probe_tip"] = PointToJson(report.result.probe_p_tip);
   root["tracker_p_pivot"] = PointToJson(report.result.tracker_p_pivot);
   root["pivot"] = PivotJson(report);
-  return root.dump(2) + "\n";
+  return root;
 }
 
-std::string HandEyeReportToJson(const HandEyeReport& report) {
+Json HandEyeDocument(const HandEyeReport& report) {
   Json root = Header(report.result.setup);
   PutFrames(root, report.result);
   root["hand_eye"] = HandEyeJson(report);
-  return root.dump(2) + "\n";
+  return root;
 }
 
-std::string CalibrationReportToJson(const CalibrationReport& report) {
+Json CalibrationDocument(const CalibrationReport& report) {
   // [impl->req~cli.result-keys~1]
   Json root = Header(report.hand_eye.result.setup);
   PutFrames(root, report.hand_eye.result);
@@ -200,6 +198,7 @@ std::string CalibrationReportToJson(const CalibrationReport& report) {
     tooth["metric_eq17_printed_mm"] = t.metric_eq17_printed_mm;
     tooth["residual_rms_mm"] = t.residual_rms_mm;
     tooth["residual_max_mm"] = t.residual_max_mm;
+    tooth["residuals_mm"] = report.teeth[k].residuals_mm;
     tooth["rotation_spread_deg"] = ToDegrees(t.rotation_spread_rad);
     teeth[names[k]] = tooth;
   }
@@ -218,17 +217,52 @@ std::string CalibrationReportToJson(const CalibrationReport& report) {
   root["metric_definition"] =
       "teeth.*.metric_mm is the paper's eq. 17 summed over station pairs and divided by the "
       "number of pairs t(t-1)/2; metric_eq17_printed_mm divides by t(t+1)/2 as printed";
-  return root.dump(2) + "\n";
+  return root;
 }
 
-std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose& flange_T_saw) {
+Json SawFrameDocument(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose& flange_T_saw) {
   Json root = Json::object();
   root["schema"] = kResultSchema;
   root["units"] = "mm";
   root["points"] = {{"p1", PointToJson(p1)}, {"p2", PointToJson(p2)}, {"p3", PointToJson(p3)}};
   root["flange_T_saw"] = PoseToJson(flange_T_saw);
   root["blade_normal"] = PointToJson(flange_T_saw.linear().col(1));
-  return root.dump(2) + "\n";
+  return root;
+}
+
+}  // namespace
+
+std::string PivotReportToJson(const PivotReport& report) { return PivotDocument(report).dump(2) + "\n"; }
+
+std::string HandEyeReportToJson(const HandEyeReport& report) { return HandEyeDocument(report).dump(2) + "\n"; }
+
+std::string CalibrationReportToJson(const CalibrationReport& report) {
+  return CalibrationDocument(report).dump(2) + "\n";
+}
+
+std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose& flange_T_saw) {
+  return SawFrameDocument(p1, p2, p3, flange_T_saw).dump(2) + "\n";
+}
+
+std::string PivotReportToJson(const PivotReport& report, const Verdict& verdict, const Provenance& provenance) {
+  return io::WithVerdict(PivotDocument(report), verdict, provenance);
+}
+
+std::string HandEyeReportToJson(const HandEyeReport& report, const Verdict& verdict,
+                                const Provenance& provenance) {
+  return io::WithVerdict(HandEyeDocument(report), verdict, provenance);
+}
+
+std::string CalibrationReportToJson(const CalibrationReport& report, const Verdict& verdict,
+                                    const Provenance& provenance) {
+  return io::WithVerdict(CalibrationDocument(report), verdict, provenance);
+}
+
+std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose& flange_T_saw,
+                           double point_sigma_mm, const Verdict& verdict, const Provenance& provenance) {
+  Json root = SawFrameDocument(p1, p2, p3, flange_T_saw);
+  root["point_sigma_mm"] = point_sigma_mm;
+  return io::WithVerdict(root, verdict, provenance);
 }
 
 }  // namespace sawcal

@@ -364,6 +364,15 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
       return tl::make_unexpected(*refused);
     }
   }
+  // Each station's distance between the point the flange carries and the tip the tracker saw, with the
+  // result's own values (the report's per-sample residual plots).
+  const Pose& base_T_tracker = report.hand_eye.result.base_T_fixed;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    for (const ToothSample& s : ToothSamplesOf((*session.teeth)[k], report.probe_tip)) {
+      report.teeth[k].residuals_mm.push_back(
+          (s.base_T_flange * report.teeth[k].result.flange_p - base_T_tracker * s.tracker_p_tip).norm());
+    }
+  }
   return report;
 }
 

@@ -1,6 +1,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -319,11 +320,17 @@ Eigen::Matrix<double, N, N> Block(const Eigen::MatrixXd& c, int row, int col) {
 
 double Radius95(const Mat3& covariance) noexcept {
   // [impl->req~statistics.chi-square~1]
+  if (!covariance.allFinite()) {
+    return std::numeric_limits<double>::quiet_NaN();  // std::max(0, NaN) below would say 0
+  }
   const Eigen::SelfAdjointEigenSolver<Mat3> eig(covariance, Eigen::EigenvaluesOnly);
   return std::sqrt(kChiSquare95Dof3 * std::max(0.0, eig.eigenvalues().maxCoeff()));
 }
 
 double Radius95(const Eigen::Matrix2d& covariance) noexcept {
+  if (!covariance.allFinite()) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(covariance, Eigen::EigenvaluesOnly);
   return std::sqrt(kChiSquare95Dof2 * std::max(0.0, eig.eigenvalues().maxCoeff()));
 }

@@ -605,7 +605,9 @@ TEST(AcquisitionTest, GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_Then
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   };
   EXPECT_EQ(run_in_child(args, "done.err"), kExitOk) << test::ReadFile(dir.Path("done.err"));
-  EXPECT_EQ(run_in_child({"calibrate", path}, "calibrated.err"), kExitOk) << test::ReadFile(dir.Path("calibrated.err"));
+  // Computed (the verdict on three close teeth is tested in cli_acceptance_test).
+  EXPECT_EQ(run_in_child({"calibrate", path, "--accept", test::LenientAcceptance()}, "calibrated.err"), kExitOk)
+      << test::ReadFile(dir.Path("calibrated.err"));
   (void)absent;
 }
 

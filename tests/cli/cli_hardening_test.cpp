@@ -27,7 +27,7 @@ namespace sawcal {
 namespace {
 
 using test::CliRun;
-using test::RunSawcal;
+using test::RunLenient;
 using test::ScratchDir;
 using test::Trace;
 
@@ -47,7 +47,9 @@ int Shell(const std::string& command) {
 }
 
 std::string FrameCommand() {
-  return std::string("'") + SAWCAL_EXECUTABLE + "' frame --p1 1,3,0 --p2 5,0,0 --p3 -2,0,0";
+  // Computed and accepted under lenient limits: exit 0 is the delivery's success (the verdict is tested elsewhere).
+  return std::string("'") + SAWCAL_EXECUTABLE + "' frame --p1 1,3,0 --p2 5,0,0 --p3 -2,0,0 --accept '" +
+         test::LenientAcceptance() + "'";
 }
 
 // [utest->req~cli.stdout-failure~1]
@@ -100,7 +102,7 @@ TEST(CliHardeningTest, GivenAnOutputThatIsAnInputOrAnotherOutput_WhenRunning_The
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
-    const CliRun run = RunSawcal(c.args);
+    const CliRun run = RunLenient(c.args);
     EXPECT_EQ(run.exit_code, kExitUsage) << run.err;
     EXPECT_NE(run.err.find(c.message), std::string::npos) << run.err;
     EXPECT_TRUE(run.out.empty());
@@ -110,11 +112,11 @@ TEST(CliHardeningTest, GivenAnOutputThatIsAnInputOrAnotherOutput_WhenRunning_The
   EXPECT_FALSE(test::FileExists(dir.Path("a.json")));
   EXPECT_EQ(dir.Files().size(), 2U);  // s.json and its hard link, nothing else
   // Distinct outputs still work, and -o - is standard output.
-  const CliRun to_stdout = RunSawcal(Frame({"-o", "-"}));
+  const CliRun to_stdout = RunLenient(Frame({"-o", "-"}));
   ASSERT_EQ(to_stdout.exit_code, kExitOk) << to_stdout.err;
   EXPECT_NE(to_stdout.out.find("flange_T_saw"), std::string::npos);
   EXPECT_FALSE(test::FileExists("-"));
-  const CliRun sim = RunSawcal({"simulate-session", "-o", "-", "--truth", dir.Path("t.json")});
+  const CliRun sim = RunLenient({"simulate-session", "-o", "-", "--truth", dir.Path("t.json")});
   ASSERT_EQ(sim.exit_code, kExitOk) << sim.err;
   EXPECT_TRUE(ParseSession(sim.out).has_value());
 }
@@ -148,7 +150,7 @@ TEST(CliHardeningTest, GivenAnOutputThatIsNotARegularFile_WhenRunning_ThenExit3A
   };
   for (const Case& c : cases) {
     SCOPED_TRACE(c.path);
-    const CliRun run = RunSawcal(Frame({"-o", c.path}));
+    const CliRun run = RunLenient(Frame({"-o", c.path}));
     EXPECT_EQ(run.exit_code, kExitIoError) << run.err;
     EXPECT_NE(run.err.find(std::string("not a regular file (") + c.kind + ")"), std::string::npos) << run.err;
     EXPECT_TRUE(run.out.empty());
@@ -165,7 +167,7 @@ TEST(CliHardeningTest, GivenAnOutputThatIsNotARegularFile_WhenRunning_ThenExit3A
   (void)::close(sock);
   EXPECT_EQ(test::ReadFile(target), "keep me");
   // A regular file is replaced as before.
-  EXPECT_EQ(RunSawcal(Frame({"-o", target})).exit_code, kExitOk);
+  EXPECT_EQ(RunLenient(Frame({"-o", target})).exit_code, kExitOk);
   EXPECT_NE(test::ReadFile(target).find("flange_T_saw"), std::string::npos);
 }
 
@@ -190,14 +192,14 @@ TEST(CliHardeningTest, GivenUntrustedTextInArgumentsAndFiles_WhenRefusing_ThenTh
     return (run.err.find('\n') == run.err.size() - 1U) && (run.err.find('\x1b') == std::string::npos) &&
            (run.err.size() <= max_bytes);
   };
-  const CliRun newline = RunSawcal({"calibrate", dir.Path("a\nb.json")});
+  const CliRun newline = RunLenient({"calibrate", dir.Path("a\nb.json")});
   EXPECT_EQ(newline.exit_code, kExitIoError);
   EXPECT_TRUE(one_safe_line(newline, 2000U)) << newline.err;
   EXPECT_NE(newline.err.find("a\\nb.json"), std::string::npos) << newline.err;
-  const CliRun escape = RunSawcal({"calibrate", "s.json", "--tspp", "\x1b[2J\x1b[31mdirect"});
+  const CliRun escape = RunLenient({"calibrate", "s.json", "--tspp", "\x1b[2J\x1b[31mdirect"});
   EXPECT_EQ(escape.exit_code, kExitUsage);
   EXPECT_TRUE(one_safe_line(escape, 2000U)) << escape.err;
-  const CliRun huge = RunSawcal({"calibrate", "s.json", "--tspp", std::string(10U * 1024U * 1024U, 'y')});
+  const CliRun huge = RunLenient({"calibrate", "s.json", "--tspp", std::string(10U * 1024U * 1024U, 'y')});
   EXPECT_EQ(huge.exit_code, kExitUsage);
   EXPECT_TRUE(one_safe_line(huge, 2000U)) << huge.err.size();
   EXPECT_NE(huge.err.find("(truncated: "), std::string::npos);
@@ -205,7 +207,7 @@ TEST(CliHardeningTest, GivenUntrustedTextInArgumentsAndFiles_WhenRefusing_ThenTh
   nlohmann::json j = test::SmallSessionJson();
   j["schema"] = std::string(10U * 1024U * 1024U, 'z') + "\n\x1b[0m";
   const std::string session = dir.Write("s.json", j.dump());
-  const CliRun quoted = RunSawcal({"calibrate", session});
+  const CliRun quoted = RunLenient({"calibrate", session});
   EXPECT_EQ(quoted.exit_code, kExitInvalidInput);
   EXPECT_TRUE(one_safe_line(quoted, 2000U)) << quoted.err.size();
   EXPECT_EQ(quoted.err.rfind("sawcal: error: schema: ", 0), 0U);
@@ -229,29 +231,29 @@ TEST(CliHardeningTest, GivenNonFiniteNegativeOrHexadecimalValues_WhenParsingOpti
   };
   for (const std::vector<std::string>& args : usage) {
     SCOPED_TRACE(args[0] + " " + args[args.size() > 3U ? 3U : 1U]);
-    const CliRun run = RunSawcal(args);
+    const CliRun run = RunLenient(args);
     EXPECT_EQ(run.exit_code, kExitUsage) << run.err;
     EXPECT_TRUE(run.out.empty());
   }
   EXPECT_EQ(dir.Files().size(), 1U);  // nothing written, no folder made
-  const CliRun nan_message = RunSawcal(usage[0]);
+  const CliRun nan_message = RunLenient(usage[0]);
   EXPECT_NE(nan_message.err.find("'nan' is not a finite decimal number"), std::string::npos) << nan_message.err;
-  const CliRun range = RunSawcal({"hand-eye", session, "--tracker-sigma-mm", "1000"});
+  const CliRun range = RunLenient({"hand-eye", session, "--tracker-sigma-mm", "1000"});
   EXPECT_EQ(range.exit_code, kExitUsage);
   EXPECT_NE(range.err.find("'1000' is outside ["), std::string::npos) << range.err;
-  const CliRun seed_message = RunSawcal(usage[4]);
+  const CliRun seed_message = RunLenient(usage[4]);
   EXPECT_NE(seed_message.err.find("'-1' is not a non-negative whole number"), std::string::npos) << seed_message.err;
   // Plain decimals still pass, in every form.
-  EXPECT_EQ(RunSawcal({"hand-eye", session, "--tracker-sigma-mm", "0.25", "--tracker-sigma-deg", "1e-1"}).exit_code,
+  EXPECT_EQ(RunLenient({"hand-eye", session, "--tracker-sigma-mm", "0.25", "--tracker-sigma-deg", "1e-1"}).exit_code,
             kExitOk);
-  EXPECT_EQ(RunSawcal({"hand-eye", session, "--tracker-sigma-mm", "2", "--tracker-sigma-deg", ".5"}).exit_code, kExitOk);
+  EXPECT_EQ(RunLenient({"hand-eye", session, "--tracker-sigma-mm", "2", "--tracker-sigma-deg", ".5"}).exit_code, kExitOk);
   // frame: hexadecimal, inf and nan are not coordinates.
   for (const char* bad : {"0x10", "inf", "nan", " 1", "1e", "+", "."}) {
-    const CliRun run = RunSawcal({"frame", "--p1", std::string("1,3,") + bad, "--p2", "5,0,0", "--p3", "-2,0,0"});
+    const CliRun run = RunLenient({"frame", "--p1", std::string("1,3,") + bad, "--p2", "5,0,0", "--p3", "-2,0,0"});
     EXPECT_EQ(run.exit_code, kExitInvalidInput) << bad;
     EXPECT_NE(run.err.find("is not a number"), std::string::npos) << run.err;
   }
-  EXPECT_EQ(RunSawcal({"frame", "--p1", "+1.,3e0,-0.0", "--p2", "5,0,0", "--p3", "-2,0,0"}).exit_code, kExitOk);
+  EXPECT_EQ(RunLenient({"frame", "--p1", "+1.,3e0,-0.0", "--p2", "5,0,0", "--p3", "-2,0,0"}).exit_code, kExitOk);
 }
 
 // [utest->req~cli.option-values~1]
@@ -261,11 +263,11 @@ TEST(CliHardeningTest, GivenQuiet_WhenAcquiringAndResuming_ThenNothingOnStdout) 
   const std::string faults =
       dir.Write("faults.json", R"({"schema": "sawcal.faults.v1", "arm": {"disconnect_at_move": 20}})");
   const CliRun lost =
-      RunSawcal({"acquire", "--simulated", "--seed", "24", "--quiet", "--faults", faults, "-o", dir.Path("s.json")});
+      RunLenient({"acquire", "--simulated", "--seed", "24", "--quiet", "--faults", faults, "-o", dir.Path("s.json")});
   EXPECT_EQ(lost.exit_code, kExitDeviceFailure);
   EXPECT_TRUE(lost.out.empty()) << lost.out;
   EXPECT_FALSE(lost.err.empty());  // the failure is still reported
-  const CliRun resumed = RunSawcal({"acquire", "--simulated", "--seed", "24", "--quiet", "-o", dir.Path("s.json")});
+  const CliRun resumed = RunLenient({"acquire", "--simulated", "--seed", "24", "--quiet", "-o", dir.Path("s.json")});
   EXPECT_EQ(resumed.exit_code, kExitOk) << resumed.err;
   EXPECT_TRUE(resumed.out.empty()) << resumed.out;
   EXPECT_TRUE(resumed.err.empty()) << resumed.err;
@@ -278,11 +280,11 @@ TEST(CliHardeningTest, GivenARunStoppedInOneWorld_WhenResumingInAnother_ThenExit
   const std::string session = dir.Path("s.json");
   const std::string faults =
       dir.Write("faults.json", R"({"schema": "sawcal.faults.v1", "arm": {"disconnect_at_move": 20}})");
-  ASSERT_EQ(RunSawcal({"acquire", "--simulated", "--seed", "3", "--quiet", "--faults", faults, "-o", session}).exit_code,
+  ASSERT_EQ(RunLenient({"acquire", "--simulated", "--seed", "3", "--quiet", "--faults", faults, "-o", session}).exit_code,
             kExitDeviceFailure);
   const std::string before = test::ReadFile(session);
   const CliRun mixed =
-      RunSawcal({"acquire", "--simulated", "--seed", "4", "-o", session, "--truth", dir.Path("t.json")});
+      RunLenient({"acquire", "--simulated", "--seed", "4", "-o", session, "--truth", dir.Path("t.json")});
   EXPECT_EQ(mixed.exit_code, kExitInvalidInput);
   EXPECT_EQ(mixed.err.rfind("sawcal: error: " + session + ": recording.tracker.serial: on file 'world seed 3', now "
                             "'world seed 4'", 0), 0U)
@@ -291,11 +293,11 @@ TEST(CliHardeningTest, GivenARunStoppedInOneWorld_WhenResumingInAnother_ThenExit
   EXPECT_FALSE(test::FileExists(dir.Path("t.json")));  // no truth of another world beside it
   // A session written by hand (no recording) is not resumed either.
   const std::string handmade = dir.Write("hand.json", test::SmallSessionJson().dump());
-  const CliRun anonymous = RunSawcal({"acquire", "--simulated", "-o", handmade});
+  const CliRun anonymous = RunLenient({"acquire", "--simulated", "-o", handmade});
   EXPECT_EQ(anonymous.exit_code, kExitInvalidInput);
   EXPECT_NE(anonymous.err.find(": recording: missing"), std::string::npos) << anonymous.err;
   // The world it belongs to finishes it.
-  EXPECT_EQ(RunSawcal({"acquire", "--simulated", "--seed", "3", "--quiet", "-o", session}).exit_code, kExitOk);
+  EXPECT_EQ(RunLenient({"acquire", "--simulated", "--seed", "3", "--quiet", "-o", session}).exit_code, kExitOk);
 }
 
 // [utest->req~session.one-recording~1]
@@ -304,15 +306,15 @@ TEST(CliHardeningTest, GivenSamplesSplicedFromAnotherRecording_WhenCalibrating_T
   const ScratchDir dir;
   const std::string three = dir.Path("three.json");
   const std::string four = dir.Path("four.json");
-  ASSERT_EQ(RunSawcal({"acquire", "--simulated", "--seed", "3", "--quiet", "-o", three}).exit_code, kExitOk);
-  ASSERT_EQ(RunSawcal({"acquire", "--simulated", "--seed", "4", "--quiet", "-o", four}).exit_code, kExitOk);
-  ASSERT_EQ(RunSawcal({"calibrate", three}).exit_code, kExitOk);
+  ASSERT_EQ(RunLenient({"acquire", "--simulated", "--seed", "3", "--quiet", "-o", three}).exit_code, kExitOk);
+  ASSERT_EQ(RunLenient({"acquire", "--simulated", "--seed", "4", "--quiet", "-o", four}).exit_code, kExitOk);
+  ASSERT_EQ(RunLenient({"calibrate", three}).exit_code, kExitOk);
   nlohmann::json mixed = nlohmann::json::parse(test::ReadFile(three));
   const nlohmann::json other = nlohmann::json::parse(test::ReadFile(four));
   mixed["teeth"]["p2"][4] = other["teeth"]["p2"][4];
   const std::string spliced = dir.Write("mixed.json", mixed.dump());
   const std::string out = dir.Path("result.json");
-  const CliRun run = RunSawcal({"calibrate", spliced, "-o", out});
+  const CliRun run = RunLenient({"calibrate", spliced, "-o", out});
   EXPECT_EQ(run.exit_code, kExitInvalidInput);
   EXPECT_EQ(run.err.rfind("sawcal: error: teeth.p2[4].recording: a sample of recording '" +
                               other["recording"]["id"].get<std::string>() + "' in the session of recording '" +
@@ -363,7 +365,7 @@ TEST(CliHardeningTest, GivenStationsThatPutTheTrackerBeyondTenMetres_WhenRunning
            {"hand-eye", session, "--no-refine"}, {"hand-eye", session}, {"calibrate", session, "--no-refine"},
            {"calibrate", session}}) {
     SCOPED_TRACE(args[0] + (args.size() > 2U ? " --no-refine" : ""));
-    const CliRun run = RunSawcal(args);
+    const CliRun run = RunLenient(args);
     EXPECT_EQ(run.exit_code, kExitInvalidInput);
     EXPECT_EQ(run.err.rfind("sawcal: error: hand_eye: the computed base_T_tracker is not a pose sawcal accepts (", 0), 0U)
         << run.err;
@@ -372,7 +374,7 @@ TEST(CliHardeningTest, GivenStationsThatPutTheTrackerBeyondTenMetres_WhenRunning
   }
   // The same stations with the tracker 3 m away are accepted.
   const std::string near = dir.Write("near.json", SerializeSession(TrackerAt(3000.0)));
-  const CliRun accepted = RunSawcal({"hand-eye", near, "--no-refine"});
+  const CliRun accepted = RunLenient({"hand-eye", near, "--no-refine"});
   ASSERT_EQ(accepted.exit_code, kExitOk) << accepted.err;
   EXPECT_NEAR(nlohmann::json::parse(accepted.out)["base_T_tracker"][0][3].get<double>(), 3000.0, 1e-6);
 }

@@ -28,7 +28,7 @@ Pose PoseFromJson(const nlohmann::json& rows) {
 
 using nlohmann::json;
 using test::CliRun;
-using test::RunSawcal;
+using test::RunLenient;
 using test::ScratchDir;
 using test::Trace;
 
@@ -62,7 +62,7 @@ TEST(CliTest, GivenEachMalformedSession_WhenCalibrating_ThenExit2OneLineNoOutput
   for (const test::BadCase& bad : test::ParserBadCases()) {
     SCOPED_TRACE(bad.name);
     const std::string session = dir.Write("session.json", bad.text);
-    const CliRun run = RunSawcal({"calibrate", session, "-o", dir.Path("result.json")});
+    const CliRun run = RunLenient({"calibrate", session, "-o", dir.Path("result.json")});
     EXPECT_TRUE(Refused(run, dir, 1U, bad.path, bad.reason_part));
   }
 }
@@ -78,11 +78,11 @@ TEST(CliTest, GivenEachDegenerateSession_WhenCalibrating_ThenExit2WithFigureNoOu
     SCOPED_TRACE(bad.name);
     const std::string session = dir.Write("session.json", bad.text);
     for (const char* tspp : {"direct", "elimination"}) {
-      const CliRun run = RunSawcal({"calibrate", session, "--tspp", tspp, "-o", dir.Path("result.json")});
+      const CliRun run = RunLenient({"calibrate", session, "--tspp", tspp, "-o", dir.Path("result.json")});
       EXPECT_TRUE(Refused(run, dir, 1U, bad.path, bad.reason_part)) << tspp;
     }
     // Stdout variant: nothing printed either.
-    EXPECT_TRUE(Refused(RunSawcal({"calibrate", session}), dir, 1U, bad.path, bad.reason_part));
+    EXPECT_TRUE(Refused(RunLenient({"calibrate", session}), dir, 1U, bad.path, bad.reason_part));
   }
 }
 
@@ -91,13 +91,19 @@ TEST(CliTest, GivenValidSession_WhenCalibratingToStdoutAndToFile_ThenSameDocumen
   Trace("req~cli.commands~1,req~cli.result-keys~1");
   const ScratchDir dir;
   const std::string session = dir.Write("session.json", test::SmallSessionJson().dump());
-  const CliRun to_stdout = RunSawcal({"calibrate", session});
+  const CliRun to_stdout = RunLenient({"calibrate", session});
   ASSERT_EQ(to_stdout.exit_code, kExitOk) << to_stdout.err;
   EXPECT_TRUE(to_stdout.err.empty());
-  const CliRun to_file = RunSawcal({"calibrate", session, "-o", dir.Path("result.json")});
+  const CliRun to_file = RunLenient({"calibrate", session, "-o", dir.Path("result.json")});
   ASSERT_EQ(to_file.exit_code, kExitOk) << to_file.err;
   EXPECT_TRUE(to_file.out.empty());
-  EXPECT_EQ(test::ReadFile(dir.Path("result.json")), to_stdout.out);
+  // The same document, but for the arguments the provenance records (-o names the file).
+  json from_file = json::parse(test::ReadFile(dir.Path("result.json")));
+  json from_stdout = json::parse(to_stdout.out);
+  EXPECT_NE(from_file["provenance"]["arguments"], from_stdout["provenance"]["arguments"]);
+  from_file.erase("provenance");
+  from_stdout.erase("provenance");
+  EXPECT_EQ(from_file, from_stdout);
   const json r = json::parse(to_stdout.out);
   for (const char* key : {"base_T_tracker", "flange_T_marker", "probe_tip", "tracker_p_pivot", "flange_T_saw"}) {
     EXPECT_TRUE(r.contains(key)) << key;
@@ -117,7 +123,7 @@ TEST(CliTest, GivenValidSession_WhenCalibratingToStdoutAndToFile_ThenSameDocumen
   for (const char* key : {"mean_error_mm", "rms_error_mm"}) {
     EXPECT_TRUE(r["pivot"][key].is_number()) << key;
   }
-  const CliRun direct = RunSawcal({"calibrate", session, "--tspp", "direct"});
+  const CliRun direct = RunLenient({"calibrate", session, "--tspp", "direct"});
   ASSERT_EQ(direct.exit_code, kExitOk);
   EXPECT_EQ(json::parse(direct.out)["tspp_method"], "direct");
 }
@@ -131,7 +137,7 @@ TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAnd
   o.noise.tracker_sigma_mm = 0.1;
   o.noise.tracker_sigma_rad = ToRadians(0.1);
   const std::string session = dir.Write("session.json", SerializeSession(sim::GenerateSession(o).session));
-  const CliRun joint = RunSawcal({"calibrate", session});
+  const CliRun joint = RunLenient({"calibrate", session});
   ASSERT_EQ(joint.exit_code, kExitOk) << joint.err;
   const json r = json::parse(joint.out);
   EXPECT_EQ(r["estimator"], "joint");
@@ -169,13 +175,13 @@ TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAnd
   EXPECT_DOUBLE_EQ(u["tracker_sigma_mm"].get<double>(), 0.1);
   EXPECT_DOUBLE_EQ(u["tip_sigma_mm"].get<double>(), kDefaultTipSigmaMm);
   // The noise model is the command line's.
-  const CliRun wider = RunSawcal({"calibrate", session, "--tracker-sigma-mm", "0.2", "--tracker-sigma-deg", "0.2",
+  const CliRun wider = RunLenient({"calibrate", session, "--tracker-sigma-mm", "0.2", "--tracker-sigma-deg", "0.2",
                                   "--tip-sigma-mm", "0.4"});
   ASSERT_EQ(wider.exit_code, kExitOk) << wider.err;
   const json w = json::parse(wider.out)["uncertainty"];
   EXPECT_DOUBLE_EQ(w["tip_sigma_mm"].get<double>(), 0.4);
   EXPECT_NEAR(w["variance_factor"].get<double>(), 0.25 * u["variance_factor"].get<double>(), 0.02);
-  const CliRun stepwise = RunSawcal({"calibrate", session, "--estimator", "stepwise"});
+  const CliRun stepwise = RunLenient({"calibrate", session, "--estimator", "stepwise"});
   ASSERT_EQ(stepwise.exit_code, kExitOk) << stepwise.err;
   const json s = json::parse(stepwise.out);
   EXPECT_EQ(s["estimator"], "stepwise");
@@ -195,31 +201,32 @@ TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAnd
                   su["chi2_by_step"]["p3"].get<double>(),
               1e-9);
   // A closed-form hand–eye has no propagated uncertainty, and the result says so.
-  const CliRun closed = RunSawcal({"calibrate", session, "--estimator", "stepwise", "--no-refine"});
-  ASSERT_EQ(closed.exit_code, kExitOk) << closed.err;
+  // Without an uncertainty the result is never accepted (exit 5), but it is written.
+  const CliRun closed = RunLenient({"calibrate", session, "--estimator", "stepwise", "--no-refine"});
+  ASSERT_EQ(closed.exit_code, kExitNotAccepted) << closed.err;
   const json c = json::parse(closed.out);
   EXPECT_TRUE(c["uncertainty"].is_null());
   EXPECT_NE(c["uncertainty_unavailable"].get<std::string>().find("--no-refine"), std::string::npos);
   // A robot noise model widens the joint's uncertainty; half a model, or one for the stepwise estimate, is a usage error.
-  const CliRun robot = RunSawcal({"calibrate", session, "--robot-sigma-mm", "0.1", "--robot-sigma-deg", "0.05"});
+  const CliRun robot = RunLenient({"calibrate", session, "--robot-sigma-mm", "0.1", "--robot-sigma-deg", "0.05"});
   ASSERT_EQ(robot.exit_code, kExitOk) << robot.err;
   const json ru = json::parse(robot.out)["uncertainty"];
   EXPECT_DOUBLE_EQ(ru["robot_sigma_mm"].get<double>(), 0.1);
   EXPECT_NEAR(ru["robot_sigma_deg"].get<double>(), 0.05, 1e-12);
   EXPECT_DOUBLE_EQ(u["robot_sigma_mm"].get<double>(), 0.0);
   EXPECT_GT(ru["teeth"]["p1"]["sd_mm"].get<double>(), u["teeth"]["p1"]["sd_mm"].get<double>());
-  const CliRun half = RunSawcal({"calibrate", session, "--robot-sigma-mm", "0.1"});
+  const CliRun half = RunLenient({"calibrate", session, "--robot-sigma-mm", "0.1"});
   EXPECT_EQ(half.exit_code, kExitUsage);
   EXPECT_NE(half.err.find("give both"), std::string::npos) << half.err;
-  EXPECT_EQ(RunSawcal({"calibrate", session, "--estimator", "stepwise", "--robot-sigma-mm", "0.1", "--robot-sigma-deg",
+  EXPECT_EQ(RunLenient({"calibrate", session, "--estimator", "stepwise", "--robot-sigma-mm", "0.1", "--robot-sigma-deg",
                        "0.1"})
                 .exit_code,
             kExitUsage);
-  EXPECT_EQ(RunSawcal({"calibrate", session, "--robot-sigma-deg", "-1", "--robot-sigma-mm", "0.1"}).exit_code,
+  EXPECT_EQ(RunLenient({"calibrate", session, "--robot-sigma-deg", "-1", "--robot-sigma-mm", "0.1"}).exit_code,
             kExitUsage);
-  EXPECT_EQ(RunSawcal({"calibrate", session, "--estimator", "best"}).exit_code, kExitUsage);
-  EXPECT_EQ(RunSawcal({"calibrate", session, "--tip-sigma-mm", "0"}).exit_code, kExitUsage);
-  EXPECT_EQ(RunSawcal({"calibrate", session, "--tip-sigma-mm", "nan"}).exit_code, kExitUsage);
+  EXPECT_EQ(RunLenient({"calibrate", session, "--estimator", "best"}).exit_code, kExitUsage);
+  EXPECT_EQ(RunLenient({"calibrate", session, "--tip-sigma-mm", "0"}).exit_code, kExitUsage);
+  EXPECT_EQ(RunLenient({"calibrate", session, "--tip-sigma-mm", "nan"}).exit_code, kExitUsage);
 }
 
 // [utest->req~cli.result-keys~1] [utest->req~pipeline.probe-tip~1]
@@ -230,7 +237,7 @@ TEST(CliTest, GivenSessionWithoutPivot_WhenCalibrating_ThenPivotKeysNullOrAbsent
   o.seed = 8U;
   o.include_pivot = false;
   const std::string session = dir.Write("session.json", SerializeSession(sim::GenerateSession(o).session));
-  const CliRun run = RunSawcal({"calibrate", session});
+  const CliRun run = RunLenient({"calibrate", session});
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   const json r = json::parse(run.out);
   EXPECT_TRUE(r["tracker_p_pivot"].is_null());
@@ -247,7 +254,7 @@ TEST(CliTest, GivenRefineFlags_WhenRunningHandEye_ThenRefinedByDefaultAndNotWith
   o.noise.tracker_sigma_mm = 0.1;
   o.noise.tracker_sigma_rad = ToRadians(0.1);
   const std::string session = dir.Write("session.json", SerializeSession(sim::GenerateSession(o).session));
-  const CliRun refined = RunSawcal({"hand-eye", session, "--tracker-sigma-mm", "0.2", "--robust"});
+  const CliRun refined = RunLenient({"hand-eye", session, "--tracker-sigma-mm", "0.2", "--robust"});
   ASSERT_EQ(refined.exit_code, kExitOk) << refined.err;
   const json r = json::parse(refined.out)["hand_eye"];
   EXPECT_TRUE(r["refined"].get<bool>());
@@ -256,13 +263,13 @@ TEST(CliTest, GivenRefineFlags_WhenRunningHandEye_ThenRefinedByDefaultAndNotWith
   EXPECT_TRUE(r["refinement"]["robust"].get<bool>());
   EXPECT_LE(r["refinement"]["final_cost"].get<double>(), r["refinement"]["initial_cost"].get<double>());
   EXPECT_TRUE(r["closed_form"].contains("base_T_tracker"));
-  const CliRun plain = RunSawcal({"calibrate", session, "--no-refine", "--solver", "park", "--estimator", "stepwise"});
-  ASSERT_EQ(plain.exit_code, kExitOk) << plain.err;
+  const CliRun plain = RunLenient({"calibrate", session, "--no-refine", "--solver", "park", "--estimator", "stepwise"});
+  ASSERT_EQ(plain.exit_code, kExitNotAccepted) << plain.err;  // computed, written, no uncertainty: not accepted
   const json p = json::parse(plain.out);
   EXPECT_FALSE(p["hand_eye"]["refined"].get<bool>());
   EXPECT_FALSE(p["hand_eye"].contains("refinement"));
   EXPECT_EQ(p["hand_eye"]["closed_form"]["base_T_tracker"], p["base_T_tracker"]);
-  EXPECT_EQ(RunSawcal({"hand-eye", session, "--solver", "opencv"}).exit_code, kExitUsage);
+  EXPECT_EQ(RunLenient({"hand-eye", session, "--solver", "opencv"}).exit_code, kExitUsage);
 }
 
 // [utest->req~hand-eye.eye-in-hand~1] [utest->req~hand-eye.shah~1] [utest->req~cli.commands~1]
@@ -281,7 +288,7 @@ TEST(CliTest, GivenEyeInHandSession_WhenRunningHandEyeWithEachSolver_ThenFlangeT
   const std::string session = dir.Write("session.json", text);
   for (const char* solver : {"tsai", "park", "horaud", "daniilidis", "andreff", "shah"}) {
     SCOPED_TRACE(solver);
-    const CliRun run = RunSawcal({"hand-eye", session, "--solver", solver});
+    const CliRun run = RunLenient({"hand-eye", session, "--solver", solver});
     ASSERT_EQ(run.exit_code, kExitOk) << run.err;
     const json r = json::parse(run.out);
     EXPECT_EQ(r["setup"], "eye-in-hand");
@@ -298,7 +305,7 @@ TEST(CliTest, GivenEyeInHandSession_WhenRunningHandEyeWithEachSolver_ThenFlangeT
   }
   // The saw calibration needs the tracker in the room: refused, nothing written.
   const std::string out = dir.Path("result.json");
-  const CliRun calibrate = RunSawcal({"calibrate", session, "-o", out});
+  const CliRun calibrate = RunLenient({"calibrate", session, "-o", out});
   EXPECT_EQ(calibrate.exit_code, kExitInvalidInput);
   EXPECT_NE(calibrate.err.find("sawcal: error: setup: the saw calibration needs the tracker fixed in the room"),
             std::string::npos)
@@ -312,12 +319,12 @@ TEST(CliTest, GivenValidSession_WhenRunningPivotAndHandEyeSteps_ThenEachStepsKey
   const ScratchDir dir;
   const sim::GeneratedSession g = test::SmallSession();
   const std::string session = dir.Write("session.json", SerializeSession(g.session));
-  const CliRun pivot = RunSawcal({"pivot", session});
+  const CliRun pivot = RunLenient({"pivot", session});
   ASSERT_EQ(pivot.exit_code, kExitOk) << pivot.err;
   const json p = json::parse(pivot.out);
   EXPECT_NEAR(p["probe_tip"][2].get<double>(), g.truth.probe_p_tip.z(), 1e-6);
   EXPECT_NEAR(p["tracker_p_pivot"][0].get<double>(), g.truth.tracker_p_pivot.x(), 1e-6);
-  const CliRun he = RunSawcal({"hand-eye", session, "-o", dir.Path("he.json")});
+  const CliRun he = RunLenient({"hand-eye", session, "-o", dir.Path("he.json")});
   ASSERT_EQ(he.exit_code, kExitOk) << he.err;
   const json h = json::parse(test::ReadFile(dir.Path("he.json")));
   EXPECT_NEAR(h["base_T_tracker"][0][3].get<double>(), g.truth.base_T_tracker.translation().x(), 1e-6);
@@ -328,20 +335,20 @@ TEST(CliTest, GivenValidSession_WhenRunningPivotAndHandEyeSteps_ThenEachStepsKey
   no_pivot.erase("hand_eye");
   const std::string bare = dir.Write("bare.json", no_pivot.dump());
   const std::size_t files = dir.Files().size();
-  EXPECT_TRUE(Refused(RunSawcal({"pivot", bare, "-o", dir.Path("x.json")}), dir, files, "pivot", "missing"));
-  EXPECT_TRUE(Refused(RunSawcal({"hand-eye", bare, "-o", dir.Path("x.json")}), dir, files, "hand_eye", "missing"));
+  EXPECT_TRUE(Refused(RunLenient({"pivot", bare, "-o", dir.Path("x.json")}), dir, files, "pivot", "missing"));
+  EXPECT_TRUE(Refused(RunLenient({"hand-eye", bare, "-o", dir.Path("x.json")}), dir, files, "hand_eye", "missing"));
   json three = json::parse(SerializeSession(g.session));
   three["pivot"] = {three["pivot"][0], three["pivot"][1], three["pivot"][2]};
   three["hand_eye"] = {three["hand_eye"][0], three["hand_eye"][1]};
   const std::string few = dir.Write("few.json", three.dump());
-  EXPECT_TRUE(Refused(RunSawcal({"pivot", few}), dir, files + 1U, "pivot", "too few pivot samples"));
-  EXPECT_TRUE(Refused(RunSawcal({"hand-eye", few}), dir, files + 1U, "hand_eye", "too few hand-eye stations"));
+  EXPECT_TRUE(Refused(RunLenient({"pivot", few}), dir, files + 1U, "pivot", "too few pivot samples"));
+  EXPECT_TRUE(Refused(RunLenient({"hand-eye", few}), dir, files + 1U, "hand_eye", "too few hand-eye stations"));
 }
 
 // [utest->req~cli.commands~1] [utest->req~saw-frame.construction~1] [utest->req~saw-frame.degenerate~1]
 TEST(CliTest, GivenPointArguments_WhenBuildingFrame_ThenFrameOrRefusal) {
   Trace("req~cli.commands~1,req~saw-frame.construction~1,req~saw-frame.degenerate~1");
-  const CliRun ok = RunSawcal({"frame", "--p1", "1,3,0", "--p2", "5,0,0", "--p3", "-2,0,0"});
+  const CliRun ok = RunLenient({"frame", "--p1", "1,3,0", "--p2", "5,0,0", "--p3", "-2,0,0"});
   ASSERT_EQ(ok.exit_code, kExitOk) << ok.err;
   const json f = json::parse(ok.out);
   EXPECT_DOUBLE_EQ(f["flange_T_saw"][0][0].get<double>(), 1.0);
@@ -370,7 +377,7 @@ TEST(CliTest, GivenPointArguments_WhenBuildingFrame_ThenFrameOrRefusal) {
     args.insert(args.end(), c.args.begin(), c.args.end());
     args.push_back("-o");
     args.push_back(dir.Path("frame.json"));
-    EXPECT_TRUE(Refused(RunSawcal(args), dir, 0U, c.path, c.reason)) << c.args[1] << " " << c.args[3] << " " << c.args[5];
+    EXPECT_TRUE(Refused(RunLenient(args), dir, 0U, c.path, c.reason)) << c.args[1] << " " << c.args[3] << " " << c.args[5];
   }
 }
 
@@ -380,18 +387,18 @@ TEST(CliTest, GivenHelpFlag_WhenRunningAnySubcommand_ThenUsageOnStdoutAndExit0) 
   for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
            {"--help"}, {"calibrate", "--help"}, {"pivot", "--help"}, {"hand-eye", "--help"},
            {"frame", "--help"}, {"simulate-session", "--help"}, {"simulate", "--help"}, {"acquire", "--help"}, {"-h"}}) {
-    const CliRun run = RunSawcal(args);
+    const CliRun run = RunLenient(args);
     EXPECT_EQ(run.exit_code, kExitOk) << args[0];
     EXPECT_NE(run.out.find("sawcal"), std::string::npos);
     EXPECT_NE(run.out.find("--help"), std::string::npos);
     EXPECT_TRUE(run.err.empty());
   }
-  const CliRun calibrate_help = RunSawcal({"calibrate", "--help"});
+  const CliRun calibrate_help = RunLenient({"calibrate", "--help"});
   EXPECT_NE(calibrate_help.out.find("--tspp"), std::string::npos);
-  const CliRun version = RunSawcal({"--version"});
+  const CliRun version = RunLenient({"--version"});
   EXPECT_EQ(version.exit_code, kExitOk);
   EXPECT_NE(version.out.find("0.1.0"), std::string::npos);
-  const CliRun all = RunSawcal({"--help-all"});
+  const CliRun all = RunLenient({"--help-all"});
   EXPECT_EQ(all.exit_code, kExitOk);
   for (const char* sub : {"calibrate", "pivot", "hand-eye", "frame", "simulate-session", "--tspp", "--p1", "--truth"}) {
     EXPECT_NE(all.out.find(sub), std::string::npos) << sub;
@@ -404,48 +411,48 @@ TEST(CliTest, GivenUsageMistakes_WhenRunning_ThenExit64AndNothingOnStdout) {
   for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
            {}, {"bake"}, {"calibrate"}, {"calibrate", "a.json", "--tspp", "magic"}, {"calibrate", "a.json", "--bogus"},
            {"frame", "--p1", "1,2,3"}, {"simulate-session", "-o", "x.json"}}) {
-    const CliRun run = RunSawcal(args);
+    const CliRun run = RunLenient(args);
     EXPECT_EQ(run.exit_code, kExitUsage) << (args.empty() ? "<none>" : args[0]);
     EXPECT_TRUE(run.out.empty());
     EXPECT_EQ(run.err.rfind("sawcal: error: ", 0), 0U) << run.err;
   }
   // An unknown subcommand is named, with the known ones (not "a subcommand is required").
-  const CliRun bake = RunSawcal({"bake", "a.json"});
+  const CliRun bake = RunLenient({"bake", "a.json"});
   EXPECT_EQ(bake.exit_code, kExitUsage);
   EXPECT_NE(bake.err.find("unknown subcommand 'bake' (one of calibrate, pivot, hand-eye, frame,"), std::string::npos)
       << bake.err;
   EXPECT_EQ(std::count(bake.err.begin(), bake.err.end(), '\n'), 1);
   // Its echo is printable and bounded.
-  const CliRun odd = RunSawcal({std::string("x\x01\n") + std::string(100U, 'y')});
+  const CliRun odd = RunLenient({std::string("x\x01\n") + std::string(100U, 'y')});
   EXPECT_EQ(odd.exit_code, kExitUsage);
   EXPECT_NE(odd.err.find("unknown subcommand 'x??" + std::string(37U, 'y') + "...'"), std::string::npos) << odd.err;
   EXPECT_EQ(std::count(odd.err.begin(), odd.err.end(), '\n'), 1);
   // A known subcommand is not affected; an option first is left to the parser.
-  EXPECT_EQ(RunSawcal({"--bogus"}).exit_code, kExitUsage);
-  EXPECT_EQ(RunSawcal({"--version"}).exit_code, kExitOk);
+  EXPECT_EQ(RunLenient({"--bogus"}).exit_code, kExitUsage);
+  EXPECT_EQ(RunLenient({"--version"}).exit_code, kExitOk);
 }
 
 // [utest->req~cli.exit-codes~1] [utest->req~cli.atomic-output~2]
 TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
   Trace("req~cli.exit-codes~1,req~cli.atomic-output~2");
   const ScratchDir dir;
-  const CliRun missing = RunSawcal({"calibrate", dir.Path("absent.json")});
+  const CliRun missing = RunLenient({"calibrate", dir.Path("absent.json")});
   EXPECT_EQ(missing.exit_code, kExitIoError);
   EXPECT_NE(missing.err.find("cannot open"), std::string::npos);
   EXPECT_TRUE(missing.out.empty());
   // A session larger than the 64 MiB limit (sparse, so it costs no disk) is invalid input.
   const std::string huge = dir.Write("huge.json", "");
   std::filesystem::resize_file(huge, kMaxSessionBytes + 1U);
-  EXPECT_TRUE(Refused(RunSawcal({"calibrate", huge}), dir, 1U, "$", "file larger than the limit of 67108864 bytes"));
+  EXPECT_TRUE(Refused(RunLenient({"calibrate", huge}), dir, 1U, "$", "file larger than the limit of 67108864 bytes"));
   std::filesystem::remove(huge);
   const std::string session = dir.Write("session.json", test::SmallSessionJson().dump());
-  const CliRun unwritable = RunSawcal({"calibrate", session, "-o", dir.Path("no/such/dir/result.json")});
+  const CliRun unwritable = RunLenient({"calibrate", session, "-o", dir.Path("no/such/dir/result.json")});
   EXPECT_EQ(unwritable.exit_code, kExitIoError);
   EXPECT_TRUE(unwritable.out.empty());
   EXPECT_EQ(dir.Files().size(), 1U);
-  const CliRun sim = RunSawcal({"simulate-session", "-o", dir.Path("none/s.json"), "--truth", dir.Path("t.json")});
+  const CliRun sim = RunLenient({"simulate-session", "-o", dir.Path("none/s.json"), "--truth", dir.Path("t.json")});
   EXPECT_EQ(sim.exit_code, kExitIoError);
-  const CliRun sim_truth = RunSawcal({"simulate-session", "-o", dir.Path("s.json"), "--truth", dir.Path("none/t.json")});
+  const CliRun sim_truth = RunLenient({"simulate-session", "-o", dir.Path("s.json"), "--truth", dir.Path("none/t.json")});
   EXPECT_EQ(sim_truth.exit_code, kExitIoError);
 }
 
@@ -454,7 +461,7 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   Trace("req~cli.simulate~1");
   const ScratchDir dir;
   const std::string out = dir.Path("runs/first");  // created when missing
-  const CliRun run = RunSawcal({"simulate", "--experiment", "all", "--trials", "2", "--seed", "5", "--out", out,
+  const CliRun run = RunLenient({"simulate", "--experiment", "all", "--trials", "2", "--seed", "5", "--out", out,
                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "2"});
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_TRUE(run.err.empty()) << run.err;
@@ -479,14 +486,14 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   EXPECT_EQ(fig6a.find(",he_stations,15,"), std::string::npos);
   // One experiment writes only its own files; the same seed gives the same CSV.
   const std::string second = dir.Path("second");
-  const CliRun one = RunSawcal({"simulate", "--experiment", "table2", "--trials", "2", "--seed", "5", "--out", second,
+  const CliRun one = RunLenient({"simulate", "--experiment", "table2", "--trials", "2", "--seed", "5", "--out", second,
                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "1"});
   ASSERT_EQ(one.exit_code, kExitOk) << one.err;
   EXPECT_EQ(test::ReadFile(second + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
   EXPECT_FALSE(test::FileExists(second + "/table1.csv"));
   // The noise options change the numbers.
   const std::string third = dir.Path("third");
-  const CliRun rad = RunSawcal({"simulate", "--experiment", "table2", "--trials", "2", "--seed", "5", "--out", third,
+  const CliRun rad = RunLenient({"simulate", "--experiment", "table2", "--trials", "2", "--seed", "5", "--out", third,
                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--dr-unit", "rad"});
   ASSERT_EQ(rad.exit_code, kExitOk) << rad.err;
   EXPECT_NE(test::ReadFile(third + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
@@ -502,7 +509,7 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
            {"simulate", "--experiment", "fig7", "--hand-eye-stations", "2"}}) {
     std::vector<std::string> with_out = args;
     with_out.insert(with_out.end(), {"--out", dir.Path("x")});
-    const CliRun run = RunSawcal(with_out);
+    const CliRun run = RunLenient(with_out);
     EXPECT_EQ(run.exit_code, kExitUsage) << with_out.size();
     EXPECT_TRUE(run.out.empty());
     EXPECT_EQ(run.err.rfind("sawcal: error: ", 0), 0U) << run.err;
@@ -510,7 +517,7 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
   EXPECT_TRUE(dir.Files().empty());
   // --out names an existing file: the folder cannot be made.
   const std::string file = dir.Write("plain", "x");
-  const CliRun blocked = RunSawcal({"simulate", "--experiment", "table1", "--trials", "1", "--out", file});
+  const CliRun blocked = RunLenient({"simulate", "--experiment", "table1", "--trials", "1", "--out", file});
   EXPECT_EQ(blocked.exit_code, kExitIoError);
   EXPECT_NE(blocked.err.find("cannot create directory"), std::string::npos) << blocked.err;
   EXPECT_EQ(dir.Files().size(), 1U);
@@ -518,7 +525,7 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
   for (const char* name : {"table1", "blade", "efficiency"}) {
     const std::string out = dir.Path(std::string("taken-") + name);
     std::filesystem::create_directories(out + "/" + name + ".csv");
-    const CliRun taken = RunSawcal({"simulate", "--experiment", name, "--trials", "1", "--out", out,
+    const CliRun taken = RunLenient({"simulate", "--experiment", name, "--trials", "1", "--out", out,
                                     "--hand-eye-stations", "5", "--tooth-stations", "5"});
     EXPECT_EQ(taken.exit_code, kExitIoError) << name << ": " << taken.err;
   }
@@ -534,8 +541,8 @@ TEST(CliTest, GivenTheOnManifoldModelWithRobotNoise_WhenSimulating_ThenTheHandEy
   quiet.insert(quiet.end(), {"--out", dir.Path("a")});
   std::vector<std::string> noisy = base;
   noisy.insert(noisy.end(), {"--out", dir.Path("b"), "--robot-sigma-mm", "1", "--robot-sigma-deg", "0.5"});
-  ASSERT_EQ(RunSawcal(quiet).exit_code, kExitOk);
-  ASSERT_EQ(RunSawcal(noisy).exit_code, kExitOk);
+  ASSERT_EQ(RunLenient(quiet).exit_code, kExitOk);
+  ASSERT_EQ(RunLenient(noisy).exit_code, kExitOk);
   const auto park_refined_mm = [](const std::string& csv) {
     const std::size_t at = csv.find("table1,park,yes,");
     std::string line = csv.substr(at, csv.find('\n', at) - at);
@@ -565,7 +572,7 @@ double TcpError(const std::string& result_path, const std::string& truth_path) {
 TEST(CliTest, GivenSimulatedDevices_WhenAcquiringThenCalibrating_ThenProgressShownAndTheSawPoseRecovered) {
   Trace("req~cli.acquire~1,req~acquire.workflow~1");
   const ScratchDir dir;
-  const CliRun run = RunSawcal({"acquire", "--simulated", "--seed", "21", "-o", dir.Path("s.json"), "--truth",
+  const CliRun run = RunLenient({"acquire", "--simulated", "--seed", "21", "-o", dir.Path("s.json"), "--truth",
                                 dir.Path("t.json")});
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_NE(run.out.find("[hand-eye 1/30]"), std::string::npos);
@@ -576,7 +583,7 @@ TEST(CliTest, GivenSimulatedDevices_WhenAcquiringThenCalibrating_ThenProgressSho
   for (const char* key : {"base_T_tracker", "flange_T_marker", "probe_tip", "flange_T_saw"}) {
     EXPECT_TRUE(truth.contains(key)) << key;
   }
-  const CliRun calibrated = RunSawcal({"calibrate", dir.Path("s.json"), "-o", dir.Path("r.json")});
+  const CliRun calibrated = RunLenient({"calibrate", dir.Path("s.json"), "-o", dir.Path("r.json")});
   ASSERT_EQ(calibrated.exit_code, kExitOk) << calibrated.err;
   EXPECT_LT(TcpError(dir.Path("r.json"), dir.Path("t.json")), 1.0);
   // With a fault script: refusals are shown and the result is as good.
@@ -584,15 +591,15 @@ TEST(CliTest, GivenSimulatedDevices_WhenAcquiringThenCalibrating_ThenProgressSho
       "tracker": [{"kind": "hide", "tool": "marker", "first_frame": 3, "last_frame": 9},
                   {"kind": "stale", "first_frame": 12, "last_frame": 14}],
       "arm": {"refuse_moves": [7]}, "operator": {"wobble_frames": 30}})");
-  const CliRun faulty = RunSawcal({"acquire", "--simulated", "--seed", "21", "--faults", faults, "-o",
+  const CliRun faulty = RunLenient({"acquire", "--simulated", "--seed", "21", "--faults", faults, "-o",
                                    dir.Path("f.json"), "--truth", dir.Path("ft.json")});
   ASSERT_EQ(faulty.exit_code, kExitOk) << faulty.err;
   EXPECT_NE(faulty.out.find("marker not visible"), std::string::npos);
   EXPECT_NE(faulty.out.find("stale frame"), std::string::npos);
   EXPECT_NE(faulty.out.find("move refused: move 7 refused by the controller"), std::string::npos);
-  ASSERT_EQ(RunSawcal({"calibrate", dir.Path("f.json"), "-o", dir.Path("fr.json")}).exit_code, kExitOk);
+  ASSERT_EQ(RunLenient({"calibrate", dir.Path("f.json"), "-o", dir.Path("fr.json")}).exit_code, kExitOk);
   EXPECT_LT(TcpError(dir.Path("fr.json"), dir.Path("ft.json")), 1.0);
-  const CliRun quiet = RunSawcal({"acquire", "--simulated", "--seed", "22", "--quiet", "-o", dir.Path("q.json")});
+  const CliRun quiet = RunLenient({"acquire", "--simulated", "--seed", "22", "--quiet", "-o", dir.Path("q.json")});
   EXPECT_EQ(quiet.exit_code, kExitOk);
   EXPECT_EQ(quiet.out.find("[hand-eye"), std::string::npos);
 }
@@ -603,40 +610,40 @@ TEST(CliTest, GivenAPulledCable_WhenAcquiring_ThenExit4WithAValidPartialSessionA
   const ScratchDir dir;
   const std::string faults =
       dir.Write("faults.json", R"({"schema": "sawcal.faults.v1", "arm": {"disconnect_at_move": 20}})");
-  const CliRun lost = RunSawcal({"acquire", "--simulated", "--seed", "23", "--faults", faults, "-o", dir.Path("s.json")});
+  const CliRun lost = RunLenient({"acquire", "--simulated", "--seed", "23", "--faults", faults, "-o", dir.Path("s.json")});
   EXPECT_EQ(lost.exit_code, kExitDeviceFailure);
   EXPECT_EQ(lost.err.rfind("sawcal: error: acquisition stopped: arm: simulated arm disconnected", 0), 0U) << lost.err;
   const InputResult<Session> partial = ParseSession(test::ReadFile(dir.Path("s.json")));
   ASSERT_TRUE(partial.has_value());
   EXPECT_LT(partial->hand_eye->size(), 30U);
   EXPECT_GT(partial->hand_eye->size(), 0U);
-  const CliRun resumed = RunSawcal({"acquire", "--simulated", "--seed", "23", "-o", dir.Path("s.json")});
+  const CliRun resumed = RunLenient({"acquire", "--simulated", "--seed", "23", "-o", dir.Path("s.json")});
   ASSERT_EQ(resumed.exit_code, kExitOk) << resumed.err;
   EXPECT_EQ(resumed.out.rfind("resuming from ", 0), 0U);
-  EXPECT_EQ(RunSawcal({"calibrate", dir.Path("s.json")}).exit_code, kExitOk);
+  EXPECT_EQ(RunLenient({"calibrate", dir.Path("s.json")}).exit_code, kExitOk);
 }
 
 // [utest->req~cli.acquire~1] [utest->req~cli.exit-codes~1]
 TEST(CliTest, GivenBadAcquireInputs_WhenRunning_ThenTheDistinctExitCodeAndTheOffendingField) {
   Trace("req~cli.acquire~1,req~cli.exit-codes~1");
   const ScratchDir dir;
-  const CliRun no_sim = RunSawcal({"acquire", "-o", dir.Path("s.json")});
+  const CliRun no_sim = RunLenient({"acquire", "-o", dir.Path("s.json")});
   EXPECT_EQ(no_sim.exit_code, kExitUsage);
   const std::string bad = dir.Write("bad.json", R"({"schema": "sawcal.faults.v1", "tracker": [{"kind": "melt", "first_frame": 1}]})");
-  const CliRun refused = RunSawcal({"acquire", "--simulated", "--faults", bad, "-o", dir.Path("s.json")});
+  const CliRun refused = RunLenient({"acquire", "--simulated", "--faults", bad, "-o", dir.Path("s.json")});
   EXPECT_EQ(refused.exit_code, kExitInvalidInput);
   EXPECT_EQ(refused.err.rfind("sawcal: error: --faults tracker[0].kind: ", 0), 0U) << refused.err;
-  const CliRun missing = RunSawcal({"acquire", "--simulated", "--faults", dir.Path("none.json"), "-o", dir.Path("s.json")});
+  const CliRun missing = RunLenient({"acquire", "--simulated", "--faults", dir.Path("none.json"), "-o", dir.Path("s.json")});
   EXPECT_EQ(missing.exit_code, kExitIoError);
   EXPECT_FALSE(test::FileExists(dir.Path("s.json")));
   const std::string broken = dir.Write("broken.json", "{\"schema\": ");
-  const CliRun resume_bad = RunSawcal({"acquire", "--simulated", "-o", broken});
+  const CliRun resume_bad = RunLenient({"acquire", "--simulated", "-o", broken});
   EXPECT_EQ(resume_bad.exit_code, kExitInvalidInput);
   EXPECT_EQ(test::ReadFile(broken), "{\"schema\": ");  // left as it was
-  const CliRun truth_bad = RunSawcal({"acquire", "--simulated", "-o", dir.Path("s2.json"), "--truth",
+  const CliRun truth_bad = RunLenient({"acquire", "--simulated", "-o", dir.Path("s2.json"), "--truth",
                                       dir.Path("no/dir/t.json")});
   EXPECT_EQ(truth_bad.exit_code, kExitIoError);
-  const CliRun session_bad = RunSawcal({"acquire", "--simulated", "-o", dir.Path("no/dir/s.json")});
+  const CliRun session_bad = RunLenient({"acquire", "--simulated", "-o", dir.Path("no/dir/s.json")});
   EXPECT_EQ(session_bad.exit_code, kExitIoError);
   EXPECT_NE(session_bad.err.find("cannot"), std::string::npos) << session_bad.err;
 }
@@ -652,8 +659,8 @@ TEST(CliTest, GivenSeed_WhenSimulatingSession_ThenDeterministicSessionThatCalibr
   first.insert(first.end(), {"-o", dir.Path("a.json"), "--truth", dir.Path("ta.json")});
   std::vector<std::string> second = base;
   second.insert(second.end(), {"-o", dir.Path("b.json"), "--truth", dir.Path("tb.json"), "--tip-in-tracker"});
-  ASSERT_EQ(RunSawcal(first).exit_code, kExitOk);
-  ASSERT_EQ(RunSawcal(second).exit_code, kExitOk);
+  ASSERT_EQ(RunLenient(first).exit_code, kExitOk);
+  ASSERT_EQ(RunLenient(second).exit_code, kExitOk);
   EXPECT_EQ(test::ReadFile(dir.Path("ta.json")), test::ReadFile(dir.Path("tb.json")));
   const json a = json::parse(test::ReadFile(dir.Path("a.json")));
   const json b = json::parse(test::ReadFile(dir.Path("b.json")));
@@ -662,7 +669,7 @@ TEST(CliTest, GivenSeed_WhenSimulatingSession_ThenDeterministicSessionThatCalibr
   EXPECT_TRUE(b["teeth"]["p1"][0].contains("tracker_p_tip"));
   EXPECT_EQ(a["hand_eye"].size(), 12U);
   EXPECT_EQ(a["teeth"]["p3"].size(), 8U);
-  const CliRun cal = RunSawcal({"calibrate", dir.Path("a.json")});
+  const CliRun cal = RunLenient({"calibrate", dir.Path("a.json")});
   ASSERT_EQ(cal.exit_code, kExitOk) << cal.err;
   const json truth = json::parse(test::ReadFile(dir.Path("ta.json")));
   const json r = json::parse(cal.out);

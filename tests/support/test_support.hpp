@@ -31,6 +31,11 @@ struct CliRun {
 };
 /// Runs sawcal::RunCli in-process.
 CliRun RunSawcal(const std::vector<std::string>& args);
+/// RunSawcal with `--accept LenientAcceptance()` added to a calibrate, pivot,
+/// hand-eye or frame command (unless it asks for help or names --accept): for
+/// tests of what a command computes or refuses, where exit 0 means "computed".
+/// The verdict itself is tested with the built-in limits (cli_acceptance_test).
+CliRun RunLenient(std::vector<std::string> args);
 
 /// A fresh empty folder under the system temp dir, removed on destruction.
 class ScratchDir {
@@ -50,6 +55,13 @@ class ScratchDir {
 };
 
 [[nodiscard]] std::string ReadFile(const std::string& path);
+
+/// An acceptance file (sawcal.acceptance.v1) that every computed result
+/// passes: every "at most" limit 1e6 (1 for a fraction), every "at least" limit 0. For tests of
+/// behaviour other than the verdict: `calibrate S --accept LenientAcceptance()`
+/// exits 0 on any result it can compute. Written once per test process.
+[[nodiscard]] const std::string& LenientAcceptance();
+
 [[nodiscard]] bool FileExists(const std::string& path);
 
 /// Rotation from integer-scaled angles (tenths of a degree about x, y, z).
