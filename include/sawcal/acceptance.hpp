@@ -53,7 +53,9 @@ struct AcceptanceLimit {
 ///     noise), wrong ones (metres labelled mm, a mislabelled setup, a broken
 ///     solver) 10⁴–10⁶. A gross-error check, not a test;
 ///   pivot_rms (mm, at most 0.5): the pivot fit's RMS error;
-///   rejected_fraction (fraction, at most 0.10): samples of any section rejected as outliers;
+///   rejected_fraction (fraction, at most 0.10): samples of any section rejected
+///     as outliers — read and printed, but no check uses it until outlier
+///     rejection exists;
 ///   hand_eye_stations, pivot_samples, tooth_stations (count, at least 10, 20, 6).
 struct AcceptanceLimits {
   static constexpr std::size_t kCount = 10U;
@@ -67,12 +69,13 @@ struct AcceptanceLimits {
        "a closed form is not the maximum-likelihood fit, and sound ones reach about 100)"},
       {"pivot_rms", "mm", Bound::kAtMost, 0.5, false, "RMS error of the pivot fit"},
       {"rejected_fraction", "fraction", Bound::kAtMost, 0.10, false,
-       "share of any section's samples rejected as outliers"},
+       "share of any section's samples rejected as outliers (not checked yet: sawcal rejects no outliers yet)"},
       {"hand_eye_stations", "count", Bound::kAtLeast, 10.0, true, "hand-eye stations used"},
       {"pivot_samples", "count", Bound::kAtLeast, 20.0, true, "pivot samples used"},
       {"tooth_stations", "count", Bound::kAtLeast, 6.0, true, "stations of each tooth point"},
   }};
   std::string source{kBuiltInLimits};
+  std::string source_sha256;  ///< of the acceptance file's bytes; empty for the built-in limits
 
   /// The limit under `key`, or nullptr for a key that is not one.
   [[nodiscard]] const AcceptanceLimit* Find(const std::string& key) const noexcept;
@@ -93,6 +96,10 @@ struct AcceptanceCheck {
 struct Verdict {
   bool accepted{false};
   std::string limits_source{kBuiltInLimits};
+  std::string limits_sha256;  ///< empty for the built-in limits
+  /// Keys whose limit differs from its built-in default (a loosened limit is
+  /// visible in the result, not only in the file).
+  std::vector<std::string> limits_changed;
   std::vector<AcceptanceCheck> checks;
 };
 
@@ -115,7 +122,8 @@ struct Verdict {
 [[nodiscard]] Verdict JudgeFrame(const std::array<Vec3, 3>& points, const Pose& flange_T_saw, double point_sigma_mm,
                                  const AcceptanceLimits& limits);
 
-/// "<name>: <value> <unit> (limit <limit>)", or "not computed" for the value.
+/// "<name>: <value> <unit> (limit <limit>)", or "not computed" for the value;
+/// six significant digits, or seventeen when six would show value and limit equal.
 [[nodiscard]] std::string DescribeFailedCheck(const AcceptanceCheck& check);
 
 }  // namespace sawcal

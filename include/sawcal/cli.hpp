@@ -18,7 +18,7 @@
 // 3 a file could not be read or written (stdout included), or an output names
 // something that is not a regular file; 4 acquisition stopped; 5 computed and
 // written but not accepted (acceptance.hpp: one line per failed check,
-// "sawcal: not accepted: <check>: <value> <unit> (limit <limit> <unit>)"); 64 command-line
+// "sawcal: not accepted: <check>: <value> <unit> (limit <limit>)"); 64 command-line
 // usage error (an output that is an input or another output included).
 #ifndef SAWCAL_CLI_HPP
 #define SAWCAL_CLI_HPP

@@ -796,6 +796,10 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
       return loaded;
     }
   }
+  if (print_acceptance && (!session_path.empty() || (result_path != kStdoutPath))) {
+    return output.UsageFailure("--print-acceptance prints the limits to standard output and computes nothing: "
+                               "give it without SESSION and -o");
+  }
   if (print_acceptance) {
     out << AcceptanceToJson(limits);
     return out ? kExitOk : output.IoFailure("cannot write to standard output");

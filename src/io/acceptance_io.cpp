@@ -74,10 +74,10 @@ std::optional<InputError> ReadLimit(const Json& entry, const std::string& path, 
   return std::nullopt;
 }
 
-Json CheckJson(const AcceptanceCheck& c) {
-  Json j = Json::object();
+io::OrderedJson CheckJson(const AcceptanceCheck& c) {
+  io::OrderedJson j = io::OrderedJson::object();
   j["name"] = c.name;
-  j["value"] = c.value ? Json(*c.value) : Json(nullptr);
+  j["value"] = c.value ? io::OrderedJson(*c.value) : io::OrderedJson(nullptr);
   j["limit"] = c.limit;
   j["unit"] = c.unit;
   j["bound"] = BoundName(c.bound);
@@ -98,8 +98,13 @@ InputResult<AcceptanceLimits> ParseAcceptance(const std::string& text, const std
       return tl::make_unexpected(Fail(JoinKey("$", it.key()), "unknown key (expected schema, limits, comment)"));
     }
   }
+  const auto comment = doc->find("comment");
+  if ((comment != doc->end()) && !comment->is_string()) {
+    return tl::make_unexpected(Fail("comment", std::string("expected a string, found ") + io::TypeName(*comment)));
+  }
   AcceptanceLimits limits;
   limits.source = source;
+  limits.source_sha256 = Sha256Hex(text);
   const auto given = doc->find("limits");
   if (given == doc->end()) {
     return tl::make_unexpected(Fail("limits", "missing"));
@@ -146,11 +151,16 @@ std::string WithVerdict(const Json& result, const Verdict& verdict, const Proven
   // [impl->req~accept.result~1]
   OrderedJson root = OrderedJson::object();
   root["accepted"] = verdict.accepted;
-  Json checks = Json::array();
+  OrderedJson checks = OrderedJson::array();
   for (const AcceptanceCheck& c : verdict.checks) {
     checks.push_back(CheckJson(c));
   }
-  root["acceptance"] = Json{{"limits_source", verdict.limits_source}, {"checks", checks}};
+  OrderedJson acceptance = OrderedJson::object();
+  acceptance["limits_source"] = verdict.limits_source;
+  acceptance["limits_sha256"] = verdict.limits_sha256.empty() ? OrderedJson(nullptr) : OrderedJson(verdict.limits_sha256);
+  acceptance["limits_changed"] = verdict.limits_changed;
+  acceptance["checks"] = checks;
+  root["acceptance"] = acceptance;
   const bool session = !provenance.session_file.empty();
   root["provenance"] = Json{{"sawcal_version", provenance.sawcal_version},
                             {"session_file", session ? Json(provenance.session_file) : Json(nullptr)},

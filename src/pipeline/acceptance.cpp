@@ -27,17 +27,31 @@ AcceptanceLimit* AcceptanceLimits::Find(const std::string& key) noexcept {
   return nullptr;
 }
 
-std::string DescribeFailedCheck(const AcceptanceCheck& check) {
+namespace {
+
+std::string Shown(double x, int digits) {
   std::ostringstream os;
-  os.precision(6);
-  os << check.name << ": ";
-  if (check.value) {
-    os << *check.value << " " << check.unit;
-  } else {
-    os << "not computed";
-  }
-  os << " (limit " << (check.bound == Bound::kAtMost ? "" : ">= ") << check.limit << " " << check.unit << ")";
+  os.precision(digits);
+  os << x;
   return os.str();
+}
+
+}  // namespace
+
+std::string DescribeFailedCheck(const AcceptanceCheck& check) {
+  // [impl->req~accept.exit~1] "<check>: <value> <unit> (limit <limit>)", the value with as many digits as
+  // it takes to differ from the limit.
+  std::string value = "not computed";
+  std::string limit = Shown(check.limit, 6);
+  if (check.value) {
+    value = Shown(*check.value, 6);
+    if (value == limit) {
+      value = Shown(*check.value, 17);
+      limit = Shown(check.limit, 17);
+    }
+    value += " " + check.unit;
+  }
+  return check.name + ": " + value + " (limit " + limit + ")";
 }
 
 namespace {
@@ -69,6 +83,13 @@ class Judge {
 
   Verdict Done() {
     verdict_.limits_source = limits_.source;
+    verdict_.limits_sha256 = limits_.source_sha256;
+    const AcceptanceLimits defaults;
+    for (std::size_t i = 0U; i < AcceptanceLimits::kCount; ++i) {
+      if (limits_.limits[i].value != defaults.limits[i].value) {
+        verdict_.limits_changed.emplace_back(limits_.limits[i].key);
+      }
+    }
     verdict_.accepted = !verdict_.checks.empty();
     for (const AcceptanceCheck& c : verdict_.checks) {
       verdict_.accepted = verdict_.accepted && c.passed;

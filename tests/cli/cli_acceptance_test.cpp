@@ -50,7 +50,7 @@ TEST(CliAcceptanceTest, GivenASessionFailingOneLimit_WhenCalibrating_ThenExit5Th
   const std::vector<std::string> lines = Lines(run.err);
   ASSERT_EQ(lines.size(), 1U) << run.err;
   EXPECT_EQ(lines[0].rfind("sawcal: not accepted: blade_normal_r95: ", 0), 0U) << lines[0];
-  EXPECT_NE(lines[0].find(" deg (limit 1 deg)"), std::string::npos) << lines[0];
+  EXPECT_NE(lines[0].find(" deg (limit 1)"), std::string::npos) << lines[0];
   ASSERT_TRUE(test::FileExists(out));
   const std::string text = test::ReadFile(out);
   EXPECT_EQ(text.compare(text.find('"'), 10, "\"accepted\""), 0);
@@ -83,6 +83,10 @@ TEST(CliAcceptanceTest, GivenASessionFailingOneLimit_WhenCalibrating_ThenExit5Th
   const json a = json::parse(accepted.out);
   EXPECT_EQ(a["accepted"], true);
   EXPECT_EQ(a["acceptance"]["limits_source"], limits);
+  EXPECT_EQ(a["acceptance"]["limits_sha256"], Sha256Hex(test::ReadFile(limits)));
+  EXPECT_EQ(a["acceptance"]["limits_changed"], json({"blade_normal_r95"}));
+  EXPECT_TRUE(r["acceptance"]["limits_sha256"].is_null());
+  EXPECT_EQ(r["acceptance"]["limits_changed"], json::array());
 }
 
 TEST(CliAcceptanceTest, GivenEverySubcommandThatComputes_WhenRun_ThenItsResultCarriesItsChecks) {
@@ -112,7 +116,7 @@ TEST(CliAcceptanceTest, GivenEverySubcommandThatComputes_WhenRun_ThenItsResultCa
   const CliRun closed = RunSawcal({"calibrate", session, "--estimator", "stepwise", "--no-refine", "--accept",
                                    test::LenientAcceptance()});
   EXPECT_EQ(closed.exit_code, kExitNotAccepted);
-  EXPECT_NE(closed.err.find("sawcal: not accepted: tcp_r95: not computed (limit 1e+06 mm)"), std::string::npos)
+  EXPECT_NE(closed.err.find("sawcal: not accepted: tcp_r95: not computed (limit 1e+06)"), std::string::npos)
       << closed.err;
   EXPECT_EQ(Lines(closed.err).size(), 5U) << closed.err;
 
@@ -165,6 +169,15 @@ TEST(CliAcceptanceTest, GivenPrintAcceptance_WhenRun_ThenTheLimitsInForceArePrin
   const json p = json::parse(printed.out);
   EXPECT_EQ(p["limits"]["tcp_r95"]["limit"], 0.25);
   EXPECT_NE(p["comment"].get<std::string>().find(site), std::string::npos);
+  // It computes nothing: a session or an output with it is a usage error, nothing written.
+  const std::string session = dir.Write("session.json", NoisySessionText(25U));
+  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
+           {"calibrate", session, "--print-acceptance"}, {"calibrate", "--print-acceptance", "-o", dir.Path("p.json")}}) {
+    const CliRun mixed = RunSawcal(args);
+    EXPECT_EQ(mixed.exit_code, kExitUsage) << mixed.err;
+    EXPECT_TRUE(mixed.out.empty());
+    EXPECT_FALSE(test::FileExists(dir.Path("p.json")));
+  }
   // Without --print-acceptance the session is required.
   const CliRun none = RunSawcal({"calibrate"});
   EXPECT_EQ(none.exit_code, kExitUsage);

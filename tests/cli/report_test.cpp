@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 
 #include <cstdlib>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -164,7 +165,7 @@ TEST(ReportTest, GivenAFileThatIsNotAJudgedResult_WhenReported_ThenExit2OneLineA
     std::string text;
     const char* line_start;
   };
-  const Case cases[] = {
+  const std::vector<Case> cases = {
       {"a session", test::ReadFile(session), "sawcal-report: error: schema: "},
       {"not JSON", "{\"schema\": ", "sawcal-report: error: $: not a JSON document"},
       {"an array", "[1, 2]", "sawcal-report: error: $: expected an object"},
@@ -179,6 +180,43 @@ TEST(ReportTest, GivenAFileThatIsNotAJudgedResult_WhenReported_ThenExit2OneLineA
           "provenance": {"sawcal_version": "0.1.0", "arguments": []}})",
        "sawcal-report: error: accepted: disagrees with the checks"},
   };
+  // A real result, edited by hand in the ways a page must never pass on.
+  const std::string result = dir.Path("real.json");
+  ASSERT_EQ(RunSawcal({"calibrate", session, "-o", result}).exit_code, kExitNotAccepted);
+  const std::string real = test::ReadFile(result);
+  const auto edited = [&real](const std::string& from, const std::string& to) {
+    std::string t = real;
+    const std::size_t at = t.find(from);
+    return (at == std::string::npos) ? std::string("edit not found: ") + from : t.replace(at, from.size(), to);
+  };
+  const std::vector<Case> edits = {
+      {"a failed check marked passed", edited("\"passed\": false", "\"passed\": true"),
+       "sawcal-report: error: acceptance.checks[4].passed: says true"},
+      {"an infinite value", edited("\"value\": 8.0", "\"value\": 1e400"),
+       "sawcal-report: error: acceptance.checks[9].value: expected a finite number"},
+      {"a residual that is not a number", edited("\"residuals_mm\": [", "\"residuals_mm\": [\"x\", "),
+       "sawcal-report: error: pivot.residuals_mm[0]: expected a finite number"},
+  };
+  for (const Case& c : edits) {
+    SCOPED_TRACE(c.name);
+    const std::string input = dir.Write("input.json", c.text);
+    EXPECT_EQ(Report(input, html, dir), 2);
+    const std::string err = test::ReadFile(dir.Path("stderr.txt"));
+    EXPECT_EQ(err.rfind(c.line_start, 0), 0U) << err;
+    EXPECT_FALSE(test::FileExists(html));
+  }
+  // Text where a figure belongs is shown escaped, never as markup; a lone surrogate is no traceback.
+  const std::string injected = dir.Write(
+      "injected.json", edited("\"chi2\": ", "\"chi2\": \"<script>alert(1)</script>\", \"x\": ").replace(
+                           real.find("\"limits_source\": \"") + 18U, 0U, "\\ud800"));
+  ASSERT_EQ(Report(injected, html, dir), 0) << test::ReadFile(dir.Path("stderr.txt"));
+  const std::string page = test::ReadFile(html);
+  EXPECT_EQ(page.find("<script"), std::string::npos);
+  EXPECT_NE(page.find("&lt;script&gt;"), std::string::npos);
+  std::filesystem::remove(html);
+  // The page never replaces its own input.
+  EXPECT_EQ(Report(result, result, dir), 64);
+  EXPECT_EQ(test::ReadFile(result), real);
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
     const std::string input = dir.Write("input.json", c.text);

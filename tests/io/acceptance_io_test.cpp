@@ -35,6 +35,7 @@ TEST(AcceptanceFileTest, GivenThePrintedDefaults_WhenParsed_ThenTheyReadBackAsTh
   const InputResult<AcceptanceLimits> back = ParseAcceptance(text, "limits.json");
   ASSERT_TRUE(back) << back.error().path << ": " << back.error().reason;
   EXPECT_EQ(back->source, "limits.json");
+  EXPECT_EQ(back->source_sha256, Sha256Hex(text));
   for (std::size_t i = 0U; i < AcceptanceLimits::kCount; ++i) {
     EXPECT_EQ(back->limits[i].value, AcceptanceLimits{}.limits[i].value) << back->limits[i].key;
   }
@@ -73,6 +74,8 @@ TEST(AcceptanceFileTest, GivenABadFile_WhenParsed_ThenItIsRefusedWithTheJsonPath
       {"an array", "[]", "$", "expected an object"},
       {"no schema", R"({"limits": {}})", "schema", "sawcal.acceptance.v1"},
       {"another schema", R"({"schema": "sawcal.session.v1", "limits": {}})", "schema", "sawcal.acceptance.v1"},
+      {"a comment that is not text", R"({"schema": "sawcal.acceptance.v1", "limits": {}, "comment": 1})", "comment",
+       "expected a string"},
       {"unknown top key", R"({"schema": "sawcal.acceptance.v1", "limits": {}, "limit": 1})", "limit", "unknown key"},
       {"no limits", R"({"schema": "sawcal.acceptance.v1"})", "limits", "missing"},
       {"limits not an object", R"({"schema": "sawcal.acceptance.v1", "limits": [1]})", "limits",
@@ -121,6 +124,8 @@ TEST(AcceptanceFileTest, GivenAVerdict_WhenAResultIsWritten_ThenAcceptedIsItsFir
   Verdict v;
   v.accepted = false;
   v.limits_source = "site.json";
+  v.limits_sha256 = std::string(64U, 'b');
+  v.limits_changed = {"tcp_r95"};
   AcceptanceCheck computed;
   computed.name = "tcp_r95";
   computed.value = 0.25;
@@ -152,6 +157,11 @@ TEST(AcceptanceFileTest, GivenAVerdict_WhenAResultIsWritten_ThenAcceptedIsItsFir
             json({{"name", "tcp_r95"}, {"value", 0.25}, {"limit", 0.5}, {"unit", "mm"}, {"bound", "at_most"},
                   {"passed", true}}));
   EXPECT_TRUE(j["acceptance"]["checks"][1]["value"].is_null());
+  EXPECT_EQ(j["acceptance"]["limits_sha256"], std::string(64U, 'b'));
+  EXPECT_EQ(j["acceptance"]["limits_changed"], json({"tcp_r95"}));
+  // Keys in the order the requirement lists them: the source first, a check's name first.
+  EXPECT_LT(text.find("\"limits_source\""), text.find("\"checks\""));
+  EXPECT_LT(text.find("\"name\""), text.find("\"bound\""));
   EXPECT_EQ(j["acceptance"]["checks"][1]["passed"], false);
   EXPECT_LT(text.find("\"acceptance\""), text.find("\"provenance\""));
   EXPECT_EQ(j["provenance"]["sawcal_version"], "9.9.9");

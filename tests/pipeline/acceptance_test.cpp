@@ -82,12 +82,19 @@ TEST(AcceptanceTest, GivenAJointCalibration_WhenJudged_ThenEveryCheckCarriesTheR
   EXPECT_EQ(FindCheck(v, "blade_normal_r95")->unit, "deg");
   EXPECT_EQ(FindCheck(v, "fit_chi2_p")->bound, Bound::kAtLeast);
   EXPECT_EQ(v.limits_source, kBuiltInLimits);
+  EXPECT_TRUE(v.limits_sha256.empty());
+  EXPECT_TRUE(v.limits_changed.empty());
   // Three teeth a few millimetres apart at 0.1 mm / 0.1°: the normal's cone is
   // wider than 1°, and that is the only check this sound session fails.
   EXPECT_GT(*FindCheck(v, "blade_normal_r95")->value, 1.0);
   EXPECT_FALSE(v.accepted);
   EXPECT_EQ(Failed(v), std::vector<std::string>{"blade_normal_r95"});
-  EXPECT_TRUE(JudgeCalibration(g.session, *r, options, Lenient()).accepted);
+  const Verdict lenient = JudgeCalibration(g.session, *r, options, Lenient());
+  EXPECT_TRUE(lenient.accepted);
+  // Every limit of Lenient() differs from its default, and the verdict says which.
+  EXPECT_EQ(lenient.limits_changed.size(), AcceptanceLimits::kCount);
+  EXPECT_EQ(lenient.limits_changed.front(), "tcp_r95");
+  EXPECT_EQ(lenient.limits_source, "lenient");
 }
 
 TEST(AcceptanceTest, GivenEachLimitSetToItsFigure_WhenJudged_ThenItPassesThereAndFailsJustBeyond) {
@@ -154,7 +161,7 @@ TEST(AcceptanceTest, GivenNoPropagatedUncertainty_WhenJudged_ThenTheRadiiAreNotC
   EXPECT_EQ(Failed(v), (std::vector<std::string>{"tcp_r95", "tooth_p1_r95", "tooth_p2_r95", "tooth_p3_r95",
                                                  "blade_normal_r95"}));
   EXPECT_FALSE(FindCheck(v, "tcp_r95")->value);
-  EXPECT_EQ(DescribeFailedCheck(*FindCheck(v, "tcp_r95")), "tcp_r95: not computed (limit 1e+06 mm)");
+  EXPECT_EQ(DescribeFailedCheck(*FindCheck(v, "tcp_r95")), "tcp_r95: not computed (limit 1e+06)");
   // The fit is the closed-form hand–eye's gross-error check: residuals a few times the noise.
   EXPECT_EQ(FindCheck(v, "fit_chi2_p"), nullptr);
   const AcceptanceCheck* closed = FindCheck(v, "closed_form_variance_factor");
@@ -285,13 +292,20 @@ TEST(AcceptanceTest, GivenAFailedCheck_WhenDescribed_ThenItNamesValueUnitAndLimi
   c.value = 2.8912345678;
   c.limit = 1.0;
   c.unit = "deg";
-  EXPECT_EQ(DescribeFailedCheck(c), "blade_normal_r95: 2.89123 deg (limit 1 deg)");
+  EXPECT_EQ(DescribeFailedCheck(c), "blade_normal_r95: 2.89123 deg (limit 1)");
   c.name = "fit_chi2_p";
   c.value = 1e-7;
   c.limit = 0.001;
   c.unit = "p";
   c.bound = Bound::kAtLeast;
-  EXPECT_EQ(DescribeFailedCheck(c), "fit_chi2_p: 1e-07 p (limit >= 0.001 p)");
+  EXPECT_EQ(DescribeFailedCheck(c), "fit_chi2_p: 1e-07 p (limit 0.001)");
+  // A value that six digits would show equal to its limit gets seventeen.
+  c.name = "pivot_rms";
+  c.value = 0.43532401;
+  c.limit = 0.435324;
+  c.unit = "mm";
+  c.bound = Bound::kAtMost;
+  EXPECT_EQ(DescribeFailedCheck(c), "pivot_rms: 0.43532400999999998 mm (limit 0.43532399999999999)");
 }
 
 TEST(AcceptanceTest, GivenAFigureThatIsNotFinite_WhenJudged_ThenItCountsAsNotComputed) {
