@@ -63,13 +63,11 @@ constexpr const char* kFaultSchema = "sawcal.faults.v1";
 
 /// Result documents (schema sawcal.result.v1), pretty-printed JSON with full
 /// double precision. Pinned keys: base_T_tracker, flange_T_marker, probe_tip,
-/// tracker_p_pivot, teeth.p1/p2/p3.flange_p, flange_T_saw.
+/// tracker_p_pivot, teeth.p1/p2/p3.flange_p, flange_T_saw. This one carries no
+/// verdict (for a library user who judges the report itself); the command
+/// line writes the judged documents below.
 // [impl->req~cli.result-keys~1]
 [[nodiscard]] std::string CalibrationReportToJson(const CalibrationReport& report);
-[[nodiscard]] std::string PivotReportToJson(const PivotReport& report);
-[[nodiscard]] std::string HandEyeReportToJson(const HandEyeReport& report);
-[[nodiscard]] std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3,
-                                         const Pose& flange_T_saw);
 
 /// What a judged result was computed from, for whoever reads or signs it.
 struct Provenance {
@@ -83,7 +81,7 @@ struct Provenance {
 // [impl->req~accept.provenance~1]
 [[nodiscard]] std::string Sha256Hex(const std::string& bytes);
 
-/// The same documents with their verdict: "accepted" (true or false) the first
+/// Judged documents: "accepted" (true or false) the first
 /// key, then "acceptance": {"limits_source", "checks": [{"name", "value" (null
 /// when not computed), "limit", "unit", "bound", "passed"}]}, then
 /// "provenance": {"sawcal_version", "session_file", "session_sha256" (null

@@ -232,16 +232,8 @@ Json SawFrameDocument(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose
 
 }  // namespace
 
-std::string PivotReportToJson(const PivotReport& report) { return PivotDocument(report).dump(2) + "\n"; }
-
-std::string HandEyeReportToJson(const HandEyeReport& report) { return HandEyeDocument(report).dump(2) + "\n"; }
-
 std::string CalibrationReportToJson(const CalibrationReport& report) {
   return CalibrationDocument(report).dump(2) + "\n";
-}
-
-std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose& flange_T_saw) {
-  return SawFrameDocument(p1, p2, p3, flange_T_saw).dump(2) + "\n";
 }
 
 std::string PivotReportToJson(const PivotReport& report, const Verdict& verdict, const Provenance& provenance) {

@@ -144,6 +144,7 @@ TEST(AcceptanceTest, GivenEachLimitSetToItsFigure_WhenJudged_ThenItPassesThereAn
   EXPECT_EQ(AcceptanceLimits{}.Find("no_such_check"), nullptr);
   const AcceptanceLimits defaults;
   EXPECT_NE(defaults.Find("tcp_r95"), nullptr);
+  EXPECT_EQ(defaults.Find("no_such_check"), nullptr);
 }
 
 TEST(AcceptanceTest, GivenNoPropagatedUncertainty_WhenJudged_ThenTheRadiiAreNotComputedAndFail) {
