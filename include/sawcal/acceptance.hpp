@@ -49,9 +49,9 @@ struct AcceptanceLimit {
 ///   closed_form_variance_factor (ratio, at most 400): χ²/dof of a closed-form
 ///     hand–eye against the noise model. A closed form is not the
 ///     maximum-likelihood fit, so its χ² follows no χ² law: sound ones on 10–30
-///     stations at 0.1 mm / 0.1° reach χ²/dof ≈ 100 (residuals up to 10× the
-///     noise), wrong ones (metres labelled mm, a mislabelled setup, a broken
-///     solver) 10⁴–10⁶. A gross-error check, not a test;
+///     stations at 0.1 mm / 0.1° reach χ²/dof 1.3–68 (residuals up to 11× the
+///     noise; 6 seeds × 6 solvers), wrong ones (metres labelled mm, a
+///     mislabelled setup, a broken solver) 10⁵–10⁶. A gross-error check, not a test;
 ///   pivot_rms (mm, at most 0.5): the pivot fit's RMS error;
 ///   rejected_fraction (fraction, at most 0.10): samples of any section rejected
 ///     as outliers — read and printed, but no check uses it until outlier
@@ -66,7 +66,7 @@ struct AcceptanceLimits {
       {"fit_chi2_p", "p", Bound::kAtLeast, 0.001, false, "chi-square test of the fit against its noise model"},
       {"closed_form_variance_factor", "ratio", Bound::kAtMost, 400.0, false,
        "chi-square per degree of freedom of a closed-form hand-eye against the noise model (a gross-error check: "
-       "a closed form is not the maximum-likelihood fit, and sound ones reach about 100)"},
+       "a closed form is not the maximum-likelihood fit, and sound ones reach about 70)"},
       {"pivot_rms", "mm", Bound::kAtMost, 0.5, false, "RMS error of the pivot fit"},
       {"rejected_fraction", "fraction", Bound::kAtMost, 0.10, false,
        "share of any section's samples rejected as outliers (not checked yet: sawcal rejects no outliers yet)"},
