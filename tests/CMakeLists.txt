@@ -8,7 +8,7 @@ target_link_libraries(sawcal_test_support PUBLIC sawcal_cli sawcal_hw GTest::gte
 add_executable(sawcal_unit_tests
   core/geometry_test.cpp core/pivot_test.cpp core/hand_eye_test.cpp core/tooth_point_test.cpp
   core/saw_frame_test.cpp io/session_test.cpp io/acceptance_io_test.cpp pipeline/calibration_test.cpp
-  pipeline/stepwise_uncertainty_test.cpp pipeline/acceptance_test.cpp
+  pipeline/stepwise_uncertainty_test.cpp pipeline/acceptance_test.cpp pipeline/outlier_test.cpp
   cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
   sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp io/fault_script_test.cpp
@@ -38,11 +38,11 @@ foreach(shard RANGE ${_last_shard})
     ENVIRONMENT "GTEST_TOTAL_SHARDS=${SAWCAL_TEST_SHARDS};GTEST_SHARD_INDEX=${shard}")
 endforeach()
 
-# Statistical claims (coverage of the joint estimate's 95 % regions over
+# Statistical claims (coverage of the joint estimate's 95 % regions, the outlier rejection's share found, over
 # hundreds of seeded sessions): optimised builds only. The coverage and
 # sanitizer trees run the small seeded cases of the same code in the unit tests.
 if(NOT SAWCAL_COVERAGE AND NOT SAWCAL_SANITIZE AND NOT SAWCAL_FUZZ AND CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")
-  add_executable(sawcal_statistical_tests statistical/joint_coverage_test.cpp)
+  add_executable(sawcal_statistical_tests statistical/joint_coverage_test.cpp statistical/outlier_rejection_test.cpp)
   target_link_libraries(sawcal_statistical_tests PRIVATE sawcal_test_support GTest::gtest_main
     sawcal_warnings sawcal_instrumentation)
   add_test(NAME sawcal_statistical_tests

@@ -53,9 +53,9 @@ struct AcceptanceLimit {
 ///     noise; 6 seeds × 6 solvers), wrong ones (metres labelled mm, a
 ///     mislabelled setup, a broken solver) 10⁵–10⁶. A gross-error check, not a test;
 ///   pivot_rms (mm, at most 0.5): the pivot fit's RMS error;
-///   rejected_fraction (fraction, at most 0.10): samples of any section rejected
-///     as outliers — read and printed, but no check uses it until outlier
-///     rejection exists;
+///   rejected_fraction (fraction, at most 0.10): the largest share of a tested
+///     section's samples rejected as outliers (OutlierScreening; no check when
+///     the rejection is off);
 ///   hand_eye_stations, pivot_samples, tooth_stations (count, at least 10, 20, 6).
 struct AcceptanceLimits {
   static constexpr std::size_t kCount = 10U;
@@ -69,7 +69,7 @@ struct AcceptanceLimits {
        "a closed form is not the maximum-likelihood fit, and sound ones reach about 70)"},
       {"pivot_rms", "mm", Bound::kAtMost, 0.5, false, "RMS error of the pivot fit"},
       {"rejected_fraction", "fraction", Bound::kAtMost, 0.10, false,
-       "share of any section's samples rejected as outliers (not checked yet: sawcal rejects no outliers yet)"},
+       "largest share of a section's samples rejected as outliers"},
       {"hand_eye_stations", "count", Bound::kAtLeast, 10.0, true, "hand-eye stations used"},
       {"pivot_samples", "count", Bound::kAtLeast, 20.0, true, "pivot samples used"},
       {"tooth_stations", "count", Bound::kAtLeast, 6.0, true, "stations of each tooth point"},

@@ -34,6 +34,77 @@ enum class Estimator : std::uint8_t {
 
 [[nodiscard]] const char* EstimatorName(Estimator estimator) noexcept;
 
+/// The per-sample level of the outlier test (Baarda's α₀ for the w-test).
+constexpr double kDefaultOutlierAlpha = 0.001;
+
+/// Outlier rejection (outliers in the result; the method is described at
+/// OutlierScreening). On by default.
+struct OutlierOptions {
+  bool enabled{true};
+  double alpha{kDefaultOutlierAlpha};  ///< a sample whose test's p is below this is rejected
+  /// Rejection stops in a section once more than this share of its samples is
+  /// rejected (the acceptance limit rejected_fraction's default then fails).
+  double max_fraction{0.10};
+};
+
+/// The sections of a session whose samples are tested, in this order.
+enum class SampleSection : std::uint8_t {
+  kHandEye,
+  kPivot,
+  kToothP1,
+  kToothP2,
+  kToothP3,
+};
+constexpr std::size_t kSampleSectionCount = 5U;
+
+/// "hand_eye", "pivot", "teeth.p1", "teeth.p2", "teeth.p3": the section's JSON path.
+[[nodiscard]] const char* SectionPath(SampleSection section) noexcept;
+
+/// One rejected sample: its section, its index in the session given, and its
+/// test figure when it was rejected: the statistic T, its dof, and p = P(χ²_dof ≥
+/// T / scale), scale the section's robust variance factor then (OutlierScreening).
+struct Rejection {
+  SampleSection section{SampleSection::kHandEye};
+  std::size_t index{0U};
+  SampleTest test;
+  double scale{1.0};
+  [[nodiscard]] std::string Path() const;  ///< e.g. "hand_eye[7]"
+};
+
+/// What the outlier rejection did. Method: the estimate is computed; each
+/// sample of each tested section gets its normalised-residual test
+/// (SampleTest: the χ² form of Baarda's w-test) in its section's own fit —
+/// hand–eye stations about the (refined or joint) hand–eye, pivot samples in
+/// the pivot's point fit, each tooth point's samples in its point fit with
+/// base_R_tracker from the estimate. Each section's statistics are divided by its
+/// robust variance factor, the lower quartile of T over its samples relative to
+/// χ²'s, between 1 and 9 (Pope's τ-test idea with a scale that gross samples reach
+/// only when they are three in four): data noisier than the model throughout are not an outlier each, and a
+/// variance factor found from them stays unbiased. The sample with the smallest p,
+/// if below alpha, is removed and the whole estimate recomputed; this repeats until no
+/// sample fails. The refined hand–eye starts from a Huber-robust pass (3 σ) so
+/// that a gross station does not drag the start. The stations and the tooth
+/// points are not tested about a hand–eye that is not refined (closed-form
+/// residuals do not follow the noise model, and a closed-form base_R_tracker's
+/// error would read as tooth outliers). A section stops losing samples once more than max_fraction of them
+/// are gone or when one more would leave fewer than its step needs. A removal
+/// whose re-estimate is refused is undone and ends the rejection.
+struct OutlierScreening {
+  OutlierOptions options;
+  std::array<bool, kSampleSectionCount> tested{{false, false, false, false, false}};
+  std::array<std::size_t, kSampleSectionCount> samples{{0U, 0U, 0U, 0U, 0U}};  ///< per section, as given
+  std::vector<Rejection> rejected;  ///< in the order rejected
+  [[nodiscard]] std::size_t RejectedIn(SampleSection section) const noexcept;
+  /// The largest share of a tested section's samples rejected; empty when the
+  /// rejection was off or no section was tested.
+  [[nodiscard]] std::optional<double> MaxRejectedFraction() const noexcept;
+};
+
+/// One line for a rejection: "normalised residual <T>[ / <scale> (the section's
+/// scatter over the noise model)] (chi-square, <dof> dof), p = <p> < <alpha>"
+/// (the JSON's reason; the command line's warning).
+[[nodiscard]] std::string DescribeRejection(const Rejection& rejection, double alpha);
+
 struct CalibrationOptions {
   HandEyeSolver solver{HandEyeSolver::kParkMartin};
   bool refine{true};  ///< refine the closed form over all stations (refine.hpp)
@@ -47,24 +118,28 @@ struct CalibrationOptions {
   /// stepwise estimate assumes an exact robot.
   double robot_sigma_rad{0.0};
   double robot_sigma_mm{0.0};
+  OutlierOptions outliers;
 };
 
 struct PivotReport {
-  PivotResult result;
-  std::vector<double> residuals_mm;  ///< per sample, |c_i − tracker_p_pivot|
+  PivotResult result;  ///< over the samples kept
+  std::vector<double> residuals_mm;  ///< per sample given (rejected ones too), |c_i − tracker_p_pivot|
+  OutlierScreening outliers;
 };
 
 struct HandEyeReport {
   HandEyeResult result;                    ///< the result used downstream (refined unless disabled)
   HandEyeResult closed_form;               ///< the closed-form initial value
   std::optional<RefineSummary> refinement; ///< present when refined
-  std::vector<StationResidual> residuals;  ///< per station, of `result`
+  std::vector<StationResidual> residuals;  ///< per station given (rejected ones too), of `result`
+  OutlierScreening outliers;               ///< of the hand-eye command (Calibrate's is the report's)
 };
 
 struct ToothReport {
   ToothResult result;
-  /// Per station, |base_T_flange·flange_p − base_T_tracker·tracker_p_tip| with
-  /// the report's base_T_tracker and flange_p (the joint's values with the joint).
+  /// Per station given (rejected ones too), |base_T_flange·flange_p −
+  /// base_T_tracker·tracker_p_tip| with the report's base_T_tracker and flange_p
+  /// (the joint's values with the joint).
   std::vector<double> residuals_mm;
 };
 
@@ -109,22 +184,29 @@ struct CalibrationReport {
   /// The stepwise estimate's uncertainty (estimator kStepwise with the refined
   /// hand–eye; a closed-form hand–eye has no propagated uncertainty).
   std::optional<StepwiseUncertainty> stepwise_uncertainty;
+  OutlierScreening outliers;  ///< every section's; the estimate is over the samples kept
 };
 
-/// Pivot calibration of session.pivot (required).
-// [impl->req~pipeline.sections~1]
+/// Pivot calibration of session.pivot (required), with outlier rejection
+/// under options.outliers and options.refine_options' tracker noise model.
+// [impl->req~pipeline.sections~1] [impl->req~outlier.reject~1]
+[[nodiscard]] InputResult<PivotReport> RunPivot(const Session& session, const CalibrationOptions& options);
+/// RunPivot with the default options.
 [[nodiscard]] InputResult<PivotReport> RunPivot(const Session& session);
 
 /// Hand–eye calibration of session.hand_eye (required): the closed form, then,
-/// unless options.refine is false, the refinement over all stations.
-// [impl->req~refine.pipeline~1]
+/// unless options.refine is false, the refinement over all stations; with
+/// outlier rejection of the refined stations under options.outliers.
+// [impl->req~refine.pipeline~1] [impl->req~outlier.reject~1]
 [[nodiscard]] InputResult<HandEyeReport> RunHandEye(const Session& session,
                                                     const CalibrationOptions& options);
 
 /// The whole pipeline. Needs hand_eye and teeth; needs pivot or probe_tip when
 /// any tooth sample gives tracker_T_probe. When both are present the explicit
 /// probe_tip is used for the teeth and the pivot result is still reported.
+/// Outlier rejection (options.outliers) runs over every section, with either estimator.
 // [impl->req~pipeline.calibrate~1] [impl->req~pipeline.probe-tip~1] [impl->req~pipeline.accuracy~1]
+// [impl->req~outlier.reject~1]
 [[nodiscard]] InputResult<CalibrationReport> Calibrate(const Session& session,
                                                        const CalibrationOptions& options);
 

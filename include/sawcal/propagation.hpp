@@ -104,6 +104,40 @@ struct HandEyePropagation {
                                                             const HandEyeResult& result,
                                                             const PoseNoise& noise) noexcept;
 
+/// One sample's normalised-residual (outlier) test: T = eᵀ Cov(e)⁻¹ e of its
+/// residual e in its section's own least-squares fit, Cov(e) = C − A N⁻¹ Aᵀ the
+/// residual's covariance (its measurement covariance C less the part the fit
+/// absorbs; A its rows of the fit's design, N the fit's information). Under the
+/// noise model and without gross errors T is χ² with `dof` degrees of freedom
+/// (the rank of Cov(e)): the multivariate form of Baarda's w-test. A sample the
+/// fit cannot check (Cov(e) ≈ 0: it alone fixes an unknown) gets dof 0 and p 1.
+struct SampleTest {
+  double statistic{0.0};
+  double dof{0.0};
+  double p{1.0};  ///< P(χ²_dof ≥ statistic)
+};
+
+/// Tests of point-fit samples (pivot; tooth point): the weighted least-squares
+/// fit of x (3) and c (3) to R_i x − c = y_i, y_i with covariance C_i (positive
+/// definite). Pivot: R_i = tracker_R_probe, y_i = −tracker_t_probe, C_i =
+/// TipCovariance. Tooth: R_i = base_R_flange, y_i = base_R_tracker q_i −
+/// base_t_flange, C_i = base_R_tracker Cov(q_i) base_R_trackerᵀ (c absorbs
+/// base_t_tracker, so a small hand–eye error does not read as outliers).
+/// `out` must have one entry per sample. Refuses mismatched sizes, fewer than
+/// three samples, a C_i that is not positive definite (its index) and rotations
+/// that do not fix x (kDegenerateAxes).
+// [impl->req~outlier.test~1]
+[[nodiscard]] Result<void> PointFitTests(Span<const Mat3> rotation, Span<const Vec3> y, Span<const Mat3> covariance,
+                                         Span<SampleTest> out) noexcept;
+
+/// Tests of hand–eye stations about `result` (the refinement's least-squares
+/// solution): each station's whitened residual r_m (refine.hpp) with Cov(r_m) =
+/// I − J_m N⁻¹ J_mᵀ, N = Σ J_mᵀ J_m as in HandEyeInformation. `out` must have one
+/// entry per station. Refuses what HandEyeInformation refuses and a singular N.
+// [impl->req~outlier.test~1]
+[[nodiscard]] Result<void> HandEyeStationTests(Span<const HandEyeStation> stations, const HandEyeResult& result,
+                                               const PoseNoise& noise, Span<SampleTest> out) noexcept;
+
 }  // namespace sawcal
 
 #endif  // SAWCAL_PROPAGATION_HPP

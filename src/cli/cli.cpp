@@ -20,6 +20,7 @@
 #include "sawcal/calibration.hpp"
 #include "sawcal/io.hpp"
 #include "sawcal/sim/efficiency.hpp"
+#include "sawcal/sim/outlier_experiment.hpp"
 #include "sawcal/sim/experiment.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/sim/sim_world.hpp"
@@ -94,8 +95,17 @@ class Output {
   }
 
   /// Delivers a judged result: exit 0 when accepted, kExitNotAccepted when
-  /// written but not accepted, or the delivery's failure.
-  int DeliverJudged(const std::string& text, const std::string& path, const Verdict& verdict) const {
+  /// written but not accepted, or the delivery's failure. Each rejected
+  /// sample gets a warning line first.
+  int DeliverJudged(const std::string& text, const std::string& path, const Verdict& verdict,
+                    const OutlierScreening* screening) const {
+    if (screening != nullptr) {
+      // [impl->req~outlier.result~1]
+      for (const Rejection& r : screening->rejected) {
+        err_ << "sawcal: warning: rejected " << r.Path() << ": "
+             << Safe(DescribeRejection(r, screening->options.alpha)) << "\n";
+      }
+    }
     const int rc = Deliver(text, path);
     if ((rc != kExitOk) || verdict.accepted) {
       return rc;
@@ -350,8 +360,8 @@ InputResult<Vec3> ParsePointArgument(const std::string& text, const std::string&
 }
 
 /// `sawcal simulate`: each experiment's table on stdout, NAME.csv and NAME.png in `dir`.
-int RunSimulation(const std::string& name, const sim::ExperimentOptions& options, const std::string& dir,
-                  const Output& output, std::ostream& out) {
+int RunSimulation(const std::string& name, const sim::ExperimentOptions& options, Estimator estimator,
+                  const std::string& dir, const Output& output, std::ostream& out) {
   // [impl->req~cli.simulate~1]
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
@@ -412,6 +422,20 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
       if (failure) {
         return output.IoFailure(*failure);
       }
+    }
+  }
+  if ((name == "all") || (name == "outliers")) {
+    // [impl->req~outlier.experiment~1]
+    sim::OutlierExperimentOptions outliers;
+    outliers.sessions = options.trials;
+    outliers.seed = options.seed;
+    outliers.estimator = estimator;
+    const std::vector<sim::OutlierRow> rows = sim::RunOutlierExperiment(outliers);
+    out << sim::OutlierTable(rows) << "\n";
+    const std::optional<std::string> failure =
+        WriteFileAtomically((std::filesystem::path(dir) / "outliers.csv").string(), sim::OutlierCsv(rows));
+    if (failure) {
+      return output.IoFailure(*failure);
     }
   }
   return kExitOk;
@@ -551,6 +575,11 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
         ->capture_default_str();
     sub->add_flag("--robust", robust, "Huber loss (at 3 sigma) in the refinement");
   };
+  bool no_outlier_rejection = false;
+  const auto add_outlier_option = [&no_outlier_rejection](CLI::App* sub) {
+    sub->add_flag("--no-outlier-rejection", no_outlier_rejection,
+                  "Keep every sample (default: reject samples whose normalised residual fails at p < 0.001)");
+  };
 
   std::string accept_path;
   const auto add_accept_option = [&accept_path](CLI::App* sub) {
@@ -584,17 +613,26 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
       ->check(Real(0.0, 10.0))
       ->capture_default_str();
   add_hand_eye_options(calibrate);
+  add_outlier_option(calibrate);
 
   CLI::App* pivot = app.add_subcommand("pivot", "Pivot calibration of the probe");
   pivot->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
   add_accept_option(pivot);
   pivot->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
+  pivot->add_option("--tracker-sigma-mm", sigma_mm, "Outlier test noise model: tracker translation sigma, mm")
+      ->check(Real(1e-6, 100.0))
+      ->capture_default_str();
+  pivot->add_option("--tracker-sigma-deg", sigma_deg, "Outlier test noise model: tracker rotation sigma, degrees")
+      ->check(Real(1e-6, 10.0))
+      ->capture_default_str();
+  add_outlier_option(pivot);
 
   CLI::App* hand_eye = app.add_subcommand("hand-eye", "Hand-eye calibration: base_T_tracker and flange_T_marker");
   hand_eye->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
   add_accept_option(hand_eye);
   hand_eye->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   add_hand_eye_options(hand_eye);
+  add_outlier_option(hand_eye);
 
   std::string p1_text;
   std::string p2_text;
@@ -646,10 +684,13 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   experiment.noise.manifold.tracker_sigma_mm = 0.1;
   CLI::App* sim_cmd = app.add_subcommand("simulate", "Run the paper's simulation experiments: tables, CSV and PNG plots");
   sim_cmd->add_option("--experiment", experiment_name, "Experiment to run")
-      ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "all"}))
+      ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "outliers", "all"}))
       ->required();
   sim_cmd->add_option("--trials", experiment.trials, "Monte Carlo trials")
       ->check(CLI::Range(1, 100000))->capture_default_str();
+  sim_cmd->add_option("--estimator", estimator, "The outliers experiment's estimator (joint or stepwise)")
+      ->check(CLI::IsMember({"joint", "stepwise"}))
+      ->capture_default_str();
   sim_cmd->add_option("--seed", experiment.seed, "Random seed")->check(kSeed)->capture_default_str();
   sim_cmd->add_option("--out", out_dir, "Directory for NAME.csv and NAME.png (created if missing)")
       ->capture_default_str();
@@ -785,6 +826,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   options.refine_options.tracker_sigma_mm = sigma_mm;
   options.refine_options.tracker_sigma_rad = ToRadians(sigma_deg);
   options.refine_options.robust = robust;
+  options.outliers.enabled = !no_outlier_rejection;
 
   Provenance provenance;
   provenance.sawcal_version = SAWCAL_VERSION;
@@ -824,7 +866,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
     }
     const Verdict verdict = JudgeFrame({*p1, *p2, *p3}, *saw, point_sigma_mm, limits);
     return output.DeliverJudged(SawFrameToJson(*p1, *p2, *p3, *saw, point_sigma_mm, verdict, provenance), result_path,
-                                verdict);
+                                verdict, nullptr);
   }
 
   if (simulate->parsed()) {
@@ -848,7 +890,8 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
         (experiment.noise.kind == sim::NoiseKind::kPaper)
             ? robot_noise
             : ((experiment.noise.manifold.robot_sigma_mm > 0.0) || (experiment.noise.manifold.robot_sigma_rad > 0.0));
-    return RunSimulation(experiment_name, experiment, out_dir, output, out);
+    return RunSimulation(experiment_name, experiment,
+                         (estimator == "stepwise") ? Estimator::kStepwise : Estimator::kJoint, out_dir, output, out);
   }
 
   if (acquire_cmd->parsed()) {
@@ -877,12 +920,12 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   provenance.session_file = session_path;
   // [impl->req~accept.exit~1]
   if (pivot->parsed()) {
-    const InputResult<PivotReport> r = RunPivot(session);
+    const InputResult<PivotReport> r = RunPivot(session, options);
     if (!r) {
       return output.InputFailure(r.error());
     }
     const Verdict verdict = JudgePivot(*r, limits);
-    return output.DeliverJudged(PivotReportToJson(*r, verdict, provenance), result_path, verdict);
+    return output.DeliverJudged(PivotReportToJson(*r, verdict, provenance), result_path, verdict, &r->outliers);
   }
   if (hand_eye->parsed()) {
     const InputResult<HandEyeReport> r = RunHandEye(session, options);
@@ -890,14 +933,14 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
       return output.InputFailure(r.error());
     }
     const Verdict verdict = JudgeHandEye(session, *r, options, limits);
-    return output.DeliverJudged(HandEyeReportToJson(*r, verdict, provenance), result_path, verdict);
+    return output.DeliverJudged(HandEyeReportToJson(*r, verdict, provenance), result_path, verdict, &r->outliers);
   }
   const InputResult<CalibrationReport> r = Calibrate(session, options);
   if (!r) {
     return output.InputFailure(r.error());
   }
   const Verdict verdict = JudgeCalibration(session, *r, options, limits);
-  return output.DeliverJudged(CalibrationReportToJson(*r, verdict, provenance), result_path, verdict);
+  return output.DeliverJudged(CalibrationReportToJson(*r, verdict, provenance), result_path, verdict, &r->outliers);
 }
 
 }  // namespace sawcal

@@ -5,10 +5,13 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
+#include "sawcal/statistics.hpp"
+
 namespace sawcal {
 namespace {
 
 using Vec6 = Eigen::Matrix<double, 6, 1>;
+using Mat66 = Eigen::Matrix<double, 6, 6>;
 
 Mat3 Skew(const Vec3& v) noexcept {
   Mat3 s;
@@ -79,6 +82,68 @@ Pose Moved(const Pose& pose, const Vec6& d) noexcept {
   out.linear() = pose.linear() * RotationExp(d.head<3>());
   out.translation() = pose.translation() + d.tail<3>();
   return out;
+}
+
+using StationJacobian = Eigen::Matrix<double, 6, 12>;
+
+/// One station's whitened residual r and its derivative j with respect to the
+/// 12 unknowns (HandEyePropagation), by central differences.
+void StationResidualAndJacobian(const HandEyeStation& s, const HandEyeResult& result, const PoseNoise& noise, Vec6& r,
+                                StationJacobian& j) noexcept {
+  constexpr double kStep = 1e-6;  // rad and mm: central differences of a smooth residual
+  r = WhitenedResidual(s, result.setup, result.base_T_fixed, result.flange_T_mounted, noise);
+  for (int u = 0; u < 12; ++u) {
+    Vec6 d = Vec6::Zero();
+    d(u % 6) = kStep;
+    const bool fixed = (u < 6);
+    const Vec6 plus = WhitenedResidual(s, result.setup, fixed ? Moved(result.base_T_fixed, d) : result.base_T_fixed,
+                                      fixed ? result.flange_T_mounted : Moved(result.flange_T_mounted, d), noise);
+    const Vec6 minus = WhitenedResidual(s, result.setup, fixed ? Moved(result.base_T_fixed, -d) : result.base_T_fixed,
+                                       fixed ? result.flange_T_mounted : Moved(result.flange_T_mounted, -d), noise);
+    j.col(u) = (plus - minus) / (2.0 * kStep);
+  }
+}
+
+/// Smallest eigenvalue of an information matrix scaled to unit diagonal below
+/// which the fit does not determine its unknowns.
+constexpr double kMinUnitInformation = 1e-12;
+/// Eigenvalues of a residual's covariance (whitened: 1 for a residual the fit
+/// does not touch) below which that direction is not checked.
+constexpr double kMinRedundancy = 1e-9;
+
+/// N⁻¹ of a symmetric information matrix, scaled to unit diagonal first; false
+/// when its scaled smallest eigenvalue is below kMinUnitInformation.
+template <int kN>
+bool InverseInformation(const Eigen::Matrix<double, kN, kN>& information, Eigen::Matrix<double, kN, kN>& inverse) noexcept {
+  using Vec = Eigen::Matrix<double, kN, 1>;
+  using Mat = Eigen::Matrix<double, kN, kN>;
+  const Vec scale = information.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
+  const Mat unit = scale.asDiagonal() * information * scale.asDiagonal();
+  const Eigen::SelfAdjointEigenSolver<Mat> eig(unit);
+  if (!(eig.eigenvalues()(0) >= kMinUnitInformation)) {
+    return false;
+  }
+  inverse = scale.asDiagonal() *
+            (eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose()) *
+            scale.asDiagonal();
+  return true;
+}
+
+/// The test of one whitened residual r with covariance q (SampleTest).
+template <int kM>
+SampleTest NormalisedTest(const Eigen::Matrix<double, kM, 1>& r, const Eigen::Matrix<double, kM, kM>& q) noexcept {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, kM, kM>> eig(q);
+  SampleTest t;
+  for (int k = 0; k < kM; ++k) {
+    const double lambda = eig.eigenvalues()(k);
+    if (lambda > kMinRedundancy) {
+      const double along = eig.eigenvectors().col(k).dot(r);
+      t.statistic += along * along / lambda;
+      t.dof += 1.0;
+    }
+  }
+  t.p = (t.dof > 0.0) ? ChiSquareUpperTail(t.statistic, t.dof) : 1.0;
+  return t;
 }
 
 }  // namespace
@@ -221,28 +286,102 @@ Result<HandEyePropagation> HandEyeInformation(Span<const HandEyeStation> station
   if (!checked) {
     return make_unexpected(checked.error());
   }
-  constexpr double kStep = 1e-6;  // rad and mm: central differences of a smooth residual
   HandEyePropagation out;
   for (std::size_t m = 0U; m < n; ++m) {
-    const HandEyeStation& s = stations[m];
-    const Vec6 r0 = WhitenedResidual(s, result.setup, result.base_T_fixed, result.flange_T_mounted, noise);
+    Vec6 r0;
+    StationJacobian j;
+    StationResidualAndJacobian(stations[m], result, noise, r0, j);
     out.chi2 += r0.squaredNorm();
-    Eigen::Matrix<double, 6, 12> j;
-    for (int u = 0; u < 12; ++u) {
-      Vec6 d = Vec6::Zero();
-      d(u % 6) = kStep;
-      const bool fixed = (u < 6);
-      const Vec6 plus = WhitenedResidual(s, result.setup, fixed ? Moved(result.base_T_fixed, d) : result.base_T_fixed,
-                                        fixed ? result.flange_T_mounted : Moved(result.flange_T_mounted, d), noise);
-      const Vec6 minus =
-          WhitenedResidual(s, result.setup, fixed ? Moved(result.base_T_fixed, -d) : result.base_T_fixed,
-                          fixed ? result.flange_T_mounted : Moved(result.flange_T_mounted, -d), noise);
-      j.col(u) = (plus - minus) / (2.0 * kStep);
-    }
     out.information.noalias() += j.transpose() * j;
   }
   out.dof = (6U * n > 12U) ? (6U * n - 12U) : 0U;
   return out;
+}
+
+namespace {
+
+using Mat36 = Eigen::Matrix<double, 3, 6>;
+
+/// One point-fit sample whitened: L⁻¹ [R, −I] and L⁻¹ y, C = L Lᵀ; false when C
+/// is not positive definite.
+bool WhitenedPointRow(const Mat3& rotation, const Vec3& y, const Mat3& covariance, Mat36& a, Vec3& b) noexcept {
+  const Eigen::LLT<Mat3> llt(covariance);
+  if (llt.info() != Eigen::Success) {
+    return false;
+  }
+  Mat36 raw;
+  raw.leftCols<3>() = rotation;
+  raw.rightCols<3>() = -Mat3::Identity();
+  a = llt.matrixL().solve(raw);
+  b = llt.matrixL().solve(y);
+  return true;
+}
+
+}  // namespace
+
+Result<void> PointFitTests(Span<const Mat3> rotation, Span<const Vec3> y, Span<const Mat3> covariance,
+                           Span<SampleTest> out) noexcept {
+  // [impl->req~outlier.test~1]
+  const std::size_t n = rotation.size();
+  if ((y.size() != n) || (covariance.size() != n) || (out.size() != n)) {
+    return make_unexpected(
+        MakeError(ErrorCode::kInvalidArgument, "one right-hand side, covariance and output are needed per sample"));
+  }
+  if (n < 3U) {
+    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few samples to test", static_cast<double>(n), 3.0));
+  }
+  Mat66 information = Mat66::Zero();
+  Vec6 gradient = Vec6::Zero();
+  for (std::size_t i = 0U; i < n; ++i) {
+    Mat36 a;
+    Vec3 b;
+    if (!WhitenedPointRow(rotation[i], y[i], covariance[i], a, b)) {
+      Error e = MakeError(ErrorCode::kInvalidArgument, "a sample's covariance is not positive definite");
+      e.index = i;
+      return make_unexpected(e);
+    }
+    information.noalias() += a.transpose() * a;
+    gradient.noalias() += a.transpose() * b;
+  }
+  Mat66 inverse;
+  if (!InverseInformation<6>(information, inverse)) {
+    return make_unexpected(SingularSpread());
+  }
+  const Vec6 theta = inverse * gradient;
+  for (std::size_t i = 0U; i < n; ++i) {
+    Mat36 a;
+    Vec3 b;
+    static_cast<void>(WhitenedPointRow(rotation[i], y[i], covariance[i], a, b));  // succeeded above
+    const Vec3 r = a * theta - b;
+    const Mat3 q = Mat3::Identity() - a * inverse * a.transpose();
+    out[i] = NormalisedTest<3>(r, q);
+  }
+  return {};
+}
+
+Result<void> HandEyeStationTests(Span<const HandEyeStation> stations, const HandEyeResult& result,
+                                 const PoseNoise& noise, Span<SampleTest> out) noexcept {
+  // [impl->req~outlier.test~1]
+  const std::size_t n = stations.size();
+  if (out.size() != n) {
+    return make_unexpected(MakeError(ErrorCode::kInvalidArgument, "one output is needed per station"));
+  }
+  const Result<HandEyePropagation> he = HandEyeInformation(stations, result, noise);
+  if (!he) {
+    return make_unexpected(he.error());
+  }
+  Eigen::Matrix<double, 12, 12> inverse;
+  if (!InverseInformation<12>(he->information, inverse)) {
+    return make_unexpected(MakeError(ErrorCode::kDegenerateAxes, "the stations' information matrix is singular"));
+  }
+  for (std::size_t m = 0U; m < n; ++m) {
+    Vec6 r;
+    StationJacobian j;
+    StationResidualAndJacobian(stations[m], result, noise, r, j);
+    const Mat66 q = Mat66::Identity() - j * inverse * j.transpose();
+    out[m] = NormalisedTest<6>(r, q);
+  }
+  return {};
 }
 
 }  // namespace sawcal

@@ -154,11 +154,47 @@ Json UncertaintyJson(const StepwiseUncertainty& s) {
   return u;
 }
 
+/// The outlier rejection: "outlier_rejection" (what ran, on which sections, how
+/// many samples each had and lost) and "rejected" (each sample by its JSON path,
+/// with its test figure).
+// [impl->req~outlier.result~1]
+void PutOutliers(Json& root, const OutlierScreening& screening) {
+  Json o = Json::object();
+  o["enabled"] = screening.options.enabled;
+  o["test"] = "normalised residual (chi-square form of Baarda's w-test), one sample at a time, re-estimated after each";
+  o["alpha"] = screening.options.alpha;
+  o["max_fraction"] = screening.options.max_fraction;
+  Json sections = Json::object();
+  for (std::size_t s = 0U; s < kSampleSectionCount; ++s) {
+    const SampleSection section = static_cast<SampleSection>(s);
+    if (screening.samples[s] > 0U) {
+      sections[SectionPath(section)] = {{"samples", screening.samples[s]},
+                                        {"tested", screening.options.enabled && screening.tested[s]},
+                                        {"rejected", screening.RejectedIn(section)}};
+    }
+  }
+  o["sections"] = sections;
+  root["outlier_rejection"] = o;
+  Json rejected = Json::array();
+  for (const Rejection& r : screening.rejected) {
+    Json e = Json::object();
+    e["path"] = r.Path();
+    e["statistic"] = r.test.statistic;
+    e["dof"] = r.test.dof;
+    e["scale"] = r.scale;
+    e["p"] = r.test.p;
+    e["reason"] = DescribeRejection(r, screening.options.alpha);
+    rejected.push_back(e);
+  }
+  root["rejected"] = rejected;
+}
+
 Json PivotDocument(const PivotReport& report) {
   Json root = Header(HandEyeSetup::kEyeToHand);
   root["probe_tip"] = PointToJson(report.result.probe_p_tip);
   root["tracker_p_pivot"] = PointToJson(report.result.tracker_p_pivot);
   root["pivot"] = PivotJson(report);
+  PutOutliers(root, report.outliers);
   return root;
 }
 
@@ -166,6 +202,7 @@ Json HandEyeDocument(const HandEyeReport& report) {
   Json root = Header(report.result.setup);
   PutFrames(root, report.result);
   root["hand_eye"] = HandEyeJson(report);
+  PutOutliers(root, report.outliers);
   return root;
 }
 
@@ -214,6 +251,7 @@ Json CalibrationDocument(const CalibrationReport& report) {
         "the stepwise estimate with a closed-form hand-eye (--no-refine) has no propagated uncertainty; "
         "refine the hand-eye or use --estimator joint";
   }
+  PutOutliers(root, report.outliers);
   root["metric_definition"] =
       "teeth.*.metric_mm is the paper's eq. 17 summed over station pairs and divided by the "
       "number of pairs t(t-1)/2; metric_eq17_printed_mm divides by t(t+1)/2 as printed";

@@ -124,6 +124,14 @@ void HandEyeFit(Judge& judge, const Session& session, const HandEyeReport& repor
 
 const char* const kToothNames[3] = {"p1", "p2", "p3"};
 
+/// The outlier rejection's share, when it ran and tested a section.
+void RejectionCheck(Judge& judge, const OutlierScreening& screening) {
+  const std::optional<double> fraction = screening.MaxRejectedFraction();
+  if (fraction) {
+    judge.Check("rejected_fraction", "rejected_fraction", fraction);
+  }
+}
+
 void PivotChecks(Judge& judge, const PivotReport& report) {
   judge.Check("pivot_rms", "pivot_rms", report.result.rms_error_mm);
   judge.Count("pivot_samples", "pivot_samples", report.result.samples);
@@ -136,12 +144,14 @@ Verdict JudgeHandEye(const Session& session, const HandEyeReport& report, const 
   Judge judge(limits);
   HandEyeFit(judge, session, report, options);
   judge.Count("hand_eye_stations", "hand_eye_stations", report.result.stations);
+  RejectionCheck(judge, report.outliers);
   return judge.Done();
 }
 
 Verdict JudgePivot(const PivotReport& report, const AcceptanceLimits& limits) {
   Judge judge(limits);
   PivotChecks(judge, report);
+  RejectionCheck(judge, report.outliers);
   return judge.Done();
 }
 
@@ -180,6 +190,7 @@ Verdict JudgeCalibration(const Session& session, const CalibrationReport& report
     judge.Count(std::string("tooth_") + kToothNames[k] + "_stations", "tooth_stations",
                 report.teeth[k].result.stations);
   }
+  RejectionCheck(judge, report.outliers);
   return judge.Done();
 }
 

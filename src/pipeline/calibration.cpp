@@ -4,12 +4,14 @@
 #include <array>
 #include <cmath>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
 
+#include "sawcal/propagation.hpp"
 #include "sawcal/saw_frame.hpp"
 #include "sawcal/statistics.hpp"
 
@@ -226,7 +228,9 @@ InputResult<StepwiseUncertainty> StepwiseUncertaintyOf(const Session& session, c
   return out;
 }
 
-InputResult<PivotReport> RunPivot(const Session& session) {
+namespace {
+
+InputResult<PivotReport> RunPivotOnce(const Session& session) {
   // [impl->req~pipeline.sections~1]
   if (!session.pivot) {
     return tl::make_unexpected(InputError{"pivot", "missing: pivot samples are required"});
@@ -238,14 +242,10 @@ InputResult<PivotReport> RunPivot(const Session& session) {
   }
   PivotReport report;
   report.result = *r;
-  report.residuals_mm.reserve(samples.size());
-  for (const Pose& p : samples) {
-    report.residuals_mm.push_back(PivotResidual(p, *r));
-  }
   return report;
 }
 
-InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationOptions& options) {
+InputResult<HandEyeReport> RunHandEyeOnce(const Session& session, const CalibrationOptions& options) {
   if (!session.hand_eye) {
     return tl::make_unexpected(InputError{"hand_eye", "missing: hand-eye stations are required"});
   }
@@ -259,8 +259,16 @@ InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationO
   report.result = *r;
   if (options.refine) {
     // [impl->req~refine.pipeline~1]
+    HandEyeResult start = *r;
+    if (options.outliers.enabled && !options.refine_options.robust) {
+      // [impl->req~outlier.reject~1] the robust first pass: a gross station must not drag the start
+      RefineOptions huber = options.refine_options;
+      huber.robust = true;
+      const Result<HandEyeResult> robust = RefineHandEye(stations, *r, huber, nullptr);
+      start = robust ? *robust : *r;
+    }
     RefineSummary summary;
-    const Result<HandEyeResult> refined = RefineHandEye(stations, *r, options.refine_options, &summary);
+    const Result<HandEyeResult> refined = RefineHandEye(stations, start, options.refine_options, &summary);
     if (!refined) {
       return tl::make_unexpected(ToInputError(refined.error(), "hand_eye"));
     }
@@ -279,14 +287,10 @@ InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationO
                           Describe(valid.error()) + "): the stations do not fit one rigid set-up (units, pairing or setup?)"});
     }
   }
-  report.residuals.reserve(stations.size());
-  for (const HandEyeStation& s : stations) {
-    report.residuals.push_back(HandEyeResidual(s, report.result));
-  }
   return report;
 }
 
-InputResult<CalibrationReport> Calibrate(const Session& session, const CalibrationOptions& options) {
+InputResult<CalibrationReport> CalibrateOnce(const Session& session, const CalibrationOptions& options) {
   // [impl->req~pipeline.calibrate~1]
   // [impl->req~hand-eye.eye-in-hand~1]
   if (session.setup != HandEyeSetup::kEyeToHand) {
@@ -298,7 +302,7 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
     return tl::make_unexpected(InputError{"teeth", "missing: tooth-point samples are required"});
   }
   CalibrationReport report;
-  InputResult<HandEyeReport> he = RunHandEye(session, options);
+  InputResult<HandEyeReport> he = RunHandEyeOnce(session, options);
   if (!he) {
     return tl::make_unexpected(he.error());
   }
@@ -312,7 +316,7 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
     }
   }
   if (session.pivot) {
-    InputResult<PivotReport> pivot = RunPivot(session);
+    InputResult<PivotReport> pivot = RunPivotOnce(session);
     if (!pivot) {
       return tl::make_unexpected(pivot.error());
     }
@@ -364,13 +368,387 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
       return tl::make_unexpected(*refused);
     }
   }
+  return report;
+}
+
+
+/// A session being screened, and where each kept sample was in the session given.
+struct Working {
+  Session session;
+  std::array<std::vector<std::size_t>, kSampleSectionCount> given;
+};
+
+std::size_t SectionSize(const Session& session, SampleSection section) noexcept {
+  switch (section) {
+    case SampleSection::kHandEye:
+      return session.hand_eye ? session.hand_eye->size() : 0U;
+    case SampleSection::kPivot:
+      return session.pivot ? session.pivot->size() : 0U;
+    default:
+      return session.teeth ? (*session.teeth)[static_cast<std::size_t>(section) - 2U].size() : 0U;
+  }
+}
+
+/// The fewest samples the section's step takes.
+std::size_t SectionMinimum(SampleSection section) noexcept {
+  switch (section) {
+    case SampleSection::kHandEye:
+      return kMinHandEyeStations;
+    case SampleSection::kPivot:
+      return kMinPivotSamples;
+    default:
+      return kMinToothStations;
+  }
+}
+
+template <typename T>
+void EraseAt(std::vector<T>& v, std::size_t i) {
+  v.erase(v.begin() + static_cast<std::ptrdiff_t>(i));
+}
+
+void RemoveSample(Working& w, SampleSection section, std::size_t index) {
+  switch (section) {
+    case SampleSection::kHandEye:
+      EraseAt(*w.session.hand_eye, index);
+      break;
+    case SampleSection::kPivot:
+      EraseAt(*w.session.pivot, index);
+      break;
+    default:
+      EraseAt((*w.session.teeth)[static_cast<std::size_t>(section) - 2U], index);
+      break;
+  }
+  EraseAt(w.given[static_cast<std::size_t>(section)], index);
+}
+
+/// Appends the section's tests (index: in the session screened) to `out`; a fit
+/// that cannot be tested adds nothing.
+/// The quartile of the robust scale: a section can hold up to three gross
+/// samples in four before they reach it.
+constexpr double kScaleQuantile = 0.25;
+/// The largest robust scale: data whose σ is up to 3× the model's. Beyond, the
+/// model is wrong (the fit's χ² test fails), and a larger scale would let a few
+/// gross samples smeared over a small section's residuals hide each other.
+constexpr double kMaxScale = 9.0;
+
+/// The kScaleQuantile quantile of χ²_dof, by bisection of its upper tail.
+double ChiSquareQuartile(double dof) noexcept {
+  double lo = 0.0;
+  double hi = dof + 10.0;  // above the quartile for every dof
+  for (int i = 0; i < 60; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    if (ChiSquareUpperTail(mid, dof) > 1.0 - kScaleQuantile) {
+      lo = mid;
+    } else {
+      hi = mid;
+    }
+  }
+  return 0.5 * (lo + hi);
+}
+
+/// The section's robust variance factor: the lower quartile over its samples
+/// of T / (χ²_dof's lower quartile), never below 1 (a model the data beat is
+/// kept, as the covariances keep it) nor above kMaxScale. A noise model too small for the whole
+/// section then widens every test alike, and only samples gross against the
+/// section's own scatter fail; gross samples reach a lower quartile only when
+/// they are three in four.
+double RobustScale(const std::vector<SampleTest>& tests) {
+  std::vector<double> u;
+  for (const SampleTest& t : tests) {
+    if (t.dof > 0.0) {
+      u.push_back(t.statistic / ChiSquareQuartile(t.dof));
+    }
+  }
+  if (u.empty()) {
+    return 1.0;  // LCOV_EXCL_LINE a fit the step accepted leaves every sample some redundancy
+  }
+  const std::size_t at = static_cast<std::size_t>(kScaleQuantile * static_cast<double>(u.size() - 1U));
+  std::nth_element(u.begin(), u.begin() + static_cast<std::ptrdiff_t>(at), u.end());
+  return std::min(kMaxScale, std::max(1.0, u[at]));
+}
+
+void AddTests(SampleSection section, const Result<void>& done, const std::vector<SampleTest>& tests,
+              OutlierScreening& screening, std::vector<Rejection>& out) {
+  if (!done) {
+    return;  // LCOV_EXCL_LINE the section's step accepted these samples, so its fit is testable
+  }
+  screening.tested[static_cast<std::size_t>(section)] = true;
+  const double scale = RobustScale(tests);
+  for (std::size_t i = 0U; i < tests.size(); ++i) {
+    Rejection r{section, i, tests[i], scale};
+    r.test.p = (r.test.dof > 0.0) ? ChiSquareUpperTail(r.test.statistic / scale, r.test.dof) : 1.0;
+    out.push_back(r);
+  }
+}
+
+PoseNoise NoiseOf(const CalibrationOptions& options) noexcept {
+  return PoseNoise{options.refine_options.tracker_sigma_rad, options.refine_options.tracker_sigma_mm};
+}
+
+void HandEyeTests(const Session& session, const HandEyeResult& result, const CalibrationOptions& options,
+                  OutlierScreening& screening, std::vector<Rejection>& out) {
+  if (!result.refined) {
+    return;  // closed-form residuals do not follow the noise model
+  }
+  std::vector<SampleTest> tests(session.hand_eye->size());
+  AddTests(SampleSection::kHandEye, HandEyeStationTests(*session.hand_eye, result, NoiseOf(options), tests), tests,
+           screening, out);
+}
+
+void PivotTests(const Session& session, const PivotResult& result, const CalibrationOptions& options,
+                OutlierScreening& screening, std::vector<Rejection>& out) {
+  const std::vector<Pose>& samples = *session.pivot;
+  std::vector<Mat3> rotation;
+  std::vector<Vec3> y;
+  std::vector<Mat3> covariance;
+  for (const Pose& p : samples) {
+    rotation.push_back(p.linear());
+    y.push_back(-p.translation());
+    covariance.push_back(TipCovariance(p, result.probe_p_tip, NoiseOf(options)));
+  }
+  std::vector<SampleTest> tests(samples.size());
+  AddTests(SampleSection::kPivot, PointFitTests(rotation, y, covariance, tests), tests, screening, out);
+}
+
+void ToothTests(const Session& session, std::size_t k, const CalibrationReport& report,
+                const CalibrationOptions& options, OutlierScreening& screening, std::vector<Rejection>& out) {
+  const std::vector<RecordedToothSample>& recorded = (*session.teeth)[k];
+  const Mat3 r_bt = report.hand_eye.result.base_T_fixed.linear();
+  std::vector<Mat3> rotation;
+  std::vector<Vec3> y;
+  std::vector<Mat3> covariance;
+  for (const RecordedToothSample& r : recorded) {
+    const Vec3 q = r.tracker_T_probe ? static_cast<Vec3>(*r.tracker_T_probe * report.probe_tip) : *r.tracker_p_tip;
+    const Mat3 c_q = r.tracker_T_probe ? TipCovariance(*r.tracker_T_probe, report.probe_tip, NoiseOf(options))
+                                       : Mat3((options.tip_sigma_mm * options.tip_sigma_mm) * Mat3::Identity());
+    rotation.push_back(r.base_T_flange.linear());
+    y.push_back(r_bt * q - r.base_T_flange.translation());
+    covariance.push_back(r_bt * c_q * r_bt.transpose());
+  }
+  std::vector<SampleTest> tests(recorded.size());
+  AddTests(static_cast<SampleSection>(2U + k), PointFitTests(rotation, y, covariance, tests), tests, screening, out);
+}
+
+void TestsOf(const Session& session, const PivotReport& report, const CalibrationOptions& options,
+             OutlierScreening& screening, std::vector<Rejection>& out) {
+  PivotTests(session, report.result, options, screening, out);
+}
+
+void TestsOf(const Session& session, const HandEyeReport& report, const CalibrationOptions& options,
+             OutlierScreening& screening, std::vector<Rejection>& out) {
+  HandEyeTests(session, report.result, options, screening, out);
+}
+
+void TestsOf(const Session& session, const CalibrationReport& report, const CalibrationOptions& options,
+             OutlierScreening& screening, std::vector<Rejection>& out) {
+  HandEyeResult he = report.hand_eye.result;
+  he.refined = he.refined || report.joint.has_value();  // the joint's hand–eye is a least-squares fit too
+  HandEyeTests(session, he, options, screening, out);
+  if (report.pivot) {
+    PivotTests(session, report.pivot->result, options, screening, out);
+  }
+  // A closed-form base_R_tracker is off by more than the noise model allows for, which a tooth fit
+  // would read as outliers: the teeth are tested about a least-squares hand–eye only.
+  for (std::size_t k = 0U; he.refined && (k < 3U); ++k) {
+    ToothTests(session, k, report, options, screening, out);
+  }
+}
+
+/// The candidate to reject: the smallest p (then the largest statistic per
+/// degree of freedom) among sections that may still lose a sample.
+const Rejection* Worst(const std::vector<Rejection>& tests, const Working& w, const OutlierScreening& screening) {
+  const Rejection* worst = nullptr;
+  for (const Rejection& t : tests) {
+    const std::size_t s = static_cast<std::size_t>(t.section);
+    const std::size_t given = screening.samples[s];
+    const double allowed = std::floor(screening.options.max_fraction * static_cast<double>(given)) + 1.0;
+    const bool room = (static_cast<double>(screening.RejectedIn(t.section)) < allowed) &&
+                      (SectionSize(w.session, t.section) > SectionMinimum(t.section));
+    if (!room || !(t.test.dof > 0.0)) {
+      continue;
+    }
+    const bool worse = (worst == nullptr) || (t.test.p < worst->test.p) ||
+                       ((t.test.p == worst->test.p) &&
+                        (t.test.statistic / t.test.dof > worst->test.statistic / worst->test.dof));
+    if (worse) {
+      worst = &t;
+    }
+  }
+  return worst;
+}
+
+/// A screening of `session` before anything is rejected.
+void StartScreening(const Session& session, const CalibrationOptions& options, Working& w,
+                    OutlierScreening& screening) {
+  w.session = session;
+  screening.options = options.outliers;
+  for (std::size_t s = 0U; s < kSampleSectionCount; ++s) {
+    screening.samples[s] = SectionSize(session, static_cast<SampleSection>(s));
+    for (std::size_t i = 0U; i < screening.samples[s]; ++i) {
+      w.given[s].push_back(i);
+    }
+  }
+}
+
+/// Runs `solve` on w's session, then rejects outliers one at a time
+/// (OutlierScreening), re-solving after each; w keeps the samples left.
+template <typename Report, typename Solve>
+InputResult<Report> Screen(Working& w, OutlierScreening& screening, const CalibrationOptions& options,
+                           const Solve& solve) {
+  // [impl->req~outlier.reject~1]
+  InputResult<Report> report = solve(w.session);
+  while (report && options.outliers.enabled) {
+    std::vector<Rejection> tests;
+    TestsOf(w.session, *report, options, screening, tests);
+    const Rejection* worst = Worst(tests, w, screening);
+    if ((worst == nullptr) || !(worst->test.p < options.outliers.alpha)) {
+      break;
+    }
+    Working trial = w;
+    RemoveSample(trial, worst->section, worst->index);
+    InputResult<Report> next = solve(trial.session);
+    if (!next) {
+      break;  // the sample stays: without it the estimate is refused
+    }
+    Rejection r = *worst;
+    r.index = w.given[static_cast<std::size_t>(r.section)][r.index];
+    screening.rejected.push_back(r);
+    w = std::move(trial);
+    report = std::move(next);
+  }
+  return report;
+}
+
+/// The robust first pass over the hand–eye stations: the Huber-refined hand–eye
+/// alone, its stations screened, before the estimate proper (whose least
+/// squares a gross station would drag too far to test against). Nothing when
+/// the rejection is off or the hand–eye is not refined.
+std::optional<InputError> ScreenHandEyeRobustly(Working& w, OutlierScreening& screening,
+                                                const CalibrationOptions& options) {
+  if (!options.outliers.enabled || !options.refine) {
+    return std::nullopt;
+  }
+  CalibrationOptions robust = options;
+  robust.refine_options.robust = true;
+  robust.outliers.enabled = false;  // no second robust start inside
+  const InputResult<HandEyeReport> r = Screen<HandEyeReport>(
+      w, screening, options, [&robust](const Session& s) { return RunHandEyeOnce(s, robust); });
+  return r ? std::nullopt : std::optional<InputError>(r.error());
+}
+
+void PivotResidualsOver(const std::vector<Pose>& samples, PivotReport& report) {
+  report.residuals_mm.clear();
+  for (const Pose& p : samples) {
+    report.residuals_mm.push_back(PivotResidual(p, report.result));
+  }
+}
+
+void HandEyeResidualsOver(const std::vector<HandEyeStation>& stations, HandEyeReport& report) {
+  report.residuals.clear();
+  for (const HandEyeStation& s : stations) {
+    report.residuals.push_back(HandEyeResidual(s, report.result));
+  }
+}
+
+}  // namespace
+
+const char* SectionPath(SampleSection section) noexcept {
+  static const char* const kPaths[kSampleSectionCount] = {"hand_eye", "pivot", "teeth.p1", "teeth.p2", "teeth.p3"};
+  return kPaths[static_cast<std::size_t>(section)];
+}
+
+std::string DescribeRejection(const Rejection& rejection, double alpha) {
+  std::ostringstream text;
+  text.precision(4);
+  text << "normalised residual " << rejection.test.statistic;
+  if (rejection.scale > 1.0) {
+    text << " / " << rejection.scale << " (the section's scatter over the noise model)";
+  }
+  text << " (chi-square, " << rejection.test.dof << " dof), p = " << rejection.test.p << " < " << alpha;
+  return text.str();
+}
+
+std::string Rejection::Path() const { return std::string(SectionPath(section)) + "[" + std::to_string(index) + "]"; }
+
+std::size_t OutlierScreening::RejectedIn(SampleSection section) const noexcept {
+  std::size_t n = 0U;
+  for (const Rejection& r : rejected) {
+    n += (r.section == section) ? 1U : 0U;
+  }
+  return n;
+}
+
+std::optional<double> OutlierScreening::MaxRejectedFraction() const noexcept {
+  std::optional<double> worst;
+  for (std::size_t s = 0U; options.enabled && (s < kSampleSectionCount); ++s) {
+    if (tested[s] && (samples[s] > 0U)) {
+      const double f = static_cast<double>(RejectedIn(static_cast<SampleSection>(s))) / static_cast<double>(samples[s]);
+      worst = std::max(worst.value_or(0.0), f);
+    }
+  }
+  return worst;
+}
+
+InputResult<PivotReport> RunPivot(const Session& session, const CalibrationOptions& options) {
+  // [impl->req~pipeline.sections~1] [impl->req~outlier.reject~1]
+  Working w;
+  OutlierScreening screening;
+  StartScreening(session, options, w, screening);
+  InputResult<PivotReport> report = Screen<PivotReport>(w, screening, options, RunPivotOnce);
+  if (report) {
+    report->outliers = std::move(screening);
+    PivotResidualsOver(*session.pivot, *report);
+  }
+  return report;
+}
+
+InputResult<PivotReport> RunPivot(const Session& session) { return RunPivot(session, CalibrationOptions{}); }
+
+InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationOptions& options) {
+  Working w;
+  OutlierScreening screening;
+  StartScreening(session, options, w, screening);
+  const std::optional<InputError> refused = ScreenHandEyeRobustly(w, screening, options);
+  if (refused) {
+    return tl::make_unexpected(*refused);
+  }
+  InputResult<HandEyeReport> report = Screen<HandEyeReport>(
+      w, screening, options, [&options](const Session& s) { return RunHandEyeOnce(s, options); });
+  if (report) {
+    report->outliers = std::move(screening);
+    HandEyeResidualsOver(*session.hand_eye, *report);
+  }
+  return report;
+}
+
+InputResult<CalibrationReport> Calibrate(const Session& session, const CalibrationOptions& options) {
+  Working w;
+  OutlierScreening screening;
+  StartScreening(session, options, w, screening);
+  // The setup and the sections are CalibrateOnce's to refuse, with their own messages.
+  const bool hand_eye_first = (session.setup == HandEyeSetup::kEyeToHand) && session.teeth && session.hand_eye;
+  const std::optional<InputError> refused =
+      hand_eye_first ? ScreenHandEyeRobustly(w, screening, options) : std::nullopt;
+  if (refused) {
+    return tl::make_unexpected(*refused);
+  }
+  InputResult<CalibrationReport> report = Screen<CalibrationReport>(
+      w, screening, options, [&options](const Session& s) { return CalibrateOnce(s, options); });
+  if (!report) {
+    return report;
+  }
+  report->outliers = std::move(screening);
+  HandEyeResidualsOver(*session.hand_eye, report->hand_eye);
+  if (report->pivot) {
+    PivotResidualsOver(*session.pivot, *report->pivot);
+  }
   // Each station's distance between the point the flange carries and the tip the tracker saw, with the
   // result's own values (the report's per-sample residual plots).
-  const Pose& base_T_tracker = report.hand_eye.result.base_T_fixed;
+  const Pose& base_T_tracker = report->hand_eye.result.base_T_fixed;
   for (std::size_t k = 0U; k < 3U; ++k) {
-    for (const ToothSample& s : ToothSamplesOf((*session.teeth)[k], report.probe_tip)) {
-      report.teeth[k].residuals_mm.push_back(
-          (s.base_T_flange * report.teeth[k].result.flange_p - base_T_tracker * s.tracker_p_tip).norm());
+    for (const ToothSample& s : ToothSamplesOf((*session.teeth)[k], report->probe_tip)) {
+      report->teeth[k].residuals_mm.push_back(
+          (s.base_T_flange * report->teeth[k].result.flange_p - base_T_tracker * s.tracker_p_tip).norm());
     }
   }
   return report;

@@ -104,12 +104,14 @@ TEST(CliAcceptanceTest, GivenEverySubcommandThatComputes_WhenRun_ThenItsResultCa
   };
   const CliRun pivot = RunSawcal({"pivot", session});
   ASSERT_EQ(pivot.exit_code, kExitOk) << pivot.err;
-  EXPECT_EQ(names(pivot.out), (std::vector<std::string>{"pivot_rms", "pivot_samples"}));
-  for (const auto& [args, fit] : std::vector<std::pair<std::vector<std::string>, std::string>>{
-           {{"hand-eye", session}, "fit_chi2_p"}, {{"hand-eye", session, "--no-refine"}, "closed_form_variance_factor"}}) {
+  EXPECT_EQ(names(pivot.out), (std::vector<std::string>{"pivot_rms", "pivot_samples", "rejected_fraction"}));
+  // The closed form's stations are not tested for outliers: no rejected_fraction.
+  for (const auto& [args, expected] : std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>>{
+           {{"hand-eye", session}, {"fit_chi2_p", "hand_eye_stations", "rejected_fraction"}},
+           {{"hand-eye", session, "--no-refine"}, {"closed_form_variance_factor", "hand_eye_stations"}}}) {
     const CliRun he = RunSawcal(args);
     ASSERT_EQ(he.exit_code, kExitOk) << he.err;
-    EXPECT_EQ(names(he.out), (std::vector<std::string>{fit, "hand_eye_stations"}));
+    EXPECT_EQ(names(he.out), expected);
     EXPECT_EQ(json::parse(he.out)["accepted"], true);
   }
   // A stepwise calibration with a closed-form hand-eye has no uncertainty: not accepted.
@@ -207,6 +209,63 @@ TEST(CliAcceptanceTest, GivenABadAcceptanceFile_WhenCalibrating_ThenExit2WithIts
   const CliRun onto = RunSawcal({"calibrate", session, "--accept", bad, "-o", bad});
   EXPECT_EQ(onto.exit_code, kExitUsage) << onto.err;
   EXPECT_NE(onto.err.find("is the input --accept"), std::string::npos) << onto.err;
+}
+
+}  // namespace
+}  // namespace sawcal
+
+namespace sawcal {
+namespace {
+
+TEST(CliOutlierTest, GivenAStationPairedWithTheNextOnesPose_WhenCalibrating_ThenItIsRejectedNamedAndWarned) {
+  // [utest->req~outlier.result~1] [utest->req~outlier.reject~1]
+  Trace("req~outlier.result~1,req~outlier.reject~1");
+  const ScratchDir dir;
+  json doc = json::parse(NoisySessionText(21U));
+  doc["hand_eye"][4]["tracker_T_marker"] = doc["hand_eye"][5]["tracker_T_marker"];
+  const std::string session = dir.Write("session.json", doc.dump());
+  const CliRun run = test::RunLenient({"calibrate", session});
+  ASSERT_EQ(run.exit_code, kExitOk) << run.err;
+  const std::vector<std::string> lines = Lines(run.err);
+  ASSERT_FALSE(lines.empty());
+  EXPECT_EQ(lines[0].rfind("sawcal: warning: rejected hand_eye[4]: normalised residual ", 0U), 0U) << run.err;
+  const json r = json::parse(run.out);
+  ASSERT_GE(r["rejected"].size(), 1U);
+  EXPECT_EQ(lines.size(), r["rejected"].size());  // one warning per rejection, nothing else
+  EXPECT_EQ(r["rejected"][0]["path"], "hand_eye[4]");
+  EXPECT_EQ(r["rejected"][0]["dof"], 6.0);
+  EXPECT_LT(r["rejected"][0]["p"].get<double>(), 0.001);
+  EXPECT_GT(r["rejected"][0]["statistic"].get<double>(), 100.0);
+  EXPECT_EQ(r["outlier_rejection"]["enabled"], true);
+  EXPECT_EQ(r["outlier_rejection"]["alpha"], 0.001);
+  EXPECT_EQ(r["outlier_rejection"]["sections"]["hand_eye"]["samples"], 30);
+  EXPECT_EQ(r["outlier_rejection"]["sections"]["hand_eye"]["tested"], true);
+  EXPECT_EQ(r["outlier_rejection"]["sections"]["teeth.p2"]["samples"], 15);
+  // Every station given has its residual; the rejected one's is gross.
+  ASSERT_EQ(r["hand_eye"]["station_residuals"].size(), 30U);
+  EXPECT_GT(r["hand_eye"]["station_residuals"][4]["translation_mm"].get<double>(), 10.0);
+  EXPECT_EQ(r["hand_eye"]["stations"], 30 - r["outlier_rejection"]["sections"]["hand_eye"]["rejected"].get<int>());
+
+  // Off: every sample kept, no share checked, and the gross station spoils the fit.
+  const CliRun all = test::RunLenient({"calibrate", session, "--no-outlier-rejection"});
+  const json a = json::parse(all.out);
+  EXPECT_EQ(a["outlier_rejection"]["enabled"], false);
+  EXPECT_TRUE(a["rejected"].empty());
+  EXPECT_EQ(a["hand_eye"]["stations"], 30);
+  for (const json& c : a["acceptance"]["checks"]) {
+    EXPECT_NE(c["name"], "rejected_fraction");
+  }
+  EXPECT_EQ(all.err.find("warning"), std::string::npos) << all.err;
+  const double kept = r["uncertainty"]["chi2_p"].get<double>();
+  const double spoiled = a["uncertainty"]["chi2_p"].get<double>();
+  EXPECT_GT(kept, 0.001);
+  EXPECT_LT(spoiled, 1e-6);
+  // The pivot and hand-eye commands take the flag too.
+  for (const std::string cmd : {"pivot", "hand-eye"}) {
+    const CliRun off = RunSawcal({cmd, session, "--no-outlier-rejection"});
+    EXPECT_NE(off.exit_code, kExitUsage) << off.err;
+    EXPECT_EQ(json::parse(off.out)["outlier_rejection"]["enabled"], false) << cmd;
+  }
 }
 
 }  // namespace

@@ -65,7 +65,8 @@ TEST(AcceptanceTest, GivenAJointCalibration_WhenJudged_ThenEveryCheckCarriesTheR
   const std::vector<std::string> expected = {"tcp_r95",          "tooth_p1_r95",     "tooth_p2_r95",
                                              "tooth_p3_r95",     "blade_normal_r95", "fit_chi2_p",
                                              "pivot_rms",        "pivot_samples",    "hand_eye_stations",
-                                             "tooth_p1_stations", "tooth_p2_stations", "tooth_p3_stations"};
+                                             "tooth_p1_stations", "tooth_p2_stations", "tooth_p3_stations",
+                                             "rejected_fraction"};
   ASSERT_EQ(v.checks.size(), expected.size());
   for (std::size_t i = 0U; i < expected.size(); ++i) {
     EXPECT_EQ(v.checks[i].name, expected[i]);
@@ -77,7 +78,10 @@ TEST(AcceptanceTest, GivenAJointCalibration_WhenJudged_ThenEveryCheckCarriesTheR
   EXPECT_DOUBLE_EQ(*FindCheck(v, "blade_normal_r95")->value, ToDegrees(Radius95(c.blade_normal)));
   EXPECT_DOUBLE_EQ(*FindCheck(v, "fit_chi2_p")->value, r->joint->chi2_p);
   EXPECT_DOUBLE_EQ(*FindCheck(v, "pivot_rms")->value, r->pivot->result.rms_error_mm);
-  EXPECT_EQ(*FindCheck(v, "hand_eye_stations")->value, 30.0);
+  // The stations used: those the outlier rejection kept (it dropped one sound station here, p < 0.001).
+  EXPECT_EQ(*FindCheck(v, "hand_eye_stations")->value,
+            30.0 - static_cast<double>(r->outliers.RejectedIn(SampleSection::kHandEye)));
+  EXPECT_EQ(*FindCheck(v, "rejected_fraction")->value, *r->outliers.MaxRejectedFraction());
   EXPECT_EQ(*FindCheck(v, "tooth_p2_stations")->value, 15.0);
   EXPECT_EQ(FindCheck(v, "blade_normal_r95")->unit, "deg");
   EXPECT_EQ(FindCheck(v, "fit_chi2_p")->bound, Bound::kAtLeast);
@@ -242,7 +246,8 @@ TEST(AcceptanceTest, GivenPivotSamples_WhenJudged_ThenTheRmsAndTheCountAreChecke
   ASSERT_TRUE(clean);
   const Verdict v = JudgePivot(*clean, AcceptanceLimits{});
   EXPECT_TRUE(v.accepted);
-  ASSERT_EQ(v.checks.size(), 2U);
+  ASSERT_EQ(v.checks.size(), 3U);
+  EXPECT_EQ(v.checks[2].name, "rejected_fraction");
   EXPECT_EQ(v.checks[0].name, "pivot_rms");
   EXPECT_DOUBLE_EQ(*v.checks[0].value, clean->result.rms_error_mm);
 
@@ -255,7 +260,9 @@ TEST(AcceptanceTest, GivenPivotSamples_WhenJudged_ThenTheRmsAndTheCountAreChecke
   ASSERT_TRUE(bad);
   const Verdict vb = JudgePivot(*bad, AcceptanceLimits{});
   EXPECT_FALSE(vb.accepted);
-  EXPECT_EQ(Failed(vb), std::vector<std::string>{"pivot_rms"});
+  // A third of the samples slipped: the rejection stops at 10 % + 1 and says so, and the rest still spoil the fit.
+  EXPECT_EQ(Failed(vb), (std::vector<std::string>{"pivot_rms", "rejected_fraction"}));
+  EXPECT_EQ(bad->outliers.RejectedIn(SampleSection::kPivot), 7U);  // floor(0.1 * 60) + 1
 
   Session few = g.session;
   few.pivot->resize(12U);
