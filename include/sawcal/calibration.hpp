@@ -34,14 +34,16 @@ enum class Estimator : std::uint8_t {
 
 [[nodiscard]] const char* EstimatorName(Estimator estimator) noexcept;
 
-/// The per-sample level of the outlier test (Baarda's α₀ for the w-test).
-constexpr double kDefaultOutlierAlpha = 0.001;
+/// The outlier test's family-wise level: a sample is rejected when its p is
+/// below this over the number of samples tested (Bonferroni), so a sound
+/// session of any size loses a sample with probability about 0.01.
+constexpr double kDefaultOutlierAlpha = 0.01;
 
 /// Outlier rejection (outliers in the result; the method is described at
 /// OutlierScreening). On by default.
 struct OutlierOptions {
   bool enabled{true};
-  double alpha{kDefaultOutlierAlpha};  ///< a sample whose test's p is below this is rejected
+  double alpha{kDefaultOutlierAlpha};  ///< a sample whose p is below alpha / (samples tested) is rejected
   /// Rejection stops in a section once more than this share of its samples is
   /// rejected (the acceptance limit rejected_fraction's default then fails).
   double max_fraction{0.10};
@@ -68,6 +70,7 @@ struct Rejection {
   std::size_t index{0U};
   SampleTest test;
   double scale{1.0};
+  std::size_t tested{0U};  ///< samples tested when it was rejected (its level: alpha / tested)
   [[nodiscard]] std::string Path() const;  ///< e.g. "hand_eye[7]"
 };
 
@@ -81,13 +84,14 @@ struct Rejection {
 /// χ²'s, between 1 and 9 (Pope's τ-test idea with a scale that gross samples reach
 /// only when they are three in four): data noisier than the model throughout are not an outlier each, and a
 /// variance factor found from them stays unbiased. The sample with the smallest p,
-/// if below alpha, is removed and the whole estimate recomputed; this repeats until no
+/// if below alpha over the number of samples tested, is removed and the whole estimate recomputed; this repeats until no
 /// sample fails. The refined hand–eye starts from a Huber-robust pass (3 σ) so
 /// that a gross station does not drag the start. The stations and the tooth
 /// points are not tested about a hand–eye that is not refined (closed-form
 /// residuals do not follow the noise model, and a closed-form base_R_tracker's
 /// error would read as tooth outliers). A section stops losing samples once more than max_fraction of them
-/// are gone or when one more would leave fewer than its step needs. A removal
+/// are gone or when one more would leave fewer than its step needs; one call
+/// rejects at most 50 samples (each rejection re-estimates). A removal
 /// whose re-estimate is refused is undone and ends the rejection.
 struct OutlierScreening {
   OutlierOptions options;
@@ -101,8 +105,9 @@ struct OutlierScreening {
 };
 
 /// One line for a rejection: "normalised residual <T>[ / <scale> (the section's
-/// scatter over the noise model)] (chi-square, <dof> dof), p = <p> < <alpha>"
-/// (the JSON's reason; the command line's warning).
+/// scatter over the noise model)] (chi-square, <dof> dof), p = <p> < <level>
+/// (<alpha> over the <n> samples tested)" (the JSON's reason; the command
+/// line's warning).
 [[nodiscard]] std::string DescribeRejection(const Rejection& rejection, double alpha);
 
 struct CalibrationOptions {

@@ -578,7 +578,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   bool no_outlier_rejection = false;
   const auto add_outlier_option = [&no_outlier_rejection](CLI::App* sub) {
     sub->add_flag("--no-outlier-rejection", no_outlier_rejection,
-                  "Keep every sample (default: reject samples whose normalised residual fails at p < 0.001)");
+                  "Keep every sample (default: reject samples whose normalised residual fails at p < 0.01 / samples tested)");
   };
 
   std::string accept_path;

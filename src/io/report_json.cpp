@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 
 #include "json_values.hpp"
@@ -182,6 +183,7 @@ void PutOutliers(Json& root, const OutlierScreening& screening) {
     e["statistic"] = r.test.statistic;
     e["dof"] = r.test.dof;
     e["scale"] = r.scale;
+    e["level"] = screening.options.alpha / static_cast<double>(std::max<std::size_t>(r.tested, 1U));
     e["p"] = r.test.p;
     e["reason"] = DescribeRejection(r, screening.options.alpha);
     rejected.push_back(e);

@@ -249,7 +249,7 @@ std::string OutlierCsv(const std::vector<OutlierRow>& rows) {
 }
 
 std::string OutlierTable(const std::vector<OutlierRow>& rows) {
-  std::string t = "outliers: gross errors planted in seeded sessions, rejection on (alpha 0.001 per sample)\n";
+  std::string t = "outliers: gross errors planted in seeded sessions, rejection on (alpha 0.01 over the samples tested)\n";
   t += "| kind | share | sessions (refused) | planted | found | false rejections | tooth error x sound | without "
        "rejection (refused) |\n";
   t += "|---|---|---|---|---|---|---|---|\n";

@@ -234,10 +234,12 @@ TEST(CliOutlierTest, GivenAStationPairedWithTheNextOnesPose_WhenCalibrating_Then
   EXPECT_EQ(lines.size(), r["rejected"].size());  // one warning per rejection, nothing else
   EXPECT_EQ(r["rejected"][0]["path"], "hand_eye[4]");
   EXPECT_EQ(r["rejected"][0]["dof"], 6.0);
-  EXPECT_LT(r["rejected"][0]["p"].get<double>(), 0.001);
+  EXPECT_LT(r["rejected"][0]["p"].get<double>(), r["rejected"][0]["level"].get<double>());
   EXPECT_GT(r["rejected"][0]["statistic"].get<double>(), 100.0);
   EXPECT_EQ(r["outlier_rejection"]["enabled"], true);
-  EXPECT_EQ(r["outlier_rejection"]["alpha"], 0.001);
+  EXPECT_EQ(r["outlier_rejection"]["alpha"], 0.01);
+  // Rejected in the robust first pass over the 30 stations alone.
+  EXPECT_DOUBLE_EQ(r["rejected"][0]["level"].get<double>(), 0.01 / 30.0);
   EXPECT_EQ(r["outlier_rejection"]["sections"]["hand_eye"]["samples"], 30);
   EXPECT_EQ(r["outlier_rejection"]["sections"]["hand_eye"]["tested"], true);
   EXPECT_EQ(r["outlier_rejection"]["sections"]["teeth.p2"]["samples"], 15);

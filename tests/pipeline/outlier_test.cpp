@@ -219,12 +219,12 @@ TEST(OutlierRejectionTest, GivenTheHandEyeAndPivotCommands_WhenAGrossSampleIsPre
   const CalibrationOptions options;
   const InputResult<HandEyeReport> he = RunHandEye(g.session, options);
   ASSERT_TRUE(he);
-  // The gross station goes first; here a sound one follows at p = 3e-4 (α = 0.001 per sample).
-  ASSERT_EQ(he->outliers.rejected.size(), 2U);
+  // The gross station alone: a sound one at p = 3e-4 stays (the level is 0.01 over the 40 stations tested).
+  ASSERT_EQ(he->outliers.rejected.size(), 1U);
   EXPECT_EQ(he->outliers.rejected[0].Path(), "hand_eye[6]");
   EXPECT_LT(he->outliers.rejected[0].test.p, 1e-12);
-  EXPECT_GT(he->outliers.rejected[1].test.p, 1e-5);
-  EXPECT_EQ(he->result.stations, 38U);
+  EXPECT_EQ(he->outliers.rejected[0].tested, 40U);
+  EXPECT_EQ(he->result.stations, 39U);
   ASSERT_EQ(he->residuals.size(), 40U);  // every station given, the rejected one too
   EXPECT_GT(he->residuals[6].translation_mm, 10.0);
   const InputResult<PivotReport> pivot = RunPivot(g.session, options);
@@ -246,7 +246,7 @@ TEST(OutlierRejectionTest, GivenTheHandEyeAndPivotCommands_WhenAGrossSampleIsPre
   const std::string reason = DescribeRejection(pivot->outliers.rejected[0], kDefaultOutlierAlpha);
   EXPECT_EQ(reason.rfind("normalised residual ", 0U), 0U) << reason;
   EXPECT_NE(reason.find("(chi-square, 3 dof), p = "), std::string::npos) << reason;
-  EXPECT_NE(reason.find(" < 0.001"), std::string::npos) << reason;
+  EXPECT_NE(reason.find(" < 0.00025 (0.01 over the 40 samples tested)"), std::string::npos) << reason;
 }
 
 TEST(OutlierRejectionTest, GivenASectionFullOfGrossErrors_WhenRejecting_ThenItStopsPastTheShareAndTheMinimum) {
@@ -275,6 +275,57 @@ TEST(OutlierRejectionTest, GivenASectionFullOfGrossErrors_WhenRejecting_ThenItSt
   EXPECT_EQ(pivot->result.samples, kMinPivotSamples);
 }
 
+TEST(OutlierRejectionTest, GivenDataTwiceAsNoisyAsTheModel_WhenRejecting_ThenTheSectionScaleKeepsSoundSamplesAndStillFindsAGrossOne) {
+  // [utest->req~outlier.test~1] [utest->req~outlier.reject~1]
+  Trace("req~outlier.test~1,req~outlier.reject~1");
+  sim::GeneratorOptions g;
+  g.seed = 31U;
+  g.hand_eye_stations = 40U;
+  g.pivot_samples = 40U;
+  g.tooth_stations = 12U;
+  g.noise.tracker_sigma_mm = 0.2;  // the model stays 0.1 mm / 0.1°
+  g.noise.tracker_sigma_rad = ToRadians(0.2);
+  sim::GeneratedSession noisy = sim::GenerateSession(g);
+  const InputResult<CalibrationReport> sound = Calibrate(noisy.session, CalibrationOptions{});
+  ASSERT_TRUE(sound);
+  // Without the scale every section would lose its largest tenth (χ² of 4× the expected size).
+  EXPECT_LE(sound->outliers.rejected.size(), 1U);
+  for (const Rejection& r : sound->outliers.rejected) {
+    EXPECT_GT(r.scale, 2.0);
+  }
+  ASSERT_TRUE(sound->joint);
+  EXPECT_NEAR(sound->joint->variance_factor, 4.0, 1.0);
+  (*noisy.session.pivot)[17].translation() += Vec3(0.0, 0.0, 4.0);
+  const InputResult<CalibrationReport> slipped = Calibrate(noisy.session, CalibrationOptions{});
+  ASSERT_TRUE(slipped);
+  ASSERT_FALSE(slipped->outliers.rejected.empty());
+  EXPECT_EQ(slipped->outliers.rejected[0].Path(), "pivot[17]");
+  EXPECT_GT(slipped->outliers.rejected[0].scale, 2.0);
+  const std::string reason = DescribeRejection(slipped->outliers.rejected[0], kDefaultOutlierAlpha);
+  EXPECT_NE(reason.find(" (the section's scatter over the noise model)"), std::string::npos) << reason;
+}
+
+TEST(OutlierRejectionTest, GivenMoreGrossSamplesThanOneCommandRejects_WhenRejecting_ThenItStopsAtFifty) {
+  // [utest->req~outlier.reject~1]
+  Trace("req~outlier.reject~1");
+  sim::GeneratorOptions g;
+  g.seed = 41U;
+  g.pivot_samples = 600U;
+  g.noise.tracker_sigma_mm = 0.1;
+  g.noise.tracker_sigma_rad = ToRadians(0.1);
+  sim::GeneratedSession big = sim::GenerateSession(g);
+  for (std::size_t i = 0U; i < 600U; i += 10U) {  // 60 gross samples, 10 %: the share would allow 61
+    (*big.session.pivot)[i].translation() += Vec3(0.0, (i % 20U == 0U) ? 6.0 : -6.0, 3.0);
+  }
+  const InputResult<PivotReport> r = RunPivot(big.session, CalibrationOptions{});
+  ASSERT_TRUE(r);
+  ASSERT_EQ(r->outliers.rejected.size(), 50U);
+  for (const Rejection& x : r->outliers.rejected) {
+    EXPECT_EQ(x.index % 10U, 0U) << x.Path();  // every one a planted sample
+  }
+  EXPECT_EQ(r->result.samples, 550U);
+}
+
 TEST(OutlierExperimentTest, GivenAFewSeededSessions_WhenRun_ThenEveryRowIsScoredAndWritten) {
   // [utest->req~outlier.experiment~1]
   Trace("req~outlier.experiment~1");
@@ -301,6 +352,39 @@ TEST(OutlierExperimentTest, GivenAFewSeededSessions_WhenRun_ThenEveryRowIsScored
   const std::string table = sim::OutlierTable(rows);
   EXPECT_NE(table.find("| swapped pairing | 5 % | 2 (0) |"), std::string::npos) << table;
   EXPECT_NE(table.find("| pivot off the dimple 2-5 mm |"), std::string::npos) << table;
+
+  // Seed 2090: teeth near-collinear when sound, which the 2 % tooth slip pushes under the saw frame's
+  // limit before any rejection: refused with and without it, and counted so.
+  sim::OutlierExperimentOptions refused;
+  refused.sessions = 1U;
+  refused.seed = 2090U;
+  const std::vector<sim::OutlierRow> r = sim::RunOutlierExperiment(refused);
+  ASSERT_EQ(r.size(), 13U);
+  EXPECT_EQ(r[5].kind, "tooth slip 2-5 mm");
+  EXPECT_EQ(r[5].failures, 1U);
+  EXPECT_EQ(r[5].unscreened_failures, 1U);
+  EXPECT_EQ(r[5].sessions, 0U);
+  EXPECT_EQ(r[4].failures, 0U);
+}
+
+TEST(OutlierExperimentTest, GivenToothSamplesAsTipsInTheTracker_WhenPlantingSlips_ThenEachTipMovesTwoToFiveMillimetres) {
+  // [utest->req~outlier.experiment~1]
+  Trace("req~outlier.experiment~1");
+  sim::GeneratorOptions g;
+  g.seed = 12U;
+  g.tooth_tip_in_tracker = true;
+  const sim::GeneratedSession sound = sim::GenerateSession(g);
+  Session bad = sound.session;
+  sim::Random rng(3U);
+  const std::vector<sim::PlantedOutlier> planted = sim::PlantOutliers(bad, sim::OutlierKind::kToothSlip, 0.1, rng);
+  ASSERT_EQ(planted.size(), 5U);  // round(0.1 × 45), spread p1, p2, p3, p1, p2
+  for (const sim::PlantedOutlier& p : planted) {
+    const std::size_t k = static_cast<std::size_t>(p.section) - 2U;
+    const double moved =
+        (*(*bad.teeth)[k][p.index].tracker_p_tip - *(*sound.session.teeth)[k][p.index].tracker_p_tip).norm();
+    EXPECT_GE(moved, 2.0);
+    EXPECT_LE(moved, 5.0);
+  }
 }
 
 }  // namespace
