@@ -189,8 +189,10 @@ std::vector<OutlierRow> RunOutlierExperiment(const OutlierExperimentOptions& opt
     const std::size_t samples = SampleCount(session.session);
     const InputResult<CalibrationReport> sound = Calibrate(session.session, screened);
     if (!sound) {
-      ++clean.failures;  // LCOV_EXCL_LINE the generator's sessions calibrate
-      continue;          // LCOV_EXCL_LINE
+      // LCOV_EXCL_START the generator's sound sessions calibrate; counted should one not
+      ++clean.failures;
+      continue;
+      // LCOV_EXCL_STOP
     }
     ++clean.sessions;
     Score(*sound, {}, samples, clean);

@@ -1,5 +1,6 @@
 // The verdict on the command line: exit 5 with the result written, exit 0 when
 // accepted, the limits printed and read, bad acceptance files refused.
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -262,6 +263,11 @@ TEST(CliOutlierTest, GivenAStationPairedWithTheNextOnesPose_WhenCalibrating_Then
   const double spoiled = a["uncertainty"]["chi2_p"].get<double>();
   EXPECT_GT(kept, 0.001);
   EXPECT_LT(spoiled, 1e-6);
+  // The experiment's table cannot be written: exit 3.
+  const std::string out_dir = dir.Path("experiment");
+  std::filesystem::create_directories(std::filesystem::path(out_dir) / "outliers.csv");
+  const CliRun blocked = RunSawcal({"simulate", "--experiment", "outliers", "--trials", "1", "--out", out_dir});
+  EXPECT_EQ(blocked.exit_code, kExitIoError) << blocked.err;
   // The pivot and hand-eye commands take the flag too.
   for (const std::string cmd : {"pivot", "hand-eye"}) {
     const CliRun off = RunSawcal({cmd, session, "--no-outlier-rejection"});

@@ -161,6 +161,10 @@ TEST(OutlierTestTest, GivenHandEyeStations_WhenTested_ThenSoundOnesFollowChiSqua
   std::vector<SampleTest> tests(g.session.hand_eye->size());
   EXPECT_EQ(HandEyeStationTests(*g.session.hand_eye, r, PoseNoise{0.0, 0.1}, tests).error().code,
             ErrorCode::kInvalidArgument);
+  // One station five times: nothing fixes the rotations' axes.
+  const std::vector<HandEyeStation> same(5U, (*g.session.hand_eye)[0]);
+  std::vector<SampleTest> five(5U);
+  EXPECT_EQ(HandEyeStationTests(same, r, kNoise, five).error().code, ErrorCode::kDegenerateAxes);
 }
 
 /// The planted samples of `kind`, rejected by `estimator`: exactly those.
