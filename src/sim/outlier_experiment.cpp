@@ -27,8 +27,13 @@ std::size_t CountOf(double fraction, std::size_t n) {
   return std::max<std::size_t>(1U, static_cast<std::size_t>(std::lround(fraction * static_cast<double>(n))));
 }
 
-/// A random direction times a length drawn from 2–5 mm.
-Vec3 Slip(Random& rng) { return rng.NormalVec(1.0).normalized() * rng.Uniform(2.0, 5.0); }
+/// A length drawn from 2–5 mm, then a random direction, in that order (the
+/// operands of one expression would be drawn in an order each compiler picks).
+Vec3 Slip(Random& rng) {
+  const double length = rng.Uniform(2.0, 5.0);
+  const Vec3 direction = rng.NormalVec(1.0).normalized();
+  return direction * length;
+}
 
 /// Half a turn about marker axis `axis` (0, 1, 2).
 Mat3 HalfTurn(std::size_t axis) {
