@@ -56,11 +56,15 @@ if(SAWCAL_SANITIZE)
   target_link_options(sawcal_instrumentation INTERFACE -fsanitize=address,undefined)
 endif()
 
+# The version, set once above, reaches the code as a generated header.
+configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/generated/include/sawcal/version.hpp @ONLY)
+
 function(sawcal_library name)
   add_library(${name} STATIC ${ARGN})
   add_library(sawcal::${name} ALIAS ${name})
   target_include_directories(${name} PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+    $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(${name} PRIVATE $<BUILD_INTERFACE:sawcal_warnings> $<BUILD_INTERFACE:sawcal_instrumentation>)
   set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -107,7 +111,6 @@ target_link_libraries(sawcal_acquire PUBLIC sawcal_hw sawcal_io)
 # Command line (in-process entry point RunCli).
 sawcal_library(sawcal_cli src/cli/cli.cpp)
 target_link_libraries(sawcal_cli PUBLIC sawcal_io sawcal_sim sawcal_experiment sawcal_acquire PRIVATE CLI11::CLI11)
-target_compile_definitions(sawcal_cli PRIVATE SAWCAL_VERSION="${PROJECT_VERSION}")
 
 add_executable(sawcal tools/sawcal/main.cpp)
 target_link_libraries(sawcal PRIVATE sawcal_cli sawcal_warnings sawcal_instrumentation)
@@ -132,6 +135,7 @@ install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim s
 install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(PROGRAMS tools/sawcal-report DESTINATION ${CMAKE_INSTALL_BINDIR})
 install(DIRECTORY include/sawcal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${PROJECT_BINARY_DIR}/generated/include/sawcal/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/sawcal)
 install(EXPORT sawcalTargets NAMESPACE sawcal:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sawcal)
 configure_package_config_file(cmake/sawcalConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/sawcalConfig.cmake

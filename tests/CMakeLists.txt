@@ -12,14 +12,14 @@ add_executable(sawcal_unit_tests
   cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
   sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp io/fault_script_test.cpp
-  external/external_data_test.cpp
+  external/external_data_test.cpp package/package_test.cpp
   refine/hand_eye_refine_test.cpp refine/joint_estimate_test.cpp hw/ndi_protocol_test.cpp hw/ndi_tracker_test.cpp)
 # Tests of internal I/O helpers include src/io/json_values.hpp.
 target_include_directories(sawcal_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(sawcal_unit_tests PRIVATE sawcal_test_support GTest::gtest_main
   nlohmann_json::nlohmann_json sawcal_warnings sawcal_instrumentation)
 target_compile_definitions(sawcal_unit_tests PRIVATE
-  SAWCAL_EXTERNAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/external-data"
+  SAWCAL_EXTERNAL_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data/external"
   SAWCAL_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples"
   SAWCAL_EXECUTABLE="$<TARGET_FILE:sawcal>")
 # Some tests run the real executable (redirections an in-process run cannot have).

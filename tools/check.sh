@@ -35,6 +35,16 @@ end() {  # stage title
   stage_times+=("$1: $(($(date +%s) - stage_start)) s")
 }
 
+begin "self-contained"
+# Nothing tracked may point outside the repository (issue 17): the data sets are
+# under tests/data/external/, the method and its companions under docs/.
+outside='\.\./'"shared"
+if git grep -nE "$outside" -- . ':!build' >&2; then
+  echo "check: a tracked file refers to a folder outside the repository (above)" >&2
+  exit 1
+fi
+end "self-contained"
+
 begin "install"
 bash tools/install-deps.sh
 end "install"
@@ -51,6 +61,16 @@ build_and_test() {  # preset
 
 build_and_test gcc
 summary+=("gcc 12: build (-Werror) and ctest passed")
+if [ "${CI:-}" = "true" ]; then
+  # The matrix depends only on the sources and the GCC tree's test results: a
+  # stale one fails here, not an hour later (it is rebuilt again at the end).
+  python3 tools/trace.py --results build/gcc/test-results/*.xml --out traceability >/dev/null
+  if ! git diff --quiet -- traceability; then
+    echo "check: traceability/ differs from the committed matrix; regenerate it with tools/check.sh and commit it" >&2
+    git --no-pager diff --stat -- traceability >&2
+    exit 1
+  fi
+fi
 quick=${SAWCAL_QUICK:-0}
 [ "${CI:-}" = "true" ] && quick=0
 if [ "$quick" != "1" ]; then

@@ -1,14 +1,34 @@
 #!/usr/bin/env bash
-# Installs the Debian 12 packages sawcal needs to build and run every check.
-# Idempotent: packages already present are not fetched again. Run as root.
+# Installs the Debian 12 packages sawcal needs. Idempotent: packages already
+# present are not fetched again. Run as root.
+#
+#   bash tools/install-deps.sh run   what building and running sawcal needs: the
+#                                    compiler, CMake, the libraries it links, and
+#                                    python3-matplotlib for tools/sawcal-report
+#                                    (the main job, tools/run-example.sh)
+#   bash tools/install-deps.sh       (or "all") the above and every tool the checks
+#                                    use: test frameworks, Clang and its sanitizer
+#                                    runtime, lcov, clang-tidy, cppcheck, Chromium
+#                                    (the report's screenshot test), git
 set -euo pipefail
-packages=(
-  g++ make cmake git python3 ca-certificates
+set_name=${1:-all}
+run_packages=(
+  g++ make cmake python3 ca-certificates
   libeigen3-dev libceres-dev libexpected-dev nlohmann-json3-dev libcli11-dev
-  libgtest-dev libgmock-dev librapidcheck-dev libbenchmark-dev
-  lcov clang clang-tidy cppcheck libclang-rt-14-dev
-  python3-matplotlib chromium
+  python3-matplotlib
 )
+check_packages=(
+  git libgtest-dev libgmock-dev librapidcheck-dev libbenchmark-dev
+  lcov clang clang-tidy cppcheck libclang-rt-14-dev chromium
+)
+case "$set_name" in
+  run) packages=("${run_packages[@]}") ;;
+  all) packages=("${run_packages[@]}" "${check_packages[@]}") ;;
+  *)
+    echo "install-deps: unknown set '$set_name' (expected 'run' or 'all')" >&2
+    exit 2
+    ;;
+esac
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
@@ -19,4 +39,4 @@ if [ ${#missing[@]} -gt 0 ]; then
   apt-get update -qq
   apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
-echo "install-deps: all ${#packages[@]} packages present"
+echo "install-deps ($set_name): all ${#packages[@]} packages present"

@@ -6,7 +6,7 @@
 # build/example/report.html (tools/sawcal-report).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash tools/install-deps.sh
+bash tools/install-deps.sh run
 cmake --preset release >/dev/null
 cmake --build build/release --target sawcal -j"$(nproc)"
 mkdir -p build/example

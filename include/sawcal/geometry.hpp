@@ -1,6 +1,6 @@
 // sawcal — rigid-motion vocabulary, pose validation and SO(3) helpers.
 //
-// Conventions (../shared/spec/method.md, "Frames and notation"): `a_T_b` is the
+// Conventions (docs/method.md, "Frames and notation"): `a_T_b` is the
 // pose of frame b in frame a; it maps coordinates given in b into a. Lengths in
 // millimetres, angles in radians. All functions here are pure, allocate nothing
 // and throw nothing.

@@ -1,6 +1,6 @@
 // sawcal — the joint maximum-likelihood estimate over all the data of a saw
 // calibration, with the covariance of every output (the Ceres boundary; the
-// problem is stated in docs: ../shared/spec/joint-estimate.md).
+// problem is stated in docs/joint-estimate.md).
 //
 // Unknowns (eye-to-hand): X = base_T_tracker, Y = flange_T_marker, t =
 // probe_p_tip (unless given), c = tracker_p_pivot (when there are pivot

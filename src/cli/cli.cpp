@@ -24,6 +24,7 @@
 #include "sawcal/sim/experiment.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/sim/sim_world.hpp"
+#include "sawcal/version.hpp"
 
 namespace sawcal {
 
@@ -546,7 +547,8 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   CLI::App app{"sawcal: saw-blade calibration for surgical robots (pivot, hand-eye, tooth points, saw frame)",
                "sawcal"};
   app.require_subcommand(1);
-  app.set_version_flag("--version", std::string("sawcal ") + SAWCAL_VERSION);
+  // [impl->req~package.version~1]
+  app.set_version_flag("--version", std::string("sawcal ") + kVersion);
   app.set_help_all_flag("--help-all", "Print the help of every subcommand and exit");
 
   std::string session_path;
@@ -829,7 +831,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   options.outliers.enabled = !no_outlier_rejection;
 
   Provenance provenance;
-  provenance.sawcal_version = SAWCAL_VERSION;
+  provenance.sawcal_version = kVersion;
   provenance.arguments = args;
   AcceptanceLimits limits;
   if (calibrate->parsed() || pivot->parsed() || hand_eye->parsed() || frame->parsed()) {

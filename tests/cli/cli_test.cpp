@@ -9,6 +9,7 @@
 
 #include "sawcal/cli.hpp"
 #include "sawcal/io.hpp"
+#include "sawcal/version.hpp"
 #include "support/session_fixture.hpp"
 #include "support/test_support.hpp"
 
@@ -101,6 +102,7 @@ TEST(CliTest, GivenValidSession_WhenCalibratingToStdoutAndToFile_ThenSameDocumen
   json from_file = json::parse(test::ReadFile(dir.Path("result.json")));
   json from_stdout = json::parse(to_stdout.out);
   EXPECT_NE(from_file["provenance"]["arguments"], from_stdout["provenance"]["arguments"]);
+  EXPECT_EQ(from_stdout["provenance"]["sawcal_version"], sawcal::kVersion);
   from_file.erase("provenance");
   from_stdout.erase("provenance");
   EXPECT_EQ(from_file, from_stdout);
@@ -381,9 +383,9 @@ TEST(CliTest, GivenPointArguments_WhenBuildingFrame_ThenFrameOrRefusal) {
   }
 }
 
-// [utest->req~cli.commands~1]
+// [utest->req~cli.commands~1] [utest->req~package.version~1]
 TEST(CliTest, GivenHelpFlag_WhenRunningAnySubcommand_ThenUsageOnStdoutAndExit0) {
-  Trace("req~cli.commands~1");
+  Trace("req~cli.commands~1,req~package.version~1");
   for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
            {"--help"}, {"calibrate", "--help"}, {"pivot", "--help"}, {"hand-eye", "--help"},
            {"frame", "--help"}, {"simulate-session", "--help"}, {"simulate", "--help"}, {"acquire", "--help"}, {"-h"}}) {
@@ -397,7 +399,11 @@ TEST(CliTest, GivenHelpFlag_WhenRunningAnySubcommand_ThenUsageOnStdoutAndExit0) 
   EXPECT_NE(calibrate_help.out.find("--tspp"), std::string::npos);
   const CliRun version = RunLenient({"--version"});
   EXPECT_EQ(version.exit_code, kExitOk);
-  EXPECT_NE(version.out.find("0.1.0"), std::string::npos);
+  // One version, set by project(VERSION) and generated into sawcal/version.hpp.
+  EXPECT_EQ(version.out, std::string("sawcal ") + sawcal::kVersion + "\n");
+  EXPECT_EQ(std::string(sawcal::kVersion), std::to_string(sawcal::kVersionMajor) + "." +
+                                               std::to_string(sawcal::kVersionMinor) + "." +
+                                               std::to_string(sawcal::kVersionPatch));
   const CliRun all = RunLenient({"--help-all"});
   EXPECT_EQ(all.exit_code, kExitOk);
   for (const char* sub : {"calibrate", "pivot", "hand-eye", "frame", "simulate-session", "--tspp", "--p1", "--truth"}) {

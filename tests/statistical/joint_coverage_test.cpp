@@ -1,5 +1,5 @@
 // The joint estimate's uncertainty checked by coverage over hundreds of seeded
-// sessions with known truth (../shared/spec/joint-estimate.md, "How to check an
+// sessions with known truth (docs/joint-estimate.md, "How to check an
 // uncertainty"). Release-only: a few seconds optimised, minutes instrumented.
 #include <algorithm>
 #include <cmath>

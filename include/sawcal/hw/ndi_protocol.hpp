@@ -1,7 +1,7 @@
 // sawcal — NDI Combined API tracking replies (Polaris class), TX (text) and BX
 // (binary), with their CRC-16 checks. Layouts as ndicapi implements them
 // (PlusToolkit/ndicapi @652d9ea, summarised in
-// ../shared/external-data/ndi_combined_api_tx_bx_crc.json); our own parser.
+// tests/data/external/ndi_combined_api_tx_bx_crc.json); our own parser.
 //
 // CRC-16/ARC: polynomial 0x8005 reflected (0xA001), initial value 0, no final xor.
 //

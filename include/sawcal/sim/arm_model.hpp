@@ -8,7 +8,7 @@
 //
 // The AUBO-i5 table is the standard-DH equivalent of AUBO's own closed-form
 // aubo_forward() (AuboRobot/aubo_robot, aubo_kinematics/src/kinematics.cpp),
-// from ../shared/external-data/aubo_i5_kinematics.json; joint limits ±175° as
+// from tests/data/external/aubo_i5_kinematics.json; joint limits ±175° as
 // in that file's GetInverseResult. Other arms: fill an ArmModel with their table.
 //
 // Visibility: a station counts only if the marker faces the tracker — the angle

@@ -1,6 +1,6 @@
 // sawcal — the `efficiency` experiment: how close each estimator comes to the
 // Cramér–Rao lower bound of the data, and whether the joint estimate's stated
-// uncertainty holds (../shared/spec/joint-estimate.md).
+// uncertainty holds (docs/joint-estimate.md).
 //
 // Sessions from GenerateSession (session_generator.hpp): 50 hand–eye stations,
 // 40 pivot samples, 15 stations per tooth, on-manifold tracker noise of
