@@ -88,7 +88,7 @@ target_link_libraries(sawcal_pipeline PUBLIC sawcal_core sawcal_refine)
 
 # I/O boundary: JSON exceptions stop here.
 sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/atomic_file.cpp src/io/report_json.cpp src/io/fault_script_io.cpp
-  src/io/acceptance_io.cpp src/io/sha256.cpp)
+  src/io/acceptance_io.cpp src/io/sha256.cpp src/io/result_io.cpp)
 target_link_libraries(sawcal_io PUBLIC sawcal_pipeline sawcal_sim PRIVATE nlohmann_json::nlohmann_json)
 
 # Simulated world and session generator.

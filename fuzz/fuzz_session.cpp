@@ -1,8 +1,11 @@
 // Fuzz target: the session reader and validator, then every pipeline step on
-// whatever parses, and its verdict; the same bytes as an acceptance file.
+// whatever parses, and its verdict; the same bytes as an acceptance file and as
+// a result document.
 // Invariant: no crash, no hang, no sanitizer finding; a refusal always names a
 // path and a reason; a success only holds finite numbers; a parsed acceptance
-// file prints and reads back to the same limits.
+// file prints and reads back to the same limits; a result read back holds the
+// frames of its kind, finite; a judged result written here reads back with its
+// verdict and its saw pose.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -36,11 +39,26 @@ void CheckAcceptance(const std::string& text) {
   }
 }
 
+void CheckResult(const std::string& text) {
+  const sawcal::InputResult<sawcal::ResultDocument> doc = sawcal::ParseResult(text);
+  if (!doc) {
+    CheckRefusal(doc.error());
+    return;
+  }
+  const bool saw = (doc->kind == sawcal::ResultKind::kCalibration) || (doc->kind == sawcal::ResultKind::kFrame);
+  Require(doc->flange_T_saw.has_value() == saw);
+  if (saw) {
+    Require(doc->flange_T_saw->matrix().allFinite());
+  }
+  Require(doc->teeth_flange_p.has_value() == (doc->kind == sawcal::ResultKind::kCalibration));
+}
+
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);
   CheckAcceptance(text);
+  CheckResult(text);
   const sawcal::InputResult<sawcal::Session> session = sawcal::ParseSession(text);
   if (!session) {
     CheckRefusal(session.error());
@@ -56,7 +74,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       Require(!sawcal::CalibrationReportToJson(*r).empty());
       const sawcal::Verdict v = sawcal::JudgeCalibration(*session, *r, options, sawcal::AcceptanceLimits{});
       Require(!v.checks.empty());
-      Require(!sawcal::CalibrationReportToJson(*r, v, sawcal::Provenance{"0", "s", "h", {"\xff"}}).empty());
+      const std::string judged = sawcal::CalibrationReportToJson(*r, v, sawcal::Provenance{"0", "s", "h", {"\xff"}});
+      const sawcal::InputResult<sawcal::ResultDocument> back = sawcal::ParseResult(judged);
+      Require(back.has_value() && (back->accepted == v.accepted));
+      Require(back->flange_T_saw->isApprox(r->flange_T_saw, 1e-12));
     } else {
       CheckRefusal(r.error());
     }

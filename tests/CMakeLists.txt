@@ -7,7 +7,7 @@ target_link_libraries(sawcal_test_support PUBLIC sawcal_cli sawcal_hw GTest::gte
 
 add_executable(sawcal_unit_tests
   core/geometry_test.cpp core/pivot_test.cpp core/hand_eye_test.cpp core/tooth_point_test.cpp
-  core/saw_frame_test.cpp io/session_test.cpp io/acceptance_io_test.cpp pipeline/calibration_test.cpp
+  core/saw_frame_test.cpp io/session_test.cpp io/acceptance_io_test.cpp io/result_io_test.cpp pipeline/calibration_test.cpp
   pipeline/stepwise_uncertainty_test.cpp pipeline/acceptance_test.cpp pipeline/outlier_test.cpp
   cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp

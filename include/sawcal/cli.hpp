@@ -13,6 +13,8 @@
 // (the README's "The command line" has every option).
 //
 // Result JSON goes to stdout (or -o -), or to RESULT (written atomically) with -o.
+// SESSION may be - : the session is read from standard input (its SHA-256 and
+// "session_file": "-" are recorded in the provenance).
 // Exit codes: 0 computed and accepted (every acceptance check passed); 2 invalid or degenerate input (one line on stderr,
 // "sawcal: error: <json path>: <reason>", nothing on stdout, no file written);
 // 3 a file could not be read or written (stdout included), or an output names
@@ -24,6 +26,7 @@
 #define SAWCAL_CLI_HPP
 
 #include <cstddef>
+#include <istream>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -47,6 +50,8 @@ constexpr double kDefaultFramePointSigmaMm = 0.1;
 
 /// The result path that means standard output (`-o -`, and the default).
 constexpr const char* kStdoutPath = "-";
+/// The SESSION argument that means standard input.
+constexpr const char* kStdinPath = "-";
 
 /// Longest part of a message echoed from the input (a path, a value, a reason
 /// quoting a file) before it is truncated.
@@ -62,6 +67,9 @@ constexpr std::size_t kMaxEchoedBytes = 512U;
 /// Runs the command line. `args` excludes the program name.
 // [impl->req~cli.commands~1] [impl->req~cli.exit-codes~1]
 [[nodiscard]] int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
+/// The same, reading a SESSION of "-" from `in` (the overload above passes std::cin).
+[[nodiscard]] int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream& out,
+                         std::ostream& err);
 
 }  // namespace sawcal
 

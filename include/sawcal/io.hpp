@@ -5,6 +5,8 @@
 #ifndef SAWCAL_IO_HPP
 #define SAWCAL_IO_HPP
 
+#include <array>
+#include <istream>
 #include <optional>
 #include <string>
 #include <vector>
@@ -32,6 +34,11 @@ namespace sawcal {
 /// Reads a whole file. Refuses a missing or unreadable file and files larger
 /// than max_bytes (path "$").
 [[nodiscard]] InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_bytes);
+
+/// Reads a stream to its end (standard input for a file name "-"); refuses more
+/// than max_bytes, and a stream that fails, naming it as `name` (path "$").
+[[nodiscard]] InputResult<std::string> ReadTextStream(std::istream& in, const std::string& name,
+                                                      std::size_t max_bytes);
 
 /// Writes text to `path` atomically: a temporary file `.sawcal-XXXXXX` created
 /// exclusively in the same folder (O_EXCL: a file or link planted there is never
@@ -96,6 +103,39 @@ struct Provenance {
                                               const Provenance& provenance);
 [[nodiscard]] std::string SawFrameToJson(const Vec3& p1, const Vec3& p2, const Vec3& p3, const Pose& flange_T_saw,
                                          double point_sigma_mm, const Verdict& verdict, const Provenance& provenance);
+
+/// Which command wrote a result, told by its keys: "teeth" (calibrate),
+/// "points" (frame), a hand–eye frame without teeth (hand-eye), else pivot.
+enum class ResultKind { kCalibration, kPivot, kHandEye, kFrame };
+[[nodiscard]] const char* ResultKindName(ResultKind kind);
+
+/// A judged result as a runtime that uses it needs it: the verdict and the
+/// frames, typed and validated like a session's (a pose is a rigid 4×4, a point
+/// finite). The optional members are present exactly when the kind has them.
+struct ResultDocument {
+  ResultKind kind{ResultKind::kCalibration};
+  bool accepted{false};
+  std::string sawcal_version;
+  std::string session_sha256;  ///< empty for frame
+  HandEyeSetup setup{HandEyeSetup::kEyeToHand};  ///< calibrate, hand-eye, pivot
+  std::optional<Pose> flange_T_saw;              ///< calibrate, frame
+  std::optional<Pose> base_T_fixed;      ///< base_T_tracker (eye-to-hand) or base_T_marker (eye-in-hand)
+  std::optional<Pose> flange_T_mounted;  ///< flange_T_marker (eye-to-hand) or flange_T_tracker (eye-in-hand)
+  std::optional<Vec3> probe_tip;         ///< calibrate, pivot (probe_p_tip)
+  std::optional<Vec3> tracker_p_pivot;   ///< calibrate, pivot
+  std::optional<std::array<Vec3, 3>> teeth_flange_p;  ///< calibrate: p1, p2, p3 in the flange frame
+};
+
+/// Reads a judged result document (schema sawcal.result.v1, as the command line
+/// writes it). Refuses, with the JSON path and the reason: text that is not one
+/// strict JSON object of that schema, units other than mm, a missing or
+/// mistyped "accepted", "acceptance.checks" or "provenance", an "accepted"
+/// that contradicts its checks (true with a failed check, or false with none),
+/// and a missing, non-rigid or non-finite frame or point of the result's kind.
+// [impl->req~io.read-result~1]
+[[nodiscard]] InputResult<ResultDocument> ParseResult(const std::string& text);
+/// ReadTextFile (at most kMaxSessionBytes), then ParseResult.
+[[nodiscard]] InputResult<ResultDocument> ReadResult(const std::string& path);
 
 /// Parses an acceptance file (schema sawcal.acceptance.v1):
 /// {"schema", "comment"?, "limits": {KEY: {"limit": x, "unit": u, "bound"?,

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <functional>
+#include <iostream>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -151,8 +152,11 @@ class Output {
 
 /// Reads and parses a session; a missing file is an I/O failure (exit 3),
 /// anything wrong with its content is invalid input (exit 2).
-int LoadSession(const std::string& path, const Output& output, Session& session, std::string* sha256 = nullptr) {
-  const InputResult<std::string> text = ReadTextFile(path, kMaxSessionBytes);
+/// A path of "-" reads `in` (standard input).
+int LoadSession(const std::string& path, std::istream& in, const Output& output, Session& session,
+                std::string* sha256 = nullptr) {
+  const InputResult<std::string> text = (path == kStdinPath) ? ReadTextStream(in, "standard input", kMaxSessionBytes)
+                                                             : ReadTextFile(path, kMaxSessionBytes);
   if (!text) {
     if (text.error().reason.rfind("cannot", 0) == 0) {
       return output.IoFailure(text.error().reason);
@@ -324,7 +328,7 @@ std::optional<int> RefuseOutputs(const Output& output, const std::vector<NamedPa
       }
     }
     for (const NamedPath& in : inputs) {
-      if ((o.path != kStdoutPath) && !in.path.empty() && SameFile(o.path, in.path)) {
+      if ((o.path != kStdoutPath) && !in.path.empty() && (in.path != kStdinPath) && SameFile(o.path, in.path)) {
         return output.UsageFailure(o.flag + " '" + o.path + "' is the input " + in.flag + " '" + in.path +
                                    "': it would be overwritten");
       }
@@ -460,7 +464,7 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   }
   Session resume;
   if (std::filesystem::exists(acquisition.session_path)) {
-    const int load = LoadSession(acquisition.session_path, output, resume);
+    const int load = LoadSession(acquisition.session_path, std::cin, output, resume);
     if (load != kExitOk) {
       return load;
     }
@@ -542,7 +546,11 @@ std::string SubcommandNames(const CLI::App& app) {
 }  // namespace
 
 int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
-  // [impl->req~cli.commands~1] [impl->req~cli.exit-codes~1]
+  return RunCli(args, std::cin, out, err);
+}
+
+int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream& out, std::ostream& err) {
+  // [impl->req~cli.commands~1] [impl->req~cli.exit-codes~1] [impl->req~cli.stdio~1]
   const Output output(out, err);
   CLI::App app{"sawcal: saw-blade calibration for surgical robots (pivot, hand-eye, tooth points, saw frame)",
                "sawcal"};
@@ -590,7 +598,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   };
   bool print_acceptance = false;
   CLI::App* calibrate = app.add_subcommand("calibrate", "Whole pipeline: hand-eye, pivot, tooth points, saw frame");
-  calibrate->add_option("session", session_path, "Session file (sawcal.session.v1)");
+  calibrate->add_option("session", session_path, "Session file (sawcal.session.v1), or - for standard input");
   add_accept_option(calibrate);
   calibrate->add_flag("--print-acceptance", print_acceptance,
                       "Print the acceptance limits in force (the built-in ones, or --accept's) as a file, and exit");
@@ -618,7 +626,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   add_outlier_option(calibrate);
 
   CLI::App* pivot = app.add_subcommand("pivot", "Pivot calibration of the probe");
-  pivot->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
+  pivot->add_option("session", session_path, "Session file (sawcal.session.v1), or - for standard input")->required();
   add_accept_option(pivot);
   pivot->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   pivot->add_option("--tracker-sigma-mm", sigma_mm, "Outlier test noise model: tracker translation sigma, mm")
@@ -630,7 +638,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   add_outlier_option(pivot);
 
   CLI::App* hand_eye = app.add_subcommand("hand-eye", "Hand-eye calibration: base_T_tracker and flange_T_marker");
-  hand_eye->add_option("session", session_path, "Session file (sawcal.session.v1)")->required();
+  hand_eye->add_option("session", session_path, "Session file (sawcal.session.v1), or - for standard input")->required();
   add_accept_option(hand_eye);
   hand_eye->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   add_hand_eye_options(hand_eye);
@@ -915,7 +923,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   }
 
   Session session;
-  const int load = LoadSession(session_path, output, session, &provenance.session_sha256);
+  const int load = LoadSession(session_path, in, output, session, &provenance.session_sha256);
   if (load != kExitOk) {
     return load;
   }

@@ -344,6 +344,44 @@ InputResult<Json> ParseDocument(const std::string& text) {
   }
 }
 
+/// The member `key` of `object`, or an error naming the missing key.
+InputResult<const Json*> Member(const Json& object, const std::string& path, const char* key) {
+  const auto it = object.find(key);
+  if (it == object.end()) {
+    return tl::make_unexpected(Fail(JoinKey(path, key), "missing"));
+  }
+  return &(*it);
+}
+
+InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key) {
+  InputResult<const Json*> member = Member(object, path, key);
+  if (member && !(*member)->is_array()) {
+    return tl::make_unexpected(
+        Fail(JoinKey(path, key), std::string("expected an array, found ") + TypeName(**member)));
+  }
+  return member;
+}
+
+InputResult<std::string> StringMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member = Member(object, path, key);
+  if (!member) {
+    return tl::make_unexpected(member.error());
+  }
+  if (!(*member)->is_string()) {
+    return tl::make_unexpected(
+        Fail(JoinKey(path, key), std::string("expected a string, found ") + TypeName(**member)));
+  }
+  return (*member)->get<std::string>();
+}
+
+InputResult<Pose> PoseMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member = Member(object, path, key);
+  if (!member) {
+    return tl::make_unexpected(member.error());
+  }
+  return ReadPose(**member, JoinKey(path, key));
+}
+
 InputResult<Json> ParseSchemaDocument(const std::string& text, const char* schema) {
   InputResult<Json> doc = ParseDocument(text);
   if (!doc) {

@@ -40,6 +40,16 @@ inline constexpr std::size_t kMaxKeyShown = 40U;
 /// A 4×4 row-major nested array of numbers, then ValidatePose.
 [[nodiscard]] InputResult<Pose> ReadPose(const Json& value, const std::string& path);
 
+/// The member `key` of `object`, or an error naming the missing key
+/// (path JoinKey(path, key), reason "missing").
+[[nodiscard]] InputResult<const Json*> Member(const Json& object, const std::string& path, const char* key);
+/// Member, which must be an array.
+[[nodiscard]] InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key);
+/// Member, which must be a string.
+[[nodiscard]] InputResult<std::string> StringMember(const Json& object, const std::string& path, const char* key);
+/// Member, read by ReadPose.
+[[nodiscard]] InputResult<Pose> PoseMember(const Json& object, const std::string& path, const char* key);
+
 /// Serialises a pose as a 4×4 row-major nested array.
 [[nodiscard]] Json PoseToJson(const Pose& pose);
 [[nodiscard]] Json PointToJson(const Vec3& p);

@@ -20,47 +20,13 @@ namespace {
 using io::Json;
 using io::JoinIndex;
 using io::JoinKey;
+using io::ArrayMember;
+using io::Member;
+using io::PoseMember;
+using io::StringMember;
 
 InputError Fail(const std::string& path, std::string reason) {
   return InputError{path, std::move(reason)};
-}
-
-/// The member `key` of `object`, or an error naming the missing key.
-InputResult<const Json*> Member(const Json& object, const std::string& path, const char* key) {
-  const auto it = object.find(key);
-  if (it == object.end()) {
-    return tl::make_unexpected(Fail(JoinKey(path, key), "missing"));
-  }
-  return &(*it);
-}
-
-InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key) {
-  InputResult<const Json*> member = Member(object, path, key);
-  if (member && !(*member)->is_array()) {
-    return tl::make_unexpected(
-        Fail(JoinKey(path, key), std::string("expected an array, found ") + io::TypeName(**member)));
-  }
-  return member;
-}
-
-InputResult<std::string> StringMember(const Json& object, const std::string& path, const char* key) {
-  const InputResult<const Json*> member = Member(object, path, key);
-  if (!member) {
-    return tl::make_unexpected(member.error());
-  }
-  if (!(*member)->is_string()) {
-    return tl::make_unexpected(
-        Fail(JoinKey(path, key), std::string("expected a string, found ") + io::TypeName(**member)));
-  }
-  return (*member)->get<std::string>();
-}
-
-InputResult<Pose> PoseMember(const Json& object, const std::string& path, const char* key) {
-  const InputResult<const Json*> member = Member(object, path, key);
-  if (!member) {
-    return tl::make_unexpected(member.error());
-  }
-  return io::ReadPose(**member, JoinKey(path, key));
 }
 
 InputError NotAnObject(const Json& value, const std::string& path) {
@@ -438,11 +404,7 @@ std::string SerializeSession(const Session& session) {
   return root.dump(1) + "\n";
 }
 
-InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_bytes) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    return tl::make_unexpected(Fail("$", "cannot open '" + path + "': " + std::strerror(errno)));
-  }
+InputResult<std::string> ReadTextStream(std::istream& in, const std::string& name, std::size_t max_bytes) {
   std::string text;
   char buffer[65536];
   while (in) {
@@ -452,14 +414,22 @@ InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_b
       text.append(buffer, static_cast<std::size_t>(got));
     }
     if (text.size() > max_bytes) {
-      return tl::make_unexpected(Fail("$", "file larger than the limit of " +
-                                               std::to_string(max_bytes) + " bytes"));
+      return tl::make_unexpected(Fail("$", name + " is larger than the limit of " + std::to_string(max_bytes) +
+                                               " bytes"));
     }
   }
   if (in.bad()) {
-    return tl::make_unexpected(Fail("$", "cannot read '" + path + "'"));  // LCOV_EXCL_LINE hardware read failure, not reproducible in a test
+    return tl::make_unexpected(Fail("$", "cannot read " + name));
   }
   return text;
+}
+
+InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_bytes) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    return tl::make_unexpected(Fail("$", "cannot open '" + path + "': " + std::strerror(errno)));
+  }
+  return ReadTextStream(in, "'" + path + "'", max_bytes);
 }
 
 }  // namespace sawcal

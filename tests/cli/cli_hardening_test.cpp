@@ -379,5 +379,26 @@ TEST(CliHardeningTest, GivenStationsThatPutTheTrackerBeyondTenMetres_WhenRunning
   EXPECT_NEAR(nlohmann::json::parse(accepted.out)["base_T_tracker"][0][3].get<double>(), 3000.0, 1e-6);
 }
 
+// [utest->req~cli.stdio~1]
+TEST(CliHardeningTest, GivenTheExecutableReadingStandardInput_WhenASessionIsPiped_ThenItCalibratesAndRecordsIt) {
+  Trace("req~cli.stdio~1");
+  const test::ScratchDir dir;
+  const std::string text = test::SmallSessionJson().dump();
+  const std::string session = dir.Write("session.json", text);
+  const std::string command = std::string("'") + SAWCAL_EXECUTABLE + "' pivot - --accept '" +
+                              test::LenientAcceptance() + "' < '" + session + "' > '" + dir.Path("out.json") +
+                              "' 2> '" + dir.Path("err.txt") + "'";
+  ASSERT_EQ(Shell(command), kExitOk) << test::ReadFile(dir.Path("err.txt"));
+  const nlohmann::json result = nlohmann::json::parse(test::ReadFile(dir.Path("out.json")));
+  EXPECT_EQ(result["provenance"]["session_file"], "-");
+  EXPECT_EQ(result["provenance"]["session_sha256"], Sha256Hex(text));
+  EXPECT_TRUE(result["accepted"].get<bool>());
+  // Nothing on standard input (/dev/null) is an empty document: invalid input, nothing written.
+  const std::string empty = std::string("'") + SAWCAL_EXECUTABLE + "' calibrate - < /dev/null > '" +
+                            dir.Path("empty.json") + "' 2> '" + dir.Path("empty.txt") + "'";
+  EXPECT_EQ(Shell(empty), kExitInvalidInput);
+  EXPECT_TRUE(test::ReadFile(dir.Path("empty.json")).empty());
+}
+
 }  // namespace
 }  // namespace sawcal

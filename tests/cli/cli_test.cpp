@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -449,7 +450,7 @@ TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
   // A session larger than the 64 MiB limit (sparse, so it costs no disk) is invalid input.
   const std::string huge = dir.Write("huge.json", "");
   std::filesystem::resize_file(huge, kMaxSessionBytes + 1U);
-  EXPECT_TRUE(Refused(RunLenient({"calibrate", huge}), dir, 1U, "$", "file larger than the limit of 67108864 bytes"));
+  EXPECT_TRUE(Refused(RunLenient({"calibrate", huge}), dir, 1U, "$", "is larger than the limit of 67108864 bytes"));
   std::filesystem::remove(huge);
   const std::string session = dir.Write("session.json", test::SmallSessionJson().dump());
   const CliRun unwritable = RunLenient({"calibrate", session, "-o", dir.Path("no/such/dir/result.json")});
@@ -682,6 +683,49 @@ TEST(CliTest, GivenSeed_WhenSimulatingSession_ThenDeterministicSessionThatCalibr
   for (std::size_t i = 0; i < 3; ++i) {
     EXPECT_NEAR(r["teeth"]["p1"]["flange_p"][i].get<double>(), truth["teeth"]["p1"]["flange_p"][i].get<double>(), 1.0);
   }
+}
+
+// [utest->req~cli.stdio~1]
+TEST(CliTest, GivenASessionOnStandardInput_WhenCalibratingPivotingOrHandEye_ThenTheResultItsFileGives) {
+  Trace("req~cli.stdio~1");
+  const ScratchDir dir;
+  const std::string text = test::SmallSessionJson().dump();
+  const std::string session = dir.Write("session.json", text);
+  for (const char* command : {"calibrate", "pivot", "hand-eye"}) {
+    const CliRun from_file = RunLenient({command, session});
+    ASSERT_EQ(from_file.exit_code, kExitOk) << command << ": " << from_file.err;
+    const CliRun from_stdin = RunLenient({command, "-"}, text);
+    ASSERT_EQ(from_stdin.exit_code, kExitOk) << command << ": " << from_stdin.err;
+    json a = json::parse(from_file.out);
+    json b = json::parse(from_stdin.out);
+    EXPECT_EQ(b["provenance"]["session_file"], "-") << command;
+    EXPECT_EQ(b["provenance"]["session_sha256"], a["provenance"]["session_sha256"]) << command;
+    EXPECT_EQ(b["provenance"]["session_sha256"], Sha256Hex(text)) << command;
+    for (json* r : {&a, &b}) {
+      r->erase("provenance");
+    }
+    EXPECT_EQ(a, b) << command;
+  }
+  // The same refusals as a file: empty input and a document that is not a session are invalid input.
+  const CliRun empty = RunLenient({"calibrate", "-"}, "");
+  EXPECT_EQ(empty.exit_code, kExitInvalidInput);
+  EXPECT_TRUE(empty.out.empty());
+  const CliRun not_session = RunLenient({"pivot", "-"}, "{\"schema\": \"sawcal.session.v1\"}");
+  EXPECT_EQ(not_session.exit_code, kExitInvalidInput);
+  EXPECT_NE(not_session.err.find("sawcal: error: "), std::string::npos);
+  // An output may not be confused with the input "-": -o names a file, and nothing else is written.
+  const CliRun to_file = RunLenient({"hand-eye", "-", "-o", dir.Path("he.json")}, text);
+  EXPECT_EQ(to_file.exit_code, kExitOk) << to_file.err;
+  EXPECT_TRUE(std::filesystem::exists(dir.Path("he.json")));
+  EXPECT_FALSE(std::filesystem::exists("-"));
+  // Input that cannot be read is an I/O failure (exit 3), as an unreadable file is.
+  std::istringstream unreadable(text);
+  unreadable.setstate(std::ios::badbit);
+  std::ostringstream out;
+  std::ostringstream err;
+  EXPECT_EQ(RunCli({"pivot", "-", "--accept", test::LenientAcceptance()}, unreadable, out, err), kExitIoError);
+  EXPECT_NE(err.str().find("cannot read standard input"), std::string::npos) << err.str();
+  EXPECT_TRUE(out.str().empty());
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -150,6 +151,20 @@ TEST(SessionTest, GivenMissingOrOversizedFile_WhenReading_ThenRefused) {
   const InputResult<std::string> ok = ReadTextFile(path, 200U);
   ASSERT_TRUE(ok.has_value());
   EXPECT_EQ(ok->size(), 200U);
+  // A stream (standard input for "-"): the same limit, its bytes exactly, and a failed stream refused by name.
+  std::istringstream exact(std::string(100, 'x') + std::string(1, '\0') + "y");
+  const InputResult<std::string> read = ReadTextStream(exact, "standard input", 102U);
+  ASSERT_TRUE(read.has_value());
+  EXPECT_EQ(*read, std::string(100, 'x') + std::string(1, '\0') + "y");
+  std::istringstream over(std::string(103, 'x'));
+  const InputResult<std::string> too_long = ReadTextStream(over, "standard input", 102U);
+  ASSERT_FALSE(too_long.has_value());
+  EXPECT_EQ(too_long.error().reason, "standard input is larger than the limit of 102 bytes");
+  std::istringstream failed("{}");
+  failed.setstate(std::ios::badbit);
+  const InputResult<std::string> bad = ReadTextStream(failed, "standard input", 102U);
+  ASSERT_FALSE(bad.has_value());
+  EXPECT_EQ(bad.error().reason, "cannot read standard input");
 }
 
 // [utest->req~cli.atomic-output~2]

@@ -59,17 +59,18 @@ const std::string& LenientAcceptance() {
   return path;
 }
 
-CliRun RunSawcal(const std::vector<std::string>& args) {
+CliRun RunSawcal(const std::vector<std::string>& args, const std::string& input) {
+  std::istringstream in(input);
   std::ostringstream out;
   std::ostringstream err;
   CliRun run;
-  run.exit_code = RunCli(args, out, err);
+  run.exit_code = RunCli(args, in, out, err);
   run.out = out.str();
   run.err = err.str();
   return run;
 }
 
-CliRun RunLenient(std::vector<std::string> args) {
+CliRun RunLenient(std::vector<std::string> args, const std::string& input) {
   const bool judged = !args.empty() && ((args[0] == "calibrate") || (args[0] == "pivot") || (args[0] == "hand-eye") ||
                                         (args[0] == "frame"));
   const bool plain = std::none_of(args.begin(), args.end(), [](const std::string& a) {
@@ -79,7 +80,7 @@ CliRun RunLenient(std::vector<std::string> args) {
     args.push_back("--accept");
     args.push_back(LenientAcceptance());
   }
-  return RunSawcal(args);
+  return RunSawcal(args, input);
 }
 
 ScratchDir::ScratchDir() {

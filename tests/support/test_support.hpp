@@ -29,13 +29,13 @@ struct CliRun {
   std::string out;
   std::string err;
 };
-/// Runs sawcal::RunCli in-process.
-CliRun RunSawcal(const std::vector<std::string>& args);
+/// Runs sawcal::RunCli in-process; `input` is its standard input (a SESSION of "-").
+CliRun RunSawcal(const std::vector<std::string>& args, const std::string& input = std::string());
 /// RunSawcal with `--accept LenientAcceptance()` added to a calibrate, pivot,
 /// hand-eye or frame command (unless it asks for help or names --accept): for
 /// tests of what a command computes or refuses, where exit 0 means "computed".
 /// The verdict itself is tested with the built-in limits (cli_acceptance_test).
-CliRun RunLenient(std::vector<std::string> args);
+CliRun RunLenient(std::vector<std::string> args, const std::string& input = std::string());
 
 /// A fresh empty folder under the system temp dir, removed on destruction.
 class ScratchDir {

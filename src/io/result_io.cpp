@@ -1,0 +1,239 @@
+// Reading a judged result back: the verdict and the frames a runtime loads.
+#include <array>
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <utility>
+
+#include "json_values.hpp"
+#include "sawcal/io.hpp"
+
+namespace sawcal {
+namespace {
+
+using io::Json;
+using io::JoinKey;
+
+InputError Fail(const std::string& path, std::string reason) { return InputError{path, std::move(reason)}; }
+
+/// The value at `key`, which must be of the type `is` tests (`what` names it).
+template <typename Is>
+InputResult<const Json*> Typed(const Json& object, const std::string& path, const char* key, Is is,
+                               const char* what) {
+  InputResult<const Json*> member = io::Member(object, path, key);
+  if (member && !is(**member)) {
+    return tl::make_unexpected(
+        Fail(JoinKey(path, key), std::string("expected ") + what + ", found " + io::TypeName(**member)));
+  }
+  return member;
+}
+
+InputResult<const Json*> ObjectMember(const Json& object, const std::string& path, const char* key) {
+  return Typed(object, path, key, [](const Json& v) { return v.is_object(); }, "an object");
+}
+
+InputResult<bool> BoolMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member =
+      Typed(object, path, key, [](const Json& v) { return v.is_boolean(); }, "true or false");
+  if (!member) {
+    return tl::make_unexpected(member.error());
+  }
+  return (*member)->get<bool>();
+}
+
+InputResult<Vec3> PointMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member = io::Member(object, path, key);
+  if (!member) {
+    return tl::make_unexpected(member.error());
+  }
+  return io::ReadPoint(**member, JoinKey(path, key));
+}
+
+/// "accepted" must say what the checks say: true exactly when every one passed.
+std::optional<InputError> CheckVerdict(const Json& root, bool accepted) {
+  const InputResult<const Json*> acceptance = ObjectMember(root, "$", "acceptance");
+  if (!acceptance) {
+    return acceptance.error();
+  }
+  const InputResult<const Json*> checks = io::ArrayMember(**acceptance, "acceptance", "checks");
+  if (!checks) {
+    return checks.error();
+  }
+  std::string failed;
+  for (std::size_t i = 0U; i < (*checks)->size(); ++i) {
+    const std::string item = io::JoinIndex("acceptance.checks", i);
+    const Json& check = (**checks)[i];
+    if (!check.is_object()) {
+      return Fail(item, std::string("expected an object, found ") + io::TypeName(check));
+    }
+    const InputResult<bool> passed = BoolMember(check, item, "passed");
+    if (!passed) {
+      return passed.error();
+    }
+    if (!*passed && failed.empty()) {
+      const InputResult<std::string> name = io::StringMember(check, item, "name");
+      failed = name ? *name : item;
+    }
+  }
+  if (accepted && !failed.empty()) {
+    return Fail("accepted", "true, but the check '" + failed + "' failed");
+  }
+  if (!accepted && failed.empty()) {
+    return Fail("accepted", "false, but every check passed");
+  }
+  return std::nullopt;
+}
+
+ResultKind KindOf(const Json& root) {
+  if (root.contains("teeth")) {
+    return ResultKind::kCalibration;
+  }
+  if (root.contains("points")) {
+    return ResultKind::kFrame;
+  }
+  if (root.contains("hand_eye")) {
+    return ResultKind::kHandEye;
+  }
+  return ResultKind::kPivot;
+}
+
+/// The frames and points of the result's kind (io.hpp).
+std::optional<InputError> ReadFrames(const Json& root, ResultDocument& doc) {
+  const bool calibration = doc.kind == ResultKind::kCalibration;
+  if (calibration || (doc.kind == ResultKind::kFrame)) {
+    const InputResult<Pose> saw = io::PoseMember(root, "$", "flange_T_saw");
+    if (!saw) {
+      return saw.error();
+    }
+    doc.flange_T_saw = *saw;
+  }
+  if (doc.kind == ResultKind::kFrame) {
+    return std::nullopt;
+  }
+  const InputResult<std::string> setup = io::StringMember(root, "$", "setup");
+  if (!setup) {
+    return setup.error();
+  }
+  if (*setup == HandEyeSetupName(HandEyeSetup::kEyeInHand)) {
+    doc.setup = HandEyeSetup::kEyeInHand;
+  } else if (*setup != HandEyeSetupName(HandEyeSetup::kEyeToHand)) {
+    return Fail("setup", "unsupported setup '" + *setup + "', expected 'eye-to-hand' or 'eye-in-hand'");
+  }
+  if (calibration || (doc.kind == ResultKind::kHandEye)) {
+    const InputResult<Pose> fixed = io::PoseMember(root, "$", FixedFrameName(doc.setup));
+    if (!fixed) {
+      return fixed.error();
+    }
+    const InputResult<Pose> mounted = io::PoseMember(root, "$", MountedFrameName(doc.setup));
+    if (!mounted) {
+      return mounted.error();
+    }
+    doc.base_T_fixed = *fixed;
+    doc.flange_T_mounted = *mounted;
+  }
+  if (doc.kind == ResultKind::kHandEye) {
+    return std::nullopt;
+  }
+  const InputResult<Vec3> tip = PointMember(root, "$", "probe_tip");
+  if (!tip) {
+    return tip.error();
+  }
+  const InputResult<Vec3> pivot = PointMember(root, "$", "tracker_p_pivot");
+  if (!pivot) {
+    return pivot.error();
+  }
+  doc.probe_tip = *tip;
+  doc.tracker_p_pivot = *pivot;
+  if (!calibration) {
+    return std::nullopt;
+  }
+  const InputResult<const Json*> teeth = ObjectMember(root, "$", "teeth");
+  if (!teeth) {
+    return teeth.error();
+  }
+  std::array<Vec3, 3> points{};
+  const char* const names[3] = {"p1", "p2", "p3"};
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    const std::string path = JoinKey("teeth", names[k]);
+    const InputResult<const Json*> tooth = ObjectMember(**teeth, "teeth", names[k]);
+    if (!tooth) {
+      return tooth.error();
+    }
+    const InputResult<Vec3> p = PointMember(**tooth, path, "flange_p");
+    if (!p) {
+      return p.error();
+    }
+    points[k] = *p;
+  }
+  doc.teeth_flange_p = points;
+  return std::nullopt;
+}
+
+}  // namespace
+
+const char* ResultKindName(ResultKind kind) {
+  switch (kind) {
+    case ResultKind::kPivot:
+      return "pivot";
+    case ResultKind::kHandEye:
+      return "hand-eye";
+    case ResultKind::kFrame:
+      return "frame";
+    case ResultKind::kCalibration:
+      break;
+  }
+  return "calibrate";
+}
+
+InputResult<ResultDocument> ParseResult(const std::string& text) {
+  // [impl->req~io.read-result~1]
+  const InputResult<Json> parsed = io::ParseSchemaDocument(text, kResultSchema);
+  if (!parsed) {
+    return tl::make_unexpected(parsed.error());
+  }
+  const Json& root = *parsed;
+  const InputResult<std::string> units = io::StringMember(root, "$", "units");
+  if (!units) {
+    return tl::make_unexpected(units.error());
+  }
+  if (*units != "mm") {
+    return tl::make_unexpected(Fail("units", "unsupported units '" + *units + "', expected 'mm'"));
+  }
+  ResultDocument doc;
+  const InputResult<bool> accepted = BoolMember(root, "$", "accepted");
+  if (!accepted) {
+    return tl::make_unexpected(accepted.error());
+  }
+  doc.accepted = *accepted;
+  if (const std::optional<InputError> verdict = CheckVerdict(root, doc.accepted)) {
+    return tl::make_unexpected(*verdict);
+  }
+  const InputResult<const Json*> provenance = ObjectMember(root, "$", "provenance");
+  if (!provenance) {
+    return tl::make_unexpected(provenance.error());
+  }
+  const InputResult<std::string> version = io::StringMember(**provenance, "provenance", "sawcal_version");
+  if (!version) {
+    return tl::make_unexpected(version.error());
+  }
+  doc.sawcal_version = *version;
+  const auto sha = (*provenance)->find("session_sha256");
+  if ((sha != (*provenance)->end()) && sha->is_string()) {
+    doc.session_sha256 = sha->get<std::string>();
+  }
+  doc.kind = KindOf(root);
+  if (const std::optional<InputError> frames = ReadFrames(root, doc)) {
+    return tl::make_unexpected(*frames);
+  }
+  return doc;
+}
+
+InputResult<ResultDocument> ReadResult(const std::string& path) {
+  const InputResult<std::string> text = ReadTextFile(path, kMaxSessionBytes);
+  if (!text) {
+    return tl::make_unexpected(text.error());
+  }
+  return ParseResult(*text);
+}
+
+}  // namespace sawcal
