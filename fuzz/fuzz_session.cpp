@@ -76,8 +76,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       Require(!v.checks.empty());
       const std::string judged = sawcal::CalibrationReportToJson(*r, v, sawcal::Provenance{"0", "s", "h", {"\xff"}});
       const sawcal::InputResult<sawcal::ResultDocument> back = sawcal::ParseResult(judged);
-      Require(back.has_value() && (back->accepted == v.accepted));
-      Require(back->flange_T_saw->isApprox(r->flange_T_saw, 1e-12));
+      if (back) {
+        Require(back->accepted == v.accepted);
+        Require(back->flange_T_saw->isApprox(r->flange_T_saw, 1e-12));
+      } else {
+        // The reader checks frames as a session's: only a frame beyond the
+        // physical range (10 m) may be written yet not read back.
+        Require(back.error().reason.find("outside the physical range") != std::string::npos);
+      }
     } else {
       CheckRefusal(r.error());
     }

@@ -772,6 +772,13 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
     return output.UsageFailure("unknown subcommand '" + PrintableWord(args.front()) + "' (one of " +
                                SubcommandNames(app) + ")");
   }
+  // ... and an unknown option before any subcommand the same way: name it.
+  if (!args.empty() && (args.front().size() > 1U) && (args.front().front() == '-') &&
+      (app.get_option_no_throw(args.front().substr(0U, args.front().find('='))) == nullptr)) {
+    return output.UsageFailure("unknown option '" + PrintableWord(args.front()) +
+                               "' (before a subcommand only --help, --help-all and --version; one of " +
+                               SubcommandNames(app) + ", then its options)");
+  }
   std::vector<std::string> reversed(args.rbegin(), args.rend());
   try {
     app.parse(reversed);

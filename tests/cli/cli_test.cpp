@@ -437,6 +437,11 @@ TEST(CliTest, GivenUsageMistakes_WhenRunning_ThenExit64AndNothingOnStdout) {
   // A known subcommand is not affected; an option first is left to the parser.
   EXPECT_EQ(RunLenient({"--bogus"}).exit_code, kExitUsage);
   EXPECT_EQ(RunLenient({"--version"}).exit_code, kExitOk);
+  // An unknown option is named too, on a subcommand and before one.
+  const CliRun frob = RunLenient({"calibrate", "s.json", "--frob"});
+  EXPECT_EQ(frob.exit_code, kExitUsage);
+  EXPECT_NE(frob.err.find("--frob"), std::string::npos) << frob.err;
+  EXPECT_NE(RunLenient({"--bogus"}).err.find("--bogus"), std::string::npos);
 }
 
 // [utest->req~cli.exit-codes~1] [utest->req~cli.atomic-output~2]
