@@ -353,25 +353,80 @@ InputResult<const Json*> Member(const Json& object, const std::string& path, con
   return &(*it);
 }
 
-InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key) {
+namespace {
+
+/// Member, which must be of the type `is` tests (`what` names it).
+template <typename Is>
+InputResult<const Json*> TypedMember(const Json& object, const std::string& path, const char* key, Is is,
+                                     const char* what) {
   InputResult<const Json*> member = Member(object, path, key);
-  if (member && !(*member)->is_array()) {
+  if (member && !is(**member)) {
     return tl::make_unexpected(
-        Fail(JoinKey(path, key), std::string("expected an array, found ") + TypeName(**member)));
+        Fail(JoinKey(path, key), std::string("expected ") + what + ", found " + TypeName(**member)));
   }
   return member;
 }
 
+}  // namespace
+
+InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key) {
+  return TypedMember(object, path, key, [](const Json& v) { return v.is_array(); }, "an array");
+}
+
+InputResult<const Json*> ObjectMember(const Json& object, const std::string& path, const char* key) {
+  return TypedMember(object, path, key, [](const Json& v) { return v.is_object(); }, "an object");
+}
+
+InputResult<bool> BoolMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member =
+      TypedMember(object, path, key, [](const Json& v) { return v.is_boolean(); }, "true or false");
+  if (!member) {
+    return tl::make_unexpected(member.error());
+  }
+  return (*member)->get<bool>();
+}
+
 InputResult<std::string> StringMember(const Json& object, const std::string& path, const char* key) {
+  const InputResult<const Json*> member =
+      TypedMember(object, path, key, [](const Json& v) { return v.is_string(); }, "a string");
+  if (!member) {
+    return tl::make_unexpected(member.error());
+  }
+  return (*member)->get<std::string>();
+}
+
+InputResult<Vec3> PointMember(const Json& object, const std::string& path, const char* key) {
   const InputResult<const Json*> member = Member(object, path, key);
   if (!member) {
     return tl::make_unexpected(member.error());
   }
-  if (!(*member)->is_string()) {
-    return tl::make_unexpected(
-        Fail(JoinKey(path, key), std::string("expected a string, found ") + TypeName(**member)));
+  return ReadPoint(**member, JoinKey(path, key));
+}
+
+std::optional<InputError> MillimetreUnits(const Json& object, const std::string& path) {
+  const InputResult<std::string> units = StringMember(object, path, "units");
+  if (!units) {
+    return units.error();
   }
-  return (*member)->get<std::string>();
+  if (*units != "mm") {
+    return Fail(JoinKey(path, "units"), "unsupported units '" + *units + "', expected 'mm'");
+  }
+  return std::nullopt;
+}
+
+InputResult<HandEyeSetup> SetupMember(const Json& object, const std::string& path) {
+  const InputResult<std::string> setup = StringMember(object, path, "setup");
+  if (!setup) {
+    return tl::make_unexpected(setup.error());
+  }
+  if (*setup == HandEyeSetupName(HandEyeSetup::kEyeInHand)) {
+    return HandEyeSetup::kEyeInHand;
+  }
+  if (*setup != HandEyeSetupName(HandEyeSetup::kEyeToHand)) {
+    return tl::make_unexpected(Fail(JoinKey(path, "setup"), "unsupported setup '" + *setup +
+                                                                "', expected 'eye-to-hand' or 'eye-in-hand'"));
+  }
+  return HandEyeSetup::kEyeToHand;
 }
 
 InputResult<Pose> PoseMember(const Json& object, const std::string& path, const char* key) {

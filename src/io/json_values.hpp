@@ -3,6 +3,7 @@
 #define SAWCAL_SRC_IO_JSON_VALUES_HPP
 
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -45,10 +46,21 @@ inline constexpr std::size_t kMaxKeyShown = 40U;
 [[nodiscard]] InputResult<const Json*> Member(const Json& object, const std::string& path, const char* key);
 /// Member, which must be an array.
 [[nodiscard]] InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key);
+/// Member, which must be an object.
+[[nodiscard]] InputResult<const Json*> ObjectMember(const Json& object, const std::string& path, const char* key);
+/// Member, which must be true or false.
+[[nodiscard]] InputResult<bool> BoolMember(const Json& object, const std::string& path, const char* key);
 /// Member, which must be a string.
 [[nodiscard]] InputResult<std::string> StringMember(const Json& object, const std::string& path, const char* key);
+/// Member, read by ReadPoint.
+[[nodiscard]] InputResult<Vec3> PointMember(const Json& object, const std::string& path, const char* key);
 /// Member, read by ReadPose.
 [[nodiscard]] InputResult<Pose> PoseMember(const Json& object, const std::string& path, const char* key);
+
+/// The member "units", which must be "mm" (sessions and results).
+[[nodiscard]] std::optional<InputError> MillimetreUnits(const Json& object, const std::string& path);
+/// The member "setup": "eye-to-hand" or "eye-in-hand" (sessions and results).
+[[nodiscard]] InputResult<HandEyeSetup> SetupMember(const Json& object, const std::string& path);
 
 /// Serialises a pose as a 4×4 row-major nested array.
 [[nodiscard]] Json PoseToJson(const Pose& pose);

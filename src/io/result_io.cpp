@@ -11,43 +11,13 @@
 namespace sawcal {
 namespace {
 
+using io::BoolMember;
 using io::Json;
 using io::JoinKey;
+using io::ObjectMember;
+using io::PointMember;
 
 InputError Fail(const std::string& path, std::string reason) { return InputError{path, std::move(reason)}; }
-
-/// The value at `key`, which must be of the type `is` tests (`what` names it).
-template <typename Is>
-InputResult<const Json*> Typed(const Json& object, const std::string& path, const char* key, Is is,
-                               const char* what) {
-  InputResult<const Json*> member = io::Member(object, path, key);
-  if (member && !is(**member)) {
-    return tl::make_unexpected(
-        Fail(JoinKey(path, key), std::string("expected ") + what + ", found " + io::TypeName(**member)));
-  }
-  return member;
-}
-
-InputResult<const Json*> ObjectMember(const Json& object, const std::string& path, const char* key) {
-  return Typed(object, path, key, [](const Json& v) { return v.is_object(); }, "an object");
-}
-
-InputResult<bool> BoolMember(const Json& object, const std::string& path, const char* key) {
-  const InputResult<const Json*> member =
-      Typed(object, path, key, [](const Json& v) { return v.is_boolean(); }, "true or false");
-  if (!member) {
-    return tl::make_unexpected(member.error());
-  }
-  return (*member)->get<bool>();
-}
-
-InputResult<Vec3> PointMember(const Json& object, const std::string& path, const char* key) {
-  const InputResult<const Json*> member = io::Member(object, path, key);
-  if (!member) {
-    return tl::make_unexpected(member.error());
-  }
-  return io::ReadPoint(**member, JoinKey(path, key));
-}
 
 /// "accepted" must say what the checks say: true exactly when every one passed.
 std::optional<InputError> CheckVerdict(const Json& root, bool accepted) {
@@ -110,15 +80,11 @@ std::optional<InputError> ReadFrames(const Json& root, ResultDocument& doc) {
   if (doc.kind == ResultKind::kFrame) {
     return std::nullopt;
   }
-  const InputResult<std::string> setup = io::StringMember(root, "$", "setup");
+  const InputResult<HandEyeSetup> setup = io::SetupMember(root, "$");
   if (!setup) {
     return setup.error();
   }
-  if (*setup == HandEyeSetupName(HandEyeSetup::kEyeInHand)) {
-    doc.setup = HandEyeSetup::kEyeInHand;
-  } else if (*setup != HandEyeSetupName(HandEyeSetup::kEyeToHand)) {
-    return Fail("setup", "unsupported setup '" + *setup + "', expected 'eye-to-hand' or 'eye-in-hand'");
-  }
+  doc.setup = *setup;
   if (calibration || (doc.kind == ResultKind::kHandEye)) {
     const InputResult<Pose> fixed = io::PoseMember(root, "$", FixedFrameName(doc.setup));
     if (!fixed) {
@@ -192,12 +158,8 @@ InputResult<ResultDocument> ParseResult(const std::string& text) {
     return tl::make_unexpected(parsed.error());
   }
   const Json& root = *parsed;
-  const InputResult<std::string> units = io::StringMember(root, "$", "units");
-  if (!units) {
-    return tl::make_unexpected(units.error());
-  }
-  if (*units != "mm") {
-    return tl::make_unexpected(Fail("units", "unsupported units '" + *units + "', expected 'mm'"));
+  if (const std::optional<InputError> units = io::MillimetreUnits(root, "$")) {
+    return tl::make_unexpected(*units);
   }
   ResultDocument doc;
   const InputResult<bool> accepted = BoolMember(root, "$", "accepted");

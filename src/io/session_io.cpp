@@ -261,25 +261,16 @@ InputResult<Session> ParseSession(const std::string& text) {
     return tl::make_unexpected(Fail("schema", "unsupported schema '" + *schema + "', expected '" +
                                                   kSessionSchema + "'"));
   }
-  const InputResult<std::string> units = StringMember(root, top, "units");
-  if (!units) {
-    return tl::make_unexpected(units.error());
-  }
-  if (*units != "mm") {
-    return tl::make_unexpected(Fail("units", "unsupported units '" + *units + "', expected 'mm'"));
+  if (const std::optional<InputError> units = io::MillimetreUnits(root, top)) {
+    return tl::make_unexpected(*units);
   }
   Session session;
   if (root.contains("setup")) {
-    const InputResult<std::string> setup = StringMember(root, top, "setup");
+    const InputResult<HandEyeSetup> setup = io::SetupMember(root, top);
     if (!setup) {
       return tl::make_unexpected(setup.error());
     }
-    if (*setup == HandEyeSetupName(HandEyeSetup::kEyeInHand)) {
-      session.setup = HandEyeSetup::kEyeInHand;
-    } else if (*setup != HandEyeSetupName(HandEyeSetup::kEyeToHand)) {
-      return tl::make_unexpected(Fail(
-          "setup", "unsupported setup '" + *setup + "', expected 'eye-to-hand' or 'eye-in-hand'"));
-    }
+    session.setup = *setup;
   }
   if (root.contains("recording")) {
     InputResult<Recording> recording = ReadRecording(root["recording"], "recording");
