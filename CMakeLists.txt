@@ -5,23 +5,32 @@ project(sawcal VERSION 0.1.0 LANGUAGES CXX
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
-set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
-  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+# Settings for a build of sawcal itself; under add_subdirectory the including
+# project's own choices stand, and the tests and -Werror are off by default.
+if(PROJECT_IS_TOP_LEVEL)
+  set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+  if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+  endif()
 endif()
 
-option(SAWCAL_BUILD_TESTS "Build the unit and property tests" ON)
+option(BUILD_SHARED_LIBS "Build the product libraries (core, refine, pipeline, io, hw, acquire) as shared libraries" OFF)
+option(SAWCAL_BUILD_TESTS "Build the unit and property tests" ${PROJECT_IS_TOP_LEVEL})
 option(SAWCAL_COVERAGE "Instrument for gcov/lcov coverage (GCC)" OFF)
 option(SAWCAL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
-option(SAWCAL_WERROR "Treat warnings as errors" ON)
+option(SAWCAL_WERROR "Treat warnings as errors" ${PROJECT_IS_TOP_LEVEL})
 option(SAWCAL_FUZZ "Build the fuzz targets with libFuzzer (Clang); otherwise with a corpus-replay main" OFF)
-if(SAWCAL_COVERAGE OR SAWCAL_SANITIZE OR SAWCAL_FUZZ)
+if(SAWCAL_COVERAGE OR SAWCAL_SANITIZE OR SAWCAL_FUZZ OR NOT PROJECT_IS_TOP_LEVEL)
   set(sawcal_bench_default OFF)
 else()
   set(sawcal_bench_default ON)
 endif()
 option(SAWCAL_BUILD_BENCHMARKS "Build the Google Benchmark programs in bench/ (if the library is found)"
        ${sawcal_bench_default})
+if(BUILD_SHARED_LIBS AND SAWCAL_BUILD_TESTS)
+  message(FATAL_ERROR "sawcal: the tests call internal helpers that a shared library hides; "
+                      "configure a shared build with -DSAWCAL_BUILD_TESTS=OFF (tests/consumer tests it)")
+endif()
 
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -59,19 +68,39 @@ endif()
 # The version, set once above, reaches the code as a generated header.
 configure_file(cmake/version.hpp.in ${PROJECT_BINARY_DIR}/generated/include/sawcal/version.hpp @ONLY)
 
-function(sawcal_library name)
-  add_library(${name} STATIC ${ARGN})
-  add_library(sawcal::${name} ALIAS ${name})
+# Every library compiles with hidden symbols: a shared build exports only what
+# the installed headers declare (their `#pragma GCC visibility push(default)`,
+# DEV-007).
+function(sawcal_target_defaults name)
   target_include_directories(${name} PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
     $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(${name} PRIVATE $<BUILD_INTERFACE:sawcal_warnings> $<BUILD_INTERFACE:sawcal_instrumentation>)
-  set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  set_target_properties(${name} PROPERTIES POSITION_INDEPENDENT_CODE ON
+    CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+endfunction()
+
+# A product library: static or shared as BUILD_SHARED_LIBS says, installed, and
+# known to users as sawcal::<component> (file libsawcal_<component>).
+function(sawcal_library component)
+  set(name sawcal_${component})
+  add_library(${name} ${ARGN})
+  add_library(sawcal::${component} ALIAS ${name})
+  sawcal_target_defaults(${name})
+  set_target_properties(${name} PROPERTIES EXPORT_NAME ${component}
+    VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+endfunction()
+
+# A library of the project's own tools (simulation, experiments, the command
+# line): always static, never installed.
+function(sawcal_tool_library name)
+  add_library(${name} STATIC ${ARGN})
+  sawcal_target_defaults(${name})
 endfunction()
 
 # Pure math core: no I/O, throws nothing, no heap in the closed-form solvers.
-sawcal_library(sawcal_core
+sawcal_library(core
   src/core/result.cpp src/core/geometry.cpp src/core/pivot.cpp src/core/hand_eye.cpp
   src/core/tooth_point.cpp src/core/saw_frame.cpp src/core/statistics.cpp
   src/core/propagation.cpp)
@@ -79,37 +108,54 @@ target_link_libraries(sawcal_core PUBLIC Eigen3::Eigen tl::expected)
 
 # The one boundary to Ceres: nonlinear refinement (allocates, may CHECK-abort on
 # programmer error; its inputs are validated by the core first).
-sawcal_library(sawcal_refine src/refine/hand_eye_refine.cpp src/refine/joint_estimate.cpp)
+sawcal_library(refine src/refine/hand_eye_refine.cpp src/refine/joint_estimate.cpp)
 target_link_libraries(sawcal_refine PUBLIC sawcal_core PRIVATE Ceres::ceres)
 
 # Pipeline over a Session (no I/O).
-sawcal_library(sawcal_pipeline src/pipeline/calibration.cpp src/pipeline/acceptance.cpp)
+sawcal_library(pipeline src/pipeline/calibration.cpp src/pipeline/acceptance.cpp)
 target_link_libraries(sawcal_pipeline PUBLIC sawcal_core sawcal_refine)
 
-# I/O boundary: JSON exceptions stop here.
-sawcal_library(sawcal_io src/io/json_values.cpp src/io/session_io.cpp src/io/atomic_file.cpp src/io/report_json.cpp src/io/fault_script_io.cpp
-  src/io/acceptance_io.cpp src/io/sha256.cpp src/io/result_io.cpp)
-target_link_libraries(sawcal_io PUBLIC sawcal_pipeline sawcal_sim PRIVATE nlohmann_json::nlohmann_json)
+# The JSON helpers (src/io/json_values.hpp), compiled once into every library
+# that reads or writes JSON: io, and the simulation's own files.
+add_library(sawcal_json OBJECT src/io/json_values.cpp)
+sawcal_target_defaults(sawcal_json)
+target_link_libraries(sawcal_json PUBLIC Eigen3::Eigen tl::expected nlohmann_json::nlohmann_json)
 
-# Simulated world and session generator.
-sawcal_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp src/sim/sim_tracker.cpp src/sim/sim_arm.cpp
-  src/sim/sim_world.cpp)
-sawcal_library(sawcal_hw src/hw/ndi_protocol.cpp src/hw/ndi_tracker.cpp)
+# I/O boundary: JSON exceptions stop here.
+sawcal_library(io src/io/session_io.cpp src/io/atomic_file.cpp src/io/report_json.cpp
+  src/io/acceptance_io.cpp src/io/sha256.cpp src/io/result_io.cpp $<TARGET_OBJECTS:sawcal_json>)
+target_link_libraries(sawcal_io PUBLIC sawcal_pipeline PRIVATE nlohmann_json::nlohmann_json)
+
+# Device interfaces and the NDI protocol and transports.
+sawcal_library(hw src/hw/ndi_protocol.cpp src/hw/ndi_tracker.cpp)
 target_link_libraries(sawcal_hw PUBLIC sawcal_core)
+
+# Guided acquisition: the state machine and workflow over the hw interfaces.
+sawcal_library(acquire src/acquire/acquisition.cpp)
+target_link_libraries(sawcal_acquire PUBLIC sawcal_hw sawcal_io)
+
+# Everything above, as one target.
+add_library(sawcal_sawcal INTERFACE)
+add_library(sawcal::sawcal ALIAS sawcal_sawcal)
+set_target_properties(sawcal_sawcal PROPERTIES EXPORT_NAME sawcal)
+target_link_libraries(sawcal_sawcal INTERFACE sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_hw
+  sawcal_acquire)
+
+# The project's tools, not its product. The simulated world and session
+# generator, with its own files (fault scripts):
+sawcal_tool_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp src/sim/sim_tracker.cpp
+  src/sim/sim_arm.cpp src/sim/sim_world.cpp src/sim/fault_script_io.cpp $<TARGET_OBJECTS:sawcal_json>)
+target_include_directories(sawcal_sim PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(sawcal_sim PUBLIC sawcal_core sawcal_hw PRIVATE nlohmann_json::nlohmann_json)
 
 # The paper's simulation experiments (Monte Carlo on worker threads) and their PNG plots.
 find_package(Threads REQUIRED)
-sawcal_library(sawcal_experiment src/sim/experiment.cpp src/sim/plot.cpp src/sim/efficiency.cpp
+sawcal_tool_library(sawcal_experiment src/sim/experiment.cpp src/sim/plot.cpp src/sim/efficiency.cpp
                src/sim/outlier_experiment.cpp)
 target_link_libraries(sawcal_experiment PUBLIC sawcal_sim sawcal_refine sawcal_pipeline PRIVATE Threads::Threads)
 
-# Guided acquisition: the state machine and workflow over the hw interfaces.
-sawcal_library(sawcal_acquire src/acquire/acquisition.cpp)
-target_link_libraries(sawcal_acquire PUBLIC sawcal_hw sawcal_io)
-
 # Command line (in-process entry point RunCli).
-sawcal_library(sawcal_cli src/cli/cli.cpp)
+sawcal_tool_library(sawcal_cli src/cli/cli.cpp)
 target_link_libraries(sawcal_cli PUBLIC sawcal_io sawcal_sim sawcal_experiment sawcal_acquire PRIVATE CLI11::CLI11)
 
 add_executable(sawcal tools/sawcal/main.cpp)
@@ -128,19 +174,47 @@ if(SAWCAL_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
 
-# Installation and the CMake package (find_package(sawcal)).
-install(TARGETS sawcal_core sawcal_refine sawcal_pipeline sawcal_io sawcal_sim sawcal_hw sawcal_experiment sawcal_acquire sawcal_cli
-        EXPORT sawcalTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
-install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(PROGRAMS tools/sawcal-report DESTINATION ${CMAKE_INSTALL_BINDIR})
-install(DIRECTORY include/sawcal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-install(FILES ${PROJECT_BINARY_DIR}/generated/include/sawcal/version.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/sawcal)
-install(EXPORT sawcalTargets NAMESPACE sawcal:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sawcal)
+# Installation: the product libraries, their headers, the CMake package
+# (find_package(sawcal [COMPONENTS core refine pipeline io hw acquire])), a
+# pkg-config file, the command line and the report tool.
+set(SAWCAL_COMPONENTS core refine pipeline io hw acquire)
+set(sawcal_cmake_dir ${CMAKE_INSTALL_LIBDIR}/cmake/sawcal)
+foreach(component IN LISTS SAWCAL_COMPONENTS)
+  install(TARGETS sawcal_${component} EXPORT sawcal-${component}
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT development
+          LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT runtime NAMELINK_COMPONENT development)
+  install(EXPORT sawcal-${component} NAMESPACE sawcal:: FILE sawcal-${component}-targets.cmake
+          DESTINATION ${sawcal_cmake_dir} COMPONENT development)
+endforeach()
+install(TARGETS sawcal_sawcal EXPORT sawcal-umbrella)
+install(EXPORT sawcal-umbrella NAMESPACE sawcal:: FILE sawcal-umbrella-targets.cmake
+        DESTINATION ${sawcal_cmake_dir} COMPONENT development)
+install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
+install(PROGRAMS tools/sawcal-report DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
+install(DIRECTORY include/sawcal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT development
+        PATTERN sim EXCLUDE PATTERN cli.hpp EXCLUDE)
+install(FILES ${PROJECT_BINARY_DIR}/generated/include/sawcal/version.hpp
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/sawcal COMPONENT development)
 configure_package_config_file(cmake/sawcalConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/sawcalConfig.cmake
-  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sawcal)
+  INSTALL_DESTINATION ${sawcal_cmake_dir})
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/sawcalConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sawcalConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/sawcalConfigVersion.cmake
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/sawcal)
+        DESTINATION ${sawcal_cmake_dir} COMPONENT development)
+# pkg-config: one file for all the product libraries. A static build also
+# names what they link (Ceres and the libraries it needs at link time).
+if(BUILD_SHARED_LIBS)
+  set(SAWCAL_PC_LIBS_PRIVATE "-lceres")
+  set(SAWCAL_PC_LIBS "")
+else()
+  set(SAWCAL_PC_LIBS_PRIVATE "")
+  set(SAWCAL_PC_LIBS "-lceres -lglog")
+endif()
+# The prefix relative to the file, so that an installed tree can be moved.
+file(RELATIVE_PATH SAWCAL_PC_PREFIX ${CMAKE_INSTALL_FULL_LIBDIR}/pkgconfig ${CMAKE_INSTALL_PREFIX})
+configure_file(cmake/sawcal.pc.in ${CMAKE_CURRENT_BINARY_DIR}/sawcal.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sawcal.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig
+        COMPONENT development)
+
+include(cmake/packaging.cmake)

@@ -11,7 +11,7 @@ add_executable(sawcal_unit_tests
   pipeline/stepwise_uncertainty_test.cpp pipeline/acceptance_test.cpp pipeline/outlier_test.cpp
   cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
-  sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp io/fault_script_test.cpp
+  sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp sim/fault_script_test.cpp
   external/external_data_test.cpp package/package_test.cpp
   refine/hand_eye_refine_test.cpp refine/joint_estimate_test.cpp hw/ndi_protocol_test.cpp hw/ndi_tracker_test.cpp)
 # Tests of internal I/O helpers include src/io/json_values.hpp.

@@ -18,7 +18,8 @@
 # summary below; their gates are applied where they are produced.
 #
 # SAWCAL_QUICK=1 (developers only; CI ignores it) runs just what the committed
-# matrix depends on (GCC tests, coverage, trace), to regenerate it quickly.
+# matrix depends on (GCC tests, the package checks, coverage, trace), to
+# regenerate it quickly.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc)
@@ -61,6 +62,13 @@ build_and_test() {  # preset
 
 build_and_test gcc
 summary+=("gcc 12: build (-Werror) and ctest passed")
+
+begin "package"
+# The GCC tree installed, a shared build packaged as a .deb and installed, and
+# tests/consumer built against each (its results join the GCC tree's).
+bash tools/package.sh build/gcc
+summary+=("package: static install, .deb (cpack) installed, consumer built against each and as a subdirectory")
+end "package"
 if [ "${CI:-}" = "true" ]; then
   # The matrix depends only on the sources and the GCC tree's test results: a
   # stale one fails here, not an hour later (it is rebuilt again at the end).

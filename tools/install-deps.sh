@@ -9,7 +9,8 @@
 #   bash tools/install-deps.sh       (or "all") the above and every tool the checks
 #                                    use: test frameworks, Clang and its sanitizer
 #                                    runtime, lcov, clang-tidy, cppcheck, Chromium
-#                                    (the report's screenshot test), git
+#                                    (the report's screenshot test), git, and
+#                                    dpkg-dev and pkg-config (tools/package.sh)
 set -euo pipefail
 set_name=${1:-all}
 run_packages=(
@@ -20,6 +21,7 @@ run_packages=(
 check_packages=(
   git libgtest-dev libgmock-dev librapidcheck-dev libbenchmark-dev
   lcov clang clang-tidy cppcheck libclang-rt-14-dev chromium
+  dpkg-dev pkg-config
 )
 case "$set_name" in
   run) packages=("${run_packages[@]}") ;;

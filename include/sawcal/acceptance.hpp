@@ -18,6 +18,9 @@
 
 #include "sawcal/calibration.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 constexpr const char* kAcceptanceSchema = "sawcal.acceptance.v1";
@@ -127,5 +130,7 @@ struct Verdict {
 [[nodiscard]] std::string DescribeFailedCheck(const AcceptanceCheck& check);
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_ACCEPTANCE_HPP

@@ -22,6 +22,9 @@
 #include "sawcal/session.hpp"
 #include "sawcal/tooth_point.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 /// How `Calibrate` estimates: one joint maximum-likelihood estimate over all
@@ -246,5 +249,7 @@ JointSamples JointSamplesOf(Session&& session) = delete;
 [[nodiscard]] InputError ToInputError(const Error& error, const std::string& section_path);
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_CALIBRATION_HPP

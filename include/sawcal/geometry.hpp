@@ -12,6 +12,9 @@
 
 #include "sawcal/result.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 using Vec3 = Eigen::Vector3d;
@@ -73,5 +76,7 @@ constexpr double kMaxCoordinateMm = 1.0e4;
 constexpr double kMinRotationSpreadRad = 1.0 * (3.14159265358979323846 / 180.0);
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_GEOMETRY_HPP

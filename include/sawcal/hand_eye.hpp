@@ -42,6 +42,9 @@
 
 #include "sawcal/geometry.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 /// Where the tracker is: fixed in the room looking at a marker on the flange
@@ -153,5 +156,7 @@ struct StationResidual {
 void SummariseResiduals(Span<const HandEyeStation> stations, HandEyeResult& result) noexcept;
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_HAND_EYE_HPP

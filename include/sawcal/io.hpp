@@ -14,7 +14,9 @@
 #include "sawcal/acceptance.hpp"
 #include "sawcal/calibration.hpp"
 #include "sawcal/session.hpp"
-#include "sawcal/sim/fault_script.hpp"
+
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
 
 namespace sawcal {
 
@@ -57,16 +59,6 @@ namespace sawcal {
 /// with handlers of its own need not.
 // [impl->req~cli.atomic-output~2]
 void InstallTempFileCleanup();
-
-constexpr const char* kFaultSchema = "sawcal.faults.v1";
-
-/// Parses a fault script for the simulated devices (schema sawcal.faults.v1):
-/// {"schema", "tracker": [{"kind": hide|drop|stale|nan|disconnect, "tool"?,
-/// "first_frame", "last_frame"?}], "arm": {"refuse_moves": [i…],
-/// "disconnect_at_move": i}, "operator": {"wobble_frames": n}}; every key but
-/// schema optional, unknown keys refused, with the JSON path of the offence.
-// [impl->req~acquire.fault-script~1]
-[[nodiscard]] InputResult<sim::FaultScript> ParseFaultScript(const std::string& text);
 
 /// Result documents (schema sawcal.result.v1), pretty-printed JSON with full
 /// double precision. Pinned keys: base_T_tracker, flange_T_marker, probe_tip,
@@ -152,5 +144,7 @@ struct ResultDocument {
 [[nodiscard]] std::string AcceptanceToJson(const AcceptanceLimits& limits);
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_IO_HPP

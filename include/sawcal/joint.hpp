@@ -45,6 +45,9 @@
 #include "sawcal/hand_eye.hpp"
 #include "sawcal/result.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 using Mat6 = Eigen::Matrix<double, 6, 6>;
@@ -158,5 +161,7 @@ struct JointResult {
                                                const JointOptions& options);
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_JOINT_HPP

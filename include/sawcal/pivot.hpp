@@ -19,6 +19,9 @@
 
 #include "sawcal/geometry.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 /// Fewest pivot samples accepted.
@@ -47,5 +50,7 @@ struct PivotResult {
 [[nodiscard]] double PivotResidual(const Pose& tracker_T_probe, const PivotResult& result) noexcept;
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_PIVOT_HPP

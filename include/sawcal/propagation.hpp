@@ -43,6 +43,9 @@
 #include "sawcal/result.hpp"
 #include "sawcal/tooth_point.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 /// Per-axis σ of a tracker pose.
@@ -139,5 +142,7 @@ struct SampleTest {
                                                const PoseNoise& noise, Span<SampleTest> out) noexcept;
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_PROPAGATION_HPP

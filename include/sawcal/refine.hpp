@@ -23,6 +23,9 @@
 
 #include "sawcal/hand_eye.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 struct RefineOptions {
@@ -50,5 +53,7 @@ struct RefineSummary {
                                                   RefineSummary* summary);
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_REFINE_HPP

@@ -15,6 +15,9 @@
 
 #include <tl/expected.hpp>
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 /// Why a computation refused its input. Every value has a test that produces it.
@@ -99,5 +102,7 @@ class Span {
 };
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_RESULT_HPP

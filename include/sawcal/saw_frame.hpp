@@ -16,6 +16,9 @@
 
 #include "sawcal/geometry.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 /// Smallest distance between any two of the three points, mm.
@@ -44,5 +47,7 @@ constexpr double kMinSawTriangleHeightMm = 0.5;
 [[nodiscard]] Eigen::Matrix2d BladeNormalCovariance(const Eigen::Matrix<double, 6, 6>& flange_T_saw) noexcept;
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_SAW_FRAME_HPP

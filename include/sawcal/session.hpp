@@ -35,6 +35,9 @@
 #include "sawcal/geometry.hpp"
 #include "sawcal/hand_eye.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 constexpr const char* kSessionSchema = "sawcal.session.v1";
@@ -102,5 +105,7 @@ struct Session {
 };
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_SESSION_HPP

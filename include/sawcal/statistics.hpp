@@ -4,6 +4,9 @@
 #ifndef SAWCAL_STATISTICS_HPP
 #define SAWCAL_STATISTICS_HPP
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 /// χ² quantiles at 0.95 (the 95 % regions the results report).
@@ -20,5 +23,7 @@ constexpr double kChiSquare95Dof6 = 12.591587243743977; ///< 6-D (a pose)
 [[nodiscard]] double ChiSquareUpperTail(double x, double dof) noexcept;
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_STATISTICS_HPP

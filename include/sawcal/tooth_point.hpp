@@ -26,6 +26,9 @@
 
 #include "sawcal/geometry.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal {
 
 /// Fewest stations per tooth point accepted.
@@ -83,5 +86,7 @@ void SummariseTooth(Span<const ToothSample> samples, const Mat3& base_R_tracker,
                                  const Vec3& flange_p) noexcept;
 
 }  // namespace sawcal
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_TOOTH_POINT_HPP

@@ -23,6 +23,7 @@
 #include "sawcal/sim/efficiency.hpp"
 #include "sawcal/sim/outlier_experiment.hpp"
 #include "sawcal/sim/experiment.hpp"
+#include "sawcal/sim/fault_script_io.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/sim/sim_world.hpp"
 #include "sawcal/version.hpp"

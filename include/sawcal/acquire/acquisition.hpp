@@ -54,6 +54,9 @@
 #include "sawcal/hw/tracker.hpp"
 #include "sawcal/session.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal::acquire {
 
 enum class State : std::uint8_t {
@@ -221,5 +224,7 @@ struct AcquisitionReport {
                                         const Session& resume);
 
 }  // namespace sawcal::acquire
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_ACQUIRE_ACQUISITION_HPP

@@ -11,6 +11,9 @@
 #include "sawcal/geometry.hpp"
 #include "sawcal/hw/tracker.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal::hw {
 
 struct FlangeSample {
@@ -44,5 +47,7 @@ class Arm {
 };
 
 }  // namespace sawcal::hw
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_HW_ARM_HPP

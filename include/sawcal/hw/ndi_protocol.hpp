@@ -37,6 +37,9 @@
 #include "sawcal/geometry.hpp"
 #include "sawcal/result.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal::hw {
 
 /// CRC-16/ARC of `size` bytes.
@@ -77,5 +80,7 @@ using ProtocolResult = tl::expected<T, ProtocolError>;
 [[nodiscard]] ProtocolResult<NdiTrackingReply> ParseBxReply(const std::vector<std::uint8_t>& reply);
 
 }  // namespace sawcal::hw
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_HW_NDI_PROTOCOL_HPP

@@ -16,6 +16,9 @@
 #include "sawcal/hw/ndi_protocol.hpp"
 #include "sawcal/hw/tracker.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal::hw {
 
 /// A byte link to a device. Read returns at least one byte, or fails with
@@ -57,5 +60,7 @@ class NdiTracker final : public Tracker {
 };
 
 }  // namespace sawcal::hw
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_HW_NDI_TRACKER_HPP

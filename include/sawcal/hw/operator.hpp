@@ -9,6 +9,9 @@
 #include <cstdint>
 #include <string>
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal::hw {
 
 enum class Instruction : std::uint8_t {
@@ -35,5 +38,7 @@ class Operator {
 };
 
 }  // namespace sawcal::hw
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_HW_OPERATOR_HPP

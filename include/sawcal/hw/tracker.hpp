@@ -13,6 +13,9 @@
 
 #include "sawcal/geometry.hpp"
 
+// Exported from a shared library build (DEV-007); everything else is hidden.
+#pragma GCC visibility push(default)
+
 namespace sawcal::hw {
 
 using Timeout = std::chrono::milliseconds;
@@ -69,5 +72,7 @@ class Tracker {
 };
 
 }  // namespace sawcal::hw
+
+#pragma GCC visibility pop
 
 #endif  // SAWCAL_HW_TRACKER_HPP

@@ -1,7 +1,7 @@
 // sawcal — a script of faults for a simulated world (sim_world.hpp): the
 // tracker's scripted faults, the arm's refused moves and disconnection, and how
 // long the simulated operator's probe wobbles before it rests on a tooth. Read
-// from a sawcal.faults.v1 file by ParseFaultScript (io.hpp).
+// from a sawcal.faults.v1 file by ParseFaultScript (fault_script_io.hpp).
 #ifndef SAWCAL_SIM_FAULT_SCRIPT_HPP
 #define SAWCAL_SIM_FAULT_SCRIPT_HPP
 

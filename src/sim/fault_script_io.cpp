@@ -3,8 +3,8 @@
 #include <cmath>
 #include <limits>
 
-#include "json_values.hpp"
-#include "sawcal/io.hpp"
+#include "io/json_values.hpp"
+#include "sawcal/sim/fault_script_io.hpp"
 
 namespace sawcal {
 namespace {

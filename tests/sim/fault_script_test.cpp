@@ -2,7 +2,7 @@
 #include <string>
 #include <vector>
 
-#include "sawcal/io.hpp"
+#include "sawcal/sim/fault_script_io.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {
