@@ -193,6 +193,7 @@ install(TARGETS sawcal RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT run
 install(PROGRAMS tools/sawcal-report DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime)
 install(DIRECTORY include/sawcal DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT development
         PATTERN sim EXCLUDE PATTERN cli.hpp EXCLUDE)
+install(DIRECTORY schemas/ DESTINATION ${CMAKE_INSTALL_DATADIR}/sawcal/schemas COMPONENT development)
 install(FILES ${PROJECT_BINARY_DIR}/generated/include/sawcal/version.hpp
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/sawcal COMPONENT development)
 configure_package_config_file(cmake/sawcalConfig.cmake.in

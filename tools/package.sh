@@ -103,7 +103,14 @@ build_deb() {
   version=$(sed -n 's/^project(sawcal VERSION \([0-9.]*\).*/\1/p' "$root/CMakeLists.txt")
   ls "$deb_tree"/sawcal_"$version"_*.deb
   dpkg-deb --info "$deb_tree"/sawcal_"$version"_*.deb
-  dpkg-deb --contents "$deb_tree"/sawcal_"$version"_*.deb
+  dpkg-deb --contents "$deb_tree"/sawcal_"$version"_*.deb >"$work/deb-contents.txt"
+  cat "$work/deb-contents.txt"
+  local f
+  for f in usr/bin/sawcal usr/bin/sawcal-report usr/include/sawcal/io.hpp usr/include/sawcal/version.hpp \
+           lib/x86_64-linux-gnu/pkgconfig/sawcal.pc cmake/sawcal/sawcalConfig.cmake \
+           usr/share/sawcal/schemas/result.schema.json usr/share/sawcal/schemas/session.schema.json; do
+    grep -F "$f" "$work/deb-contents.txt" >/dev/null || { echo "the package lacks $f"; return 1; }
+  done
   dpkg-deb --field "$deb_tree"/sawcal_"$version"_*.deb Depends | grep -E 'libceres3' >/dev/null
   dpkg-deb --field "$deb_tree"/sawcal_"$version"_*.deb Depends | grep -E 'libceres-dev' >/dev/null
 }

@@ -114,7 +114,7 @@ struct ResultDocument {
   std::optional<Pose> base_T_fixed;      ///< base_T_tracker (eye-to-hand) or base_T_marker (eye-in-hand)
   std::optional<Pose> flange_T_mounted;  ///< flange_T_marker (eye-to-hand) or flange_T_tracker (eye-in-hand)
   std::optional<Vec3> probe_tip;         ///< calibrate, pivot (probe_p_tip)
-  std::optional<Vec3> tracker_p_pivot;   ///< calibrate, pivot
+  std::optional<Vec3> tracker_p_pivot;   ///< pivot; calibrate unless written null (no pivot samples)
   std::optional<std::array<Vec3, 3>> teeth_flange_p;  ///< calibrate: p1, p2, p3 in the flange frame
 };
 

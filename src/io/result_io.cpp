@@ -104,12 +104,18 @@ std::optional<InputError> ReadFrames(const Json& root, ResultDocument& doc) {
   if (!tip) {
     return tip.error();
   }
-  const InputResult<Vec3> pivot = PointMember(root, "$", "tracker_p_pivot");
-  if (!pivot) {
-    return pivot.error();
-  }
   doc.probe_tip = *tip;
-  doc.tracker_p_pivot = *pivot;
+  // A calibration without pivot samples (the probe tip from the session) writes
+  // a null pivot point; a pivot result always has one.
+  const auto pivot_member = root.find("tracker_p_pivot");
+  const bool null_pivot = calibration && (pivot_member != root.end()) && pivot_member->is_null();
+  if (!null_pivot) {
+    const InputResult<Vec3> pivot = PointMember(root, "$", "tracker_p_pivot");
+    if (!pivot) {
+      return pivot.error();
+    }
+    doc.tracker_p_pivot = *pivot;
+  }
   if (!calibration) {
     return std::nullopt;
   }

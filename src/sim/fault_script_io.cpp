@@ -99,7 +99,7 @@ InputResult<sim::FaultScript> ParseFaultScript(const std::string& text) {
   }
   for (auto it = doc->begin(); it != doc->end(); ++it) {
     if ((it.key() != "schema") && (it.key() != "tracker") && (it.key() != "arm") && (it.key() != "operator")) {
-      return tl::make_unexpected(Fail(it.key(), "unknown key (expected schema, tracker, arm, operator)"));
+      return tl::make_unexpected(Fail(JoinKey("$", it.key()), "unknown key (expected schema, tracker, arm, operator)"));
     }
   }
   sim::FaultScript script;

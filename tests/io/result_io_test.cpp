@@ -68,6 +68,19 @@ TEST(ResultIoTest, GivenWhatEachCommandWrites_WhenReadBack_ThenItsKindVerdictAnd
     EXPECT_EQ((*c->teeth_flange_p)[k], PointOf(calibrate.doc["teeth"][names[k]]["flange_p"])) << names[k];
   }
 
+  // Without pivot samples (the probe tip given by the session) the pivot point is written null
+  // and reads back absent.
+  json no_pivot = test::SmallSessionJson();
+  no_pivot.erase("pivot");
+  no_pivot["probe_tip"] = calibrate.doc["probe_tip"];
+  const Written tip_given = Write({"calibrate", dir.Write("no-pivot.json", no_pivot.dump())});
+  ASSERT_TRUE(tip_given.doc["tracker_p_pivot"].is_null());
+  const InputResult<ResultDocument> t = ParseResult(tip_given.text);
+  ASSERT_TRUE(t.has_value()) << t.error().path << ": " << t.error().reason;
+  EXPECT_FALSE(t->tracker_p_pivot.has_value());
+  ASSERT_TRUE(t->probe_tip.has_value());
+  EXPECT_EQ(*t->probe_tip, PointOf(calibrate.doc["probe_tip"]));
+
   const InputResult<ResultDocument> p = ParseResult(Write({"pivot", session}).text);
   ASSERT_TRUE(p.has_value()) << p.error().path << ": " << p.error().reason;
   EXPECT_EQ(p->kind, ResultKind::kPivot);
@@ -196,6 +209,10 @@ TEST(ResultIoTest, GivenAResultThatIsNotWhatItShouldBe_WhenRead_ThenRefusedWithT
   EXPECT_EQ(ParseResult(h.dump()).error().path, "flange_T_marker");
   json p = pivot;
   p.erase("tracker_p_pivot");
+  ASSERT_FALSE(ParseResult(p.dump()).has_value());
+  EXPECT_EQ(ParseResult(p.dump()).error().path, "tracker_p_pivot");
+  // Null only in a calibration (no pivot samples); a pivot result always has its point.
+  p["tracker_p_pivot"] = nullptr;
   ASSERT_FALSE(ParseResult(p.dump()).has_value());
   EXPECT_EQ(ParseResult(p.dump()).error().path, "tracker_p_pivot");
 }

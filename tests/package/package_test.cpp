@@ -1,13 +1,17 @@
 // Tests of the package as a user takes it: a repository that needs nothing
-// beside it, and one version from project(VERSION) to every output.
+// beside it, one version from project(VERSION) to every output, and JSON
+// Schemas that every file sawcal writes validates against.
 #include <algorithm>
 #include <cstddef>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <set>
 #include <string>
 #include <vector>
+
+#include <sys/wait.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -97,6 +101,46 @@ TEST(PackageTest, GivenTheTopLevelProject_WhenItsVersionIsRead_ThenTheGeneratedH
   EXPECT_NE(Slurp(fs::path(SAWCAL_SOURCE_DIR) / "CITATION.cff").find(std::string("version: ") + kVersion),
             std::string::npos);
   EXPECT_NE(Slurp(fs::path(SAWCAL_SOURCE_DIR) / "CHANGELOG.md").find(kVersion), std::string::npos);
+}
+
+/// How many lines of `text` contain `part`.
+std::size_t LinesWith(const std::string& text, const std::string& part) {
+  std::size_t n = 0U;
+  std::size_t from = 0U;
+  while (from < text.size()) {
+    const std::size_t end = std::min(text.find('\n', from), text.size());
+    if (text.substr(from, end - from).find(part) != std::string::npos) {
+      ++n;
+    }
+    from = end + 1U;
+  }
+  return n;
+}
+
+// [utest->req~package.schemas~1]
+TEST(PackageTest, GivenTheSchemas_WhenEveryKindOfFileSawcalWritesIsValidated_ThenEachValidatesAndRefusalsAreRefused) {
+  test::Trace("req~package.schemas~1");
+  const test::ScratchDir dir;
+  const std::string command = std::string("'") + SAWCAL_DEBIAN_PYTHON + "' '" + SAWCAL_SOURCE_DIR +
+                              "/tools/validate_schemas.py' '" + SAWCAL_EXECUTABLE + "' '" + dir.Path("out") +
+                              "' >'" + dir.Path("stdout.txt") + "' 2>'" + dir.Path("stderr.txt") + "'";
+  const int status = std::system(command.c_str());
+  const std::string out = Slurp(dir.Path("stdout.txt"));
+  ASSERT_TRUE(WIFEXITED(status)) << command;
+  ASSERT_EQ(WEXITSTATUS(status), 0) << out << Slurp(dir.Path("stderr.txt"));
+  // Five valid schemas; the two examples; results of calibrate (four ways), pivot, hand-eye and
+  // frame; an acceptance file; sessions and truths from simulate-session and acquire; a fault
+  // script the acquisition read; and seven files the readers refuse, refused (with " refuses ").
+  EXPECT_EQ(LinesWith(out, "schemas: OK schema "), 5U) << out;
+  EXPECT_EQ(LinesWith(out, "schemas: OK faults "), 2U) << out;  // 1 written, 1 refused
+  EXPECT_EQ(LinesWith(out, "examples/session.json"), 1U) << out;
+  EXPECT_EQ(LinesWith(out, "examples/truth.json"), 1U) << out;
+  EXPECT_EQ(LinesWith(out, "schemas: OK result "), 10U) << out;  // 7 written, 3 refused
+  EXPECT_EQ(LinesWith(out, "schemas: OK acceptance "), 2U) << out;  // 1 printed, 1 refused
+  // the example, simulated, acquired, one with an extra key; 2 refused
+  EXPECT_EQ(LinesWith(out, "schemas: OK session "), 6U) << out;
+  EXPECT_EQ(LinesWith(out, "schemas: OK sawcal acquire accepts "), 1U) << out;
+  EXPECT_EQ(LinesWith(out, " refuses "), 7U) << out;
 }
 
 }  // namespace

@@ -60,6 +60,8 @@ TEST(FaultScriptTest, GivenMalformedScripts_WhenParsing_ThenTheOffendingPathAndR
       {"[1]", "$", "expected an object"},
       {R"({"schema": "other"})", "schema", "sawcal.faults.v1"},
       {R"({"schema": "sawcal.faults.v1", "trackers": []})", "trackers", "unknown key"},
+      // A key that is not a plain name is quoted in the path, as the session reader does.
+      {R"({"schema": "sawcal.faults.v1", "arm.x": []})", R"($["arm.x"])", "unknown key"},
       {R"({"schema": "sawcal.faults.v1", "tracker": {}})", "tracker", "expected an array"},
       {R"({"schema": "sawcal.faults.v1", "tracker": [3]})", "tracker[0]", "expected an object"},
       {R"({"schema": "sawcal.faults.v1", "tracker": [{"first_frame": 1}]})", "tracker[0].kind", "expected one of"},
