@@ -206,7 +206,8 @@ install(FILES ${CMAKE_CURRENT_BINARY_DIR}/sawcalConfig.cmake ${CMAKE_CURRENT_BIN
 # pkg-config: one file for all the product libraries. A static build also
 # names what they link (Ceres and the libraries it needs at link time).
 if(BUILD_SHARED_LIBS)
-  set(SAWCAL_PC_LIBS_PRIVATE "-lceres")
+  # The shared libraries carry what they link (Debian's Ceres is static).
+  set(SAWCAL_PC_LIBS_PRIVATE "")
   set(SAWCAL_PC_LIBS "")
 else()
   set(SAWCAL_PC_LIBS_PRIVATE "")

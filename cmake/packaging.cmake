@@ -3,7 +3,9 @@
 # shared libraries). One package holds the command line, the report tool, the
 # product libraries, their headers, the CMake package and the pkg-config file;
 # its dependencies are the shared libraries sawcal links (dpkg-shlibdeps) and
-# the Debian development packages the installed headers and CMake package need.
+# the Debian development packages the installed headers and CMake package need
+# (Eigen and tl-expected: a shared build's CMake package finds nothing else, and
+# Debian's Ceres is a static library linked into libsawcal_refine).
 if(NOT PROJECT_IS_TOP_LEVEL)
   return()
 endif()
@@ -28,5 +30,5 @@ set(CPACK_DEBIAN_PACKAGE_SHLIBDEPS ON)
 # reads for the executable that links them).
 set(CPACK_DEBIAN_PACKAGE_GENERATE_SHLIBS ON)
 set(CPACK_DEBIAN_PACKAGE_DEPENDS
-    "libeigen3-dev (>= 3.4), libexpected-dev, libceres-dev (>= 2.1), nlohmann-json3-dev (>= 3.11), python3, python3-matplotlib")
+    "libeigen3-dev (>= 3.4), libexpected-dev, python3, python3-matplotlib")
 include(CPack)

@@ -19,6 +19,7 @@ static_tree=${1:-build/gcc}
 work=$root/build/package-check
 deb_tree=$root/build/package
 jobs=$(nproc)
+multiarch=$(dpkg-architecture -qDEB_HOST_MULTIARCH)  # x86_64-linux-gnu here
 rm -rf "$work" && mkdir -p "$work"
 results=()  # "name|requirements|passed or failed|log"
 failed=0
@@ -27,7 +28,14 @@ check() {  # name requirements command...
   local name=$1 reqs=$2
   shift 2
   local log=$work/$name.log
-  if (set -euo pipefail; "$@") >"$log" 2>&1; then
+  # Not `if (...)`: bash ignores set -e in a condition, even inside a subshell,
+  # and a check would then pass on the status of its last command alone.
+  local status=0
+  set +e
+  (set -euo pipefail; "$@") >"$log" 2>&1
+  status=$?
+  set -e
+  if [ "$status" -eq 0 ]; then
     results+=("$name|$reqs|passed|$log")
     echo "package: $name: passed"
   else
@@ -48,7 +56,8 @@ consumer() {  # dir cmake-arguments...
 }
 
 truth_tcp() {  # the bundled example's true flange_T_saw translation, "X Y Z"
-  python3 -c "import json; m = json.load(open('$root/examples/truth.json'))['flange_T_saw']; print(m[0][3], m[1][3], m[2][3])"
+  python3 -c "import json, sys; m = json.load(open(sys.argv[1]))['flange_T_saw']; print(m[0][3], m[1][3], m[2][3])" \
+    "$root/examples/truth.json"
 }
 
 # --- a static build, installed into a prefix of its own -----------------------
@@ -107,12 +116,22 @@ build_deb() {
   cat "$work/deb-contents.txt"
   local f
   for f in usr/bin/sawcal usr/bin/sawcal-report usr/include/sawcal/io.hpp usr/include/sawcal/version.hpp \
-           lib/x86_64-linux-gnu/pkgconfig/sawcal.pc cmake/sawcal/sawcalConfig.cmake \
+           "lib/$multiarch/pkgconfig/sawcal.pc" "lib/$multiarch/cmake/sawcal/sawcalConfig.cmake" \
            usr/share/sawcal/schemas/result.schema.json usr/share/sawcal/schemas/session.schema.json; do
     grep -F "$f" "$work/deb-contents.txt" >/dev/null || { echo "the package lacks $f"; return 1; }
   done
-  dpkg-deb --field "$deb_tree"/sawcal_"$version"_*.deb Depends | grep -E 'libceres3' >/dev/null
-  dpkg-deb --field "$deb_tree"/sawcal_"$version"_*.deb Depends | grep -E 'libceres-dev' >/dev/null
+  # dpkg-shlibdeps ran (the shared libraries linked: glog, which the static Ceres
+  # inside libsawcal_refine needs, and libc), and the -dev packages the headers need.
+  local depends
+  depends=$(dpkg-deb --field "$deb_tree"/sawcal_"$version"_*.deb Depends)
+  echo "Depends: $depends"
+  local d
+  for d in 'libgoogle-glog' 'libc6 ' 'libeigen3-dev' 'libexpected-dev'; do
+    case "$depends" in
+      *"$d"*) ;;
+      *) echo "Depends lacks $d"; return 1 ;;
+    esac
+  done
 }
 exports() {
   # Each shared library exports its API and hides the rest.
@@ -122,7 +141,8 @@ exports() {
     readelf -d "$so" | grep -E "SONAME.*libsawcal_$lib.so.0.1" >/dev/null
     nm -DC --defined-only "$so" >"$work/exports-$lib.txt"
     # A symbol whose own name (not a parameter type) is in a third-party namespace.
-    if grep -E '^[0-9a-f]+ [A-Za-z] ([^ (]+ )?(Eigen|nlohmann|ceres|google)::' "$work/exports-$lib.txt"; then
+    if grep -E '^[0-9a-f]+ [A-Za-z] (([^ (]+ )?|(typeinfo( name)?|vtable|VTT|guard variable) for )(Eigen|nlohmann|ceres|google)::' \
+         "$work/exports-$lib.txt"; then
       echo "libsawcal_$lib.so exports third-party template code (above)"
       return 1
     fi
@@ -146,22 +166,29 @@ install_deb() {
   /usr/bin/sawcal --version | grep -xE "sawcal $version" >/dev/null
   ldd /usr/bin/sawcal | grep -E 'libsawcal_io.so.0.1 => /(usr/)?lib/' >/dev/null
 }
+deb_cmake_dir=/usr/lib/$multiarch/cmake/sawcal  # the package's, not one a search might find first
 deb_core() {
-  consumer "$work/deb-core" -DSAWCAL_CONSUMER_COMPONENTS=core
+  consumer "$work/deb-core" -DSAWCAL_CONSUMER_COMPONENTS=core -Dsawcal_DIR="$deb_cmake_dir"
   "$work/deb-core/core_only"
   ldd "$work/deb-core/core_only" | grep -E 'libsawcal_core.so.0.1 => /(usr/)?lib/' >/dev/null
 }
 deb_all() {
-  consumer "$work/deb-all"
+  consumer "$work/deb-all" -Dsawcal_DIR="$deb_cmake_dir"
   "$work/deb-all/core_only"
   # shellcheck disable=SC2046
   "$work/deb-all/with_io" "$root/examples/session.json" $(truth_tcp)
   "$work/deb-all/all_headers"
   ldd "$work/deb-all/with_io" | grep -E 'libsawcal_io.so.0.1 => /(usr/)?lib/' >/dev/null
+  if [ -e /usr/include/sawcal/sim ] || [ -e /usr/include/sawcal/cli.hpp ]; then
+    echo "the package installed the simulation's or the command line's headers"
+    return 1
+  fi
 }
 pkgconfig_shared() {
   # shellcheck disable=SC2046
-  g++ -std=c++17 -o "$work/with_io_pc_shared" "$root/tests/consumer/with_io.cpp" $(pkg-config --cflags --libs sawcal)
+  g++ -std=c++17 -o "$work/with_io_pc_shared" "$root/tests/consumer/with_io.cpp" \
+    $(PKG_CONFIG_PATH=/usr/lib/$multiarch/pkgconfig pkg-config --cflags --libs sawcal)
+  ldd "$work/with_io_pc_shared" | grep -E 'libsawcal_io.so.0.1 => /(usr/)?lib/' >/dev/null
   # shellcheck disable=SC2046
   "$work/with_io_pc_shared" "$root/examples/session.json" $(truth_tcp)
 }
