@@ -3,6 +3,7 @@
 // CMakeLists.txt): the headers are self-contained and the umbrella target
 // brings every library. Calls into hw and acquire, the components with_io
 // does not reach; exits 0 when their answers are right.
+// [utest->req~package.cmake~1] [utest->req~package.shared~1]
 #include <cstdint>
 #include <cstdio>
 #include <cstring>

@@ -1,5 +1,7 @@
 // Uses sawcal::core alone: a pivot calibration of exact poses about a known
 // tip and pivot point. Exits 0 when the tip and the version are as expected.
+// Built by tools/package.sh against a static install, the .deb and as a subdirectory.
+// [utest->req~package.cmake~1] [utest->req~package.shared~1] [utest->req~package.deb~1]
 #include <cmath>
 #include <cstdio>
 #include <cstring>

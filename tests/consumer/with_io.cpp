@@ -4,6 +4,9 @@
 // flange_T_saw translation given on the command line.
 //
 //   with_io SESSION X Y Z
+//
+// Also compiled and linked by pkg-config alone (tools/package.sh).
+// [utest->req~package.cmake~1] [utest->req~package.pkg-config~1] [utest->req~package.deb~1]
 #include <cstdio>
 #include <cstdlib>
 #include <string>
