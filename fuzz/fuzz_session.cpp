@@ -74,7 +74,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       Require(!sawcal::CalibrationReportToJson(*r).empty());
       const sawcal::Verdict v = sawcal::JudgeCalibration(*session, *r, options, sawcal::AcceptanceLimits{});
       Require(!v.checks.empty());
-      const std::string judged = sawcal::CalibrationReportToJson(*r, v, sawcal::Provenance{"0", "s", "h", {"\xff"}});
+      const sawcal::Provenance provenance{"0", "s", sawcal::Sha256Hex(text), {"\xff"}};
+      const std::string judged = sawcal::CalibrationReportToJson(*r, v, provenance);
       const sawcal::InputResult<sawcal::ResultDocument> back = sawcal::ParseResult(judged);
       if (back) {
         Require(back->accepted == v.accepted);

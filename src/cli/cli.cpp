@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -349,10 +348,11 @@ InputResult<Vec3> ParsePointArgument(const std::string& text, const std::string&
       return tl::make_unexpected(InputError{flag, "expected three comma-separated numbers X,Y,Z, got '" + text + "'"});
     }
     const std::string field = text.substr(start, last ? std::string::npos : comma - start);
-    char* end = nullptr;
-    errno = 0;
-    const double value = std::strtod(field.c_str(), &end);
-    if (!IsDecimalNumber(field) || (end == nullptr) || (*end != '\0') || (errno == ERANGE)) {
+    // IsDecimalNumber has checked every character, so strtod reads the whole
+    // field; a value too large is infinite (refused), one too small for a
+    // double is its nearest double (0 or subnormal), as for the options.
+    const double value = std::strtod(field.c_str(), nullptr);
+    if (!IsDecimalNumber(field) || !std::isfinite(value)) {
       return tl::make_unexpected(InputError{flag, "'" + field + "' is not a number"});
     }
     p(i) = value;

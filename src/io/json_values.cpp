@@ -231,6 +231,18 @@ const char* TypeName(const Json& value) {
   return "an unsupported value";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }
 
+bool IsLowerHex(const std::string& text, std::size_t digits) {
+  if (text.size() != digits) {
+    return false;
+  }
+  for (const char c : text) {
+    if (!(((c >= '0') && (c <= '9')) || ((c >= 'a') && (c <= 'f')))) {
+      return false;
+    }
+  }
+  return true;
+}
+
 InputResult<double> ReadNumber(const Json& value, const std::string& path) {
   if (!value.is_number()) {
     return tl::make_unexpected(Fail(path, std::string("expected a number, found ") + TypeName(value)));

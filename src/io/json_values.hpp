@@ -32,6 +32,10 @@ inline constexpr std::size_t kMaxKeyShown = 40U;
 /// "a" + 3 → "a[3]".
 [[nodiscard]] std::string JoinIndex(const std::string& path, std::size_t index);
 
+/// Whether `text` is exactly `digits` lower-case hexadecimal digits (a recording
+/// id, a SHA-256 as Sha256Hex writes it).
+[[nodiscard]] bool IsLowerHex(const std::string& text, std::size_t digits);
+
 /// Names a JSON value's type for messages ("a string", "null", ...).
 [[nodiscard]] const char* TypeName(const Json& value);
 

@@ -14,10 +14,14 @@ namespace {
 using io::BoolMember;
 using io::Json;
 using io::JoinKey;
+using io::Member;
 using io::ObjectMember;
 using io::PointMember;
 
 InputError Fail(const std::string& path, std::string reason) { return InputError{path, std::move(reason)}; }
+
+/// The length of a SHA-256 written as hexadecimal digits (Sha256Hex).
+constexpr std::size_t kSha256HexDigits = 64U;
 
 /// "accepted" must say what the checks say: true exactly when every one passed.
 std::optional<InputError> CheckVerdict(const Json& root, bool accepted) {
@@ -185,9 +189,17 @@ InputResult<ResultDocument> ParseResult(const std::string& text) {
     return tl::make_unexpected(version.error());
   }
   doc.sawcal_version = *version;
-  const auto sha = (*provenance)->find("session_sha256");
-  if ((sha != (*provenance)->end()) && sha->is_string()) {
-    doc.session_sha256 = sha->get<std::string>();
+  // Always written: the session's SHA-256, or null when no session was read (frame).
+  const InputResult<const Json*> sha = Member(**provenance, "provenance", "session_sha256");
+  if (!sha) {
+    return tl::make_unexpected(sha.error());
+  }
+  if (!(*sha)->is_null()) {
+    if (!(*sha)->is_string() || !io::IsLowerHex((*sha)->get_ref<const std::string&>(), kSha256HexDigits)) {
+      return tl::make_unexpected(
+          Fail("provenance.session_sha256", "expected a SHA-256 (64 lower-case hexadecimal digits) or null"));
+    }
+    doc.session_sha256 = (*sha)->get<std::string>();
   }
   doc.kind = KindOf(root);
   if (const std::optional<InputError> frames = ReadFrames(root, doc)) {

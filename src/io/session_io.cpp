@@ -231,15 +231,7 @@ InputResult<Recording> ReadRecording(const Json& value, const std::string& path)
 bool IsRecordingId(const std::string& text) {
   // [impl->req~session.one-recording~1]
   constexpr std::size_t kDigits = 16U;
-  if (text.size() != kDigits) {
-    return false;
-  }
-  for (const char c : text) {
-    if (!(((c >= '0') && (c <= '9')) || ((c >= 'a') && (c <= 'f')))) {
-      return false;
-    }
-  }
-  return true;
+  return io::IsLowerHex(text, kDigits);
 }
 
 InputResult<Session> ParseSession(const std::string& text) {

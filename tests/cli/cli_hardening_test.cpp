@@ -4,6 +4,7 @@
 // adversarial pass found (issue 19) and fails on the code before the fix.
 #include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -11,6 +12,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
+#include <iostream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -100,6 +102,7 @@ TEST(CliHardeningTest, GivenAnOutputThatIsAnInputOrAnotherOutput_WhenRunning_The
       {"acquire onto stdout", {"acquire", "--simulated", "-o", "-"}, "the session must be a file"},
       {"an empty name", Frame({"-o", ""}), "the file name is empty"},
   };
+  ASSERT_EQ(std::size(cases), 10U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
     const CliRun run = RunLenient(c.args);
@@ -148,6 +151,7 @@ TEST(CliHardeningTest, GivenAnOutputThatIsNotARegularFile_WhenRunning_ThenExit3A
       {"/dev/null", "a device"}, {fifo, "a FIFO"}, {folder, "a directory"}, {symlink, "a symbolic link"},
       {"/dev/stdout", "a symbolic link"}, {socket_path, "a socket or other special file"},
   };
+  ASSERT_EQ(std::size(cases), 6U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
     SCOPED_TRACE(c.path);
     const CliRun run = RunLenient(Frame({"-o", c.path}));
@@ -169,6 +173,136 @@ TEST(CliHardeningTest, GivenAnOutputThatIsNotARegularFile_WhenRunning_ThenExit3A
   // A regular file is replaced as before.
   EXPECT_EQ(RunLenient(Frame({"-o", target})).exit_code, kExitOk);
   EXPECT_NE(test::ReadFile(target).find("flange_T_saw"), std::string::npos);
+}
+
+// [utest->req~cli.stdout-failure~1]
+TEST(CliHardeningTest, GivenAStdoutThatCannotBeWritten_WhenPrintingTheAcceptanceLimits_ThenExit3NeverExit0) {
+  Trace("req~cli.stdout-failure~1");
+  std::ostream broken(nullptr);  // every write fails
+  std::ostringstream err;
+  EXPECT_EQ(RunCli({"calibrate", "--print-acceptance"}, broken, err), kExitIoError);
+  EXPECT_EQ(err.str(), "sawcal: error: cannot write to standard output\n");
+  // The same command on a working stream prints the limits and exits 0.
+  std::ostringstream out;
+  std::ostringstream quiet;
+  EXPECT_EQ(RunCli({"calibrate", "--print-acceptance"}, out, quiet), kExitOk);
+  EXPECT_EQ(out.str(), AcceptanceToJson(AcceptanceLimits{}));
+  EXPECT_TRUE(quiet.str().empty()) << quiet.str();
+}
+
+// [utest->req~cli.output-paths~1]
+TEST(CliHardeningTest, GivenABlockDeviceAsOutput_WhenRunning_ThenExit3NamingADevice) {
+  Trace("req~cli.output-paths~1");
+  const ScratchDir dir;
+  // A block device node of our own (loop device 7:0), so that nothing on the
+  // machine could be touched if the refusal failed. Creating one needs
+  // CAP_MKNOD; where that is missing the test still runs (a test that skips
+  // fails the traceability check) on the character device /dev/null, which the
+  // same refusal covers, and says so.
+  const std::string made = dir.Path("block");
+  const bool block = ::mknod(made.c_str(), S_IFBLK | 0600, makedev(7U, 0U)) == 0;
+  const std::string node = block ? made : std::string("/dev/null");
+  if (!block) {
+    std::cerr << "note: no CAP_MKNOD here; refusing the character device /dev/null instead\n";
+  }
+  struct stat st {};
+  ASSERT_EQ(::lstat(node.c_str(), &st), 0);
+  ASSERT_TRUE(block ? S_ISBLK(st.st_mode) : S_ISCHR(st.st_mode));
+  const CliRun run = RunLenient(Frame({"-o", node}));
+  EXPECT_EQ(run.exit_code, kExitIoError) << run.err;
+  EXPECT_NE(run.err.find("-o '" + node + "': not a regular file (a device)"), std::string::npos) << run.err;
+  EXPECT_TRUE(run.out.empty());
+  ASSERT_EQ(::lstat(node.c_str(), &st), 0);
+  EXPECT_TRUE(block ? S_ISBLK(st.st_mode) : S_ISCHR(st.st_mode));  // left as it was
+}
+
+// [utest->req~cli.output-paths~1]
+TEST(CliHardeningTest, GivenOutputsThatAreDistinctFiles_WhenRunning_ThenNeitherIsRefusedAsTheSameOutput) {
+  Trace("req~cli.output-paths~1");
+  const ScratchDir dir;
+  // One output on standard output, the other in a file.
+  const CliRun split = RunLenient({"simulate-session", "-o", dir.Path("s.json"), "--truth", "-"});
+  ASSERT_EQ(split.exit_code, kExitOk) << split.err;
+  EXPECT_TRUE(ParseSession(test::ReadFile(dir.Path("s.json"))).has_value());
+  EXPECT_FALSE(split.out.empty());
+  EXPECT_FALSE(ParseSession(split.out).has_value());  // the truth, not a session
+  EXPECT_NE(split.out.find("\"base_T_tracker\""), std::string::npos) << split.out;
+  // A new name and an existing file.
+  const std::string existing = dir.Write("truth.json", "old");
+  const CliRun beside = RunLenient({"simulate-session", "-o", dir.Path("new.json"), "--truth", existing});
+  ASSERT_EQ(beside.exit_code, kExitOk) << beside.err;
+  EXPECT_TRUE(ParseSession(test::ReadFile(dir.Path("new.json"))).has_value());
+  EXPECT_NE(test::ReadFile(existing).find("\"base_T_tracker\""), std::string::npos);
+  // An existing output and an input on another file system (/dev/null): not the
+  // same file, so the run goes on to read the input (an empty document).
+  const std::string result = dir.Write("result.json", "keep");
+  const CliRun other_fs = RunLenient({"calibrate", "/dev/null", "-o", result});
+  EXPECT_EQ(other_fs.exit_code, kExitInvalidInput) << other_fs.err;
+  EXPECT_EQ(other_fs.err.find("is the input"), std::string::npos) << other_fs.err;
+  EXPECT_EQ(test::ReadFile(result), "keep");
+}
+
+// [utest->req~cli.output-paths~1]
+TEST(CliHardeningTest, GivenAnOutputNameTooLongForTheFileSystem_WhenRunning_ThenExit3AndTheOtherOutputIsNotConfused) {
+  Trace("req~cli.output-paths~1");
+  const ScratchDir dir;
+  const std::string too_long = dir.Path(std::string(300U, 'n') + ".json");  // a name is at most 255 bytes
+  const std::string fine = dir.Path("truth.json");
+  // The long name first: nothing can be written, the truth is not written either.
+  const CliRun first = RunLenient({"simulate-session", "-o", too_long, "--truth", fine});
+  EXPECT_EQ(first.exit_code, kExitIoError) << first.err;
+  EXPECT_NE(first.err.find("File name too long"), std::string::npos) << first.err;
+  EXPECT_TRUE(dir.Files().empty());
+  // The long name second: the session is written, the truth fails.
+  const std::string session = dir.Path("s.json");
+  const CliRun second = RunLenient({"simulate-session", "-o", session, "--truth", too_long});
+  EXPECT_EQ(second.exit_code, kExitIoError) << second.err;
+  EXPECT_NE(second.err.find("File name too long"), std::string::npos) << second.err;
+  EXPECT_TRUE(ParseSession(test::ReadFile(session)).has_value());
+  EXPECT_EQ(dir.Files().size(), 1U);
+}
+
+// [utest->req~cli.option-values~1]
+TEST(CliHardeningTest, GivenExponentsSignsOrAnEmptyOrLetteredSeed_WhenParsingOptions_ThenDecimalsMeanTheirValueAndBadSeedsAreRefused) {
+  Trace("req~cli.option-values~1");
+  const ScratchDir dir;
+  const std::string session = dir.Write("s.json", test::SmallSessionJson().dump());
+  const auto without_provenance = [](const CliRun& run) {
+    nlohmann::json j = nlohmann::json::parse(run.out);
+    j.erase("provenance");
+    return j;
+  };
+  // 2.5E-1 and 1e+0 are 0.25 and 1: the same result as the plain decimals.
+  const CliRun exponents = RunLenient({"hand-eye", session, "--tracker-sigma-mm", "2.5E-1", "--tracker-sigma-deg", "1e+0"});
+  const CliRun plain = RunLenient({"hand-eye", session, "--tracker-sigma-mm", "0.25", "--tracker-sigma-deg", "1"});
+  ASSERT_EQ(exponents.exit_code, kExitOk) << exponents.err;
+  ASSERT_EQ(plain.exit_code, kExitOk) << plain.err;
+  EXPECT_EQ(without_provenance(exponents), without_provenance(plain));
+  const CliRun other = RunLenient({"hand-eye", session, "--tracker-sigma-mm", "0.5", "--tracker-sigma-deg", "1"});
+  ASSERT_EQ(other.exit_code, kExitOk) << other.err;
+  EXPECT_NE(without_provenance(other), without_provenance(plain));  // the comparison can fail
+  // A decimal that overflows a double is not finite.
+  const CliRun huge = RunLenient({"hand-eye", session, "--tracker-sigma-mm", "1e999"});
+  EXPECT_EQ(huge.exit_code, kExitUsage);
+  EXPECT_NE(huge.err.find("'1e999' is not a finite decimal number"), std::string::npos) << huge.err;
+  // Coordinates with an upper-case exponent and explicit signs.
+  const CliRun frame = RunLenient({"frame", "--p1", "+1E+0,3E0,-0", "--p2", "5e+0,0,0", "--p3", "-2E-0,0,0"});
+  ASSERT_EQ(frame.exit_code, kExitOk) << frame.err;
+  const CliRun frame_plain = RunLenient(kFrameArgs);
+  ASSERT_EQ(frame_plain.exit_code, kExitOk) << frame_plain.err;
+  EXPECT_EQ(without_provenance(frame), without_provenance(frame_plain));
+  // A seed is digits only: not empty, no letters.
+  for (const std::string bad : {"", "12a", "1e3"}) {
+    SCOPED_TRACE("'" + bad + "'");
+    const CliRun run =
+        RunLenient({"simulate-session", "--seed", bad, "-o", dir.Path("n.json"), "--truth", dir.Path("nt.json")});
+    EXPECT_EQ(run.exit_code, kExitUsage) << run.err;
+    EXPECT_NE(run.err.find("'" + bad + "' is not a non-negative whole number"), std::string::npos) << run.err;
+  }
+  EXPECT_EQ(dir.Files().size(), 1U);  // nothing written
+  EXPECT_EQ(RunLenient({"simulate-session", "--seed", "12", "-o", dir.Path("n.json"), "--truth", dir.Path("nt.json")})
+                .exit_code,
+            kExitOk);
 }
 
 // [utest->req~cli.message-text~1]
@@ -229,6 +363,7 @@ TEST(CliHardeningTest, GivenNonFiniteNegativeOrHexadecimalValues_WhenParsingOpti
       {"acquire", "--simulated", "--seed", "-1", "-o", dir.Path("a.json")},
       {"acquire", "--simulated", "--tracker-sigma-mm", "-nan", "-o", dir.Path("a.json")},
   };
+  ASSERT_EQ(std::size(usage), 9U);  // the table's size: an emptied or cut table fails
   for (const std::vector<std::string>& args : usage) {
     SCOPED_TRACE(args[0] + " " + args[args.size() > 3U ? 3U : 1U]);
     const CliRun run = RunLenient(args);
@@ -254,6 +389,13 @@ TEST(CliHardeningTest, GivenNonFiniteNegativeOrHexadecimalValues_WhenParsingOpti
     EXPECT_NE(run.err.find("is not a number"), std::string::npos) << run.err;
   }
   EXPECT_EQ(RunLenient({"frame", "--p1", "+1.,3e0,-0.0", "--p2", "5,0,0", "--p3", "-2,0,0"}).exit_code, kExitOk);
+  // A coordinate too small for a double is its nearest double, as an option's
+  // value is (it was refused as "not a number" while 1e-400 passed as an option).
+  const CliRun tiny = RunLenient({"frame", "--p1", "1,3,1e-400", "--p2", "5,0,0", "--p3", "-2,0,0"});
+  const CliRun zero = RunLenient({"frame", "--p1", "1,3,0", "--p2", "5,0,0", "--p3", "-2,0,0"});
+  ASSERT_EQ(tiny.exit_code, kExitOk) << tiny.err;
+  ASSERT_EQ(zero.exit_code, kExitOk) << zero.err;
+  EXPECT_EQ(nlohmann::json::parse(tiny.out).at("flange_T_saw"), nlohmann::json::parse(zero.out).at("flange_T_saw"));
 }
 
 // [utest->req~cli.option-values~1]

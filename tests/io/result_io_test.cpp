@@ -1,4 +1,5 @@
 // Tests of reading a judged result back (ParseResult, ReadResult).
+#include <cctype>
 #include <functional>
 #include <string>
 #include <vector>
@@ -178,6 +179,25 @@ TEST(ResultIoTest, GivenAResultThatIsNotWhatItShouldBe_WhenRead_ThenRefusedWithT
       {"refused but passed", [](json& j) { j["accepted"] = false; }, "accepted", "false, but every check passed"},
       {"no provenance", [](json& j) { j.erase("provenance"); }, "provenance", "missing"},
       {"no version", [](json& j) { j["provenance"].erase("sawcal_version"); }, "provenance.sawcal_version", "missing"},
+      {"no session hash", [](json& j) { j["provenance"].erase("session_sha256"); }, "provenance.session_sha256",
+       "missing"},
+      {"a session hash that is a number", [](json& j) { j["provenance"]["session_sha256"] = 5; },
+       "provenance.session_sha256", "expected a SHA-256"},
+      {"a session hash too short", [](json& j) { j["provenance"]["session_sha256"] = "abc123"; },
+       "provenance.session_sha256", "64 lower-case hexadecimal digits"},
+      {"a session hash with a 'g'", [](json& j) { j["provenance"]["session_sha256"] = std::string(63, '0') + "g"; },
+       "provenance.session_sha256", "64 lower-case hexadecimal digits"},
+      {"a session hash with a '-'", [](json& j) { j["provenance"]["session_sha256"] = "-" + std::string(63, 'f'); },
+       "provenance.session_sha256", "64 lower-case hexadecimal digits"},
+      {"a session hash in capitals",
+       [](json& j) {
+         std::string upper = j["provenance"]["session_sha256"].get<std::string>();
+         for (char& c : upper) {
+           c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+         }
+         j["provenance"]["session_sha256"] = upper;
+       },
+       "provenance.session_sha256", "64 lower-case hexadecimal digits"},
       {"no saw", [](json& j) { j.erase("flange_T_saw"); }, "flange_T_saw", "missing"},
       {"saw not rigid", [](json& j) { j["flange_T_saw"][0][0] = 2.0; }, "flange_T_saw", ""},
       {"no setup", [](json& j) { j.erase("setup"); }, "setup", "missing"},
@@ -190,6 +210,7 @@ TEST(ResultIoTest, GivenAResultThatIsNotWhatItShouldBe_WhenRead_ThenRefusedWithT
       {"no tooth", [](json& j) { j["teeth"].erase("p2"); }, "teeth.p2", "missing"},
       {"no tooth point", [](json& j) { j["teeth"]["p3"].erase("flange_p"); }, "teeth.p3.flange_p", "missing"},
   };
+  ASSERT_EQ(std::size(cases), 32U);  // the table's size: an emptied or cut table fails
   for (const Broken& b : cases) {
     json j = calibrate;
     b.mutate(j);
