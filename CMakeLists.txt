@@ -119,7 +119,7 @@ target_link_libraries(sawcal_pipeline PUBLIC sawcal_core sawcal_refine)
 # that reads or writes JSON: io, and the simulation's own files.
 add_library(sawcal_json OBJECT src/io/json_values.cpp)
 sawcal_target_defaults(sawcal_json)
-target_link_libraries(sawcal_json PUBLIC Eigen3::Eigen tl::expected nlohmann_json::nlohmann_json)
+target_link_libraries(sawcal_json PUBLIC sawcal_core nlohmann_json::nlohmann_json)
 
 # I/O boundary: JSON exceptions stop here.
 sawcal_library(io src/io/session_io.cpp src/io/atomic_file.cpp src/io/report_json.cpp

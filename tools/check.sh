@@ -50,6 +50,29 @@ begin "install"
 bash tools/install-deps.sh
 end "install"
 
+begin "architecture"
+# docs/architecture.md against the CMake graph, the compilation database and the
+# includes of every unit and header (configure only, in build/architecture).
+# The diagram (docs/architecture.dot and .svg) is drawn from the checked graph; CI
+# fails if the committed one is not what the code gives.
+python3 tools/architecture.py build/architecture --dot build/architecture/architecture.dot
+dot -Tsvg build/architecture/architecture.dot > build/architecture/architecture.svg
+# The .dot is compared byte for byte; the .svg by the nodes and edges it draws
+# (its coordinates depend on the fonts a machine has).
+svg_parts() { grep -o '<title>[^<]*</title>' "$1" | sort; }
+if [ "${CI:-}" = "true" ]; then
+  if ! cmp -s build/architecture/architecture.dot docs/architecture.dot ||
+     ! diff <(svg_parts build/architecture/architecture.svg) <(svg_parts docs/architecture.svg) >/dev/null; then
+    diff docs/architecture.dot build/architecture/architecture.dot | head -20 >&2 || true
+    echo "check: docs/architecture.dot or .svg is not what the code gives; regenerate them with tools/check.sh and commit them" >&2
+    exit 1
+  fi
+else
+  cp build/architecture/architecture.dot build/architecture/architecture.svg docs/
+fi
+summary+=("architecture: docs/architecture.md agrees with the CMake graph, the units and the includes; its diagram is current")
+end "architecture"
+
 build_and_test() {  # preset
   local preset=$1
   begin "build and test: $preset"

@@ -11,7 +11,8 @@
 #                                    runtime, lcov, clang-tidy, cppcheck, Chromium
 #                                    (the report's screenshot test), git, and
 #                                    dpkg-dev and pkg-config (tools/package.sh),
-#                                    python3-jsonschema (tools/validate_schemas.py)
+#                                    python3-jsonschema (tools/validate_schemas.py),
+#                                    graphviz (docs/architecture.svg)
 set -euo pipefail
 set_name=${1:-all}
 run_packages=(
@@ -22,7 +23,7 @@ run_packages=(
 check_packages=(
   git libgtest-dev libgmock-dev librapidcheck-dev libbenchmark-dev
   lcov clang clang-tidy cppcheck libclang-rt-14-dev chromium
-  dpkg-dev pkg-config python3-jsonschema
+  dpkg-dev pkg-config python3-jsonschema graphviz
 )
 case "$set_name" in
   run) packages=("${run_packages[@]}") ;;

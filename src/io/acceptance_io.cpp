@@ -1,7 +1,7 @@
 // Acceptance files (schema sawcal.acceptance.v1) and the verdict in results.
 #include <cmath>
 
-#include "json_values.hpp"
+#include "verdict_json.hpp"
 #include "sawcal/io.hpp"
 
 namespace sawcal {

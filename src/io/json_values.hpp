@@ -9,9 +9,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "sawcal/acceptance.hpp"
 #include "sawcal/geometry.hpp"
-#include "sawcal/io.hpp"
+#include "sawcal/hand_eye.hpp"
+#include "sawcal/session.hpp"
 
 namespace sawcal {
 namespace io {
@@ -76,12 +76,6 @@ inline constexpr std::size_t kMaxKeyShown = 40U;
 /// ParseDocument, then: an object whose "schema" is `schema` (path "$" or
 /// "schema" on refusal). The documents sawcal reads besides sessions.
 [[nodiscard]] InputResult<Json> ParseSchemaDocument(const std::string& text, const char* schema);
-
-/// A result document with the verdict in front: "accepted" its first key,
-/// "acceptance" its second, "provenance" its third, then the result's own keys
-/// (io.hpp); bytes that are not UTF-8 written as U+FFFD.
-// [impl->req~accept.result~1] [impl->req~accept.provenance~1]
-[[nodiscard]] std::string WithVerdict(const Json& result, const Verdict& verdict, const Provenance& provenance);
 
 }  // namespace io
 }  // namespace sawcal

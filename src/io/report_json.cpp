@@ -1,7 +1,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "json_values.hpp"
+#include "verdict_json.hpp"
 #include "sawcal/io.hpp"
 
 namespace sawcal {

@@ -6,7 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "io/json_values.hpp"
+#include "io/verdict_json.hpp"
 #include "sawcal/io.hpp"
 #include "support/test_support.hpp"
 
@@ -74,6 +74,7 @@ TEST(AcceptanceFileTest, GivenABadFile_WhenParsed_ThenItIsRefusedWithTheJsonPath
       {"an array", "[]", "$", "expected an object"},
       {"no schema", R"({"limits": {}})", "schema", "sawcal.acceptance.v1"},
       {"another schema", R"({"schema": "sawcal.session.v1", "limits": {}})", "schema", "sawcal.acceptance.v1"},
+      {"a schema that is not text", R"({"schema": 1, "limits": {}})", "schema", "expected \"sawcal.acceptance.v1\""},
       {"a comment that is not text", R"({"schema": "sawcal.acceptance.v1", "limits": {}, "comment": 1})", "comment",
        "expected a string"},
       {"unknown top key", R"({"schema": "sawcal.acceptance.v1", "limits": {}, "limit": 1})", "limit", "unknown key"},
@@ -86,6 +87,10 @@ TEST(AcceptanceFileTest, GivenABadFile_WhenParsed_ThenItIsRefusedWithTheJsonPath
        "expected \"mm\""},
       {"no unit", with_limit(R"("blade_normal_r95": {"limit": 1})"), "limits.blade_normal_r95.unit",
        "expected \"deg\""},
+      {"a unit that is not text", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": 1})"), "limits.tcp_r95.unit",
+       "expected \"mm\""},
+      {"a null unit", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": null})"), "limits.tcp_r95.unit",
+       "expected \"mm\""},
       {"negative limit", with_limit(R"("pivot_rms": {"limit": -0.5, "unit": "mm"})"), "limits.pivot_rms.limit",
        "from 0 to"},
       {"a probability above 1", with_limit(R"("fit_chi2_p": {"limit": 1.5, "unit": "p"})"),
@@ -101,6 +106,10 @@ TEST(AcceptanceFileTest, GivenABadFile_WhenParsed_ThenItIsRefusedWithTheJsonPath
       {"no limit", with_limit(R"("tcp_r95": {"unit": "mm"})"), "limits.tcp_r95.limit", "missing"},
       {"wrong bound", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "bound": "at_least"})"),
        "limits.tcp_r95.bound", "expected \"at_most\""},
+      {"a bound that is not text", with_limit(R"("fit_chi2_p": {"limit": 0.01, "unit": "p", "bound": 1})"),
+       "limits.fit_chi2_p.bound", "expected \"at_least\""},
+      {"a null bound", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "bound": null})"),
+       "limits.tcp_r95.bound", "expected \"at_most\""},
       {"meaning not text", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "meaning": 3})"),
        "limits.tcp_r95.meaning", "expected a string"},
       {"unknown entry key", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "max": 1})"),
@@ -109,6 +118,7 @@ TEST(AcceptanceFileTest, GivenABadFile_WhenParsed_ThenItIsRefusedWithTheJsonPath
        "limits.tcp_r95", "more than once"},
       {"an empty key", with_limit(R"("": {"limit": 0.5, "unit": "mm"})"), "limits[\"\"]", "unknown check"},
   };
+  ASSERT_EQ(std::size(cases), 30U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
     const InputResult<AcceptanceLimits> r = ParseAcceptance(c.text, "bad.json");
