@@ -15,7 +15,7 @@ Counting rules (also stated in requirements/coding-standard.md):
     switch, case, catch, ?:, &&, ||) count. Other lines' arms are
     compiler-generated (temporaries, inlined library code).
   * Functions: every instrumented function.
-Gates: functions and lines 100 %, branches at least 90 % (overridable).
+Gates: functions and lines 100 %, branches at least 95 % (overridable).
 Writes a JSON summary; exits 1 when a gate fails or a marker lacks a reason.
 Standard library only."""
 
@@ -181,7 +181,7 @@ def main(argv=None):
                     "(sorted: two runs can be compared with diff)")
     ap.add_argument("--min-lines", type=float, default=100.0)
     ap.add_argument("--min-functions", type=float, default=100.0)
-    ap.add_argument("--min-branches", type=float, default=90.0)
+    ap.add_argument("--min-branches", type=float, default=95.0)
     args = ap.parse_args(argv)
     figures, uncovered = analyse(read_gcov(args.build_dir, os.path.abspath(args.root)))
     markers, missing = count_markers(args.root, ("src", "include"))

@@ -260,6 +260,7 @@ TEST(AcquisitionTest, GivenEachRecoverableFault_WhenAcquiring_ThenTheRefusalsAre
                    {{{Kind::kDrop, "", 500U, 504U}, {Kind::kHide, "probe", 700U, 703U}}, {}, {}, 12U},
                    "probe not visible"});
   cases.push_back({"probe drifts onto the tooth slowly", {{}, {}, {}, 60U}, ""});
+  ASSERT_EQ(std::size(cases), 8U);  // the table's size: an emptied or cut table fails
   for (const FaultCase& c : cases) {
     SCOPED_TRACE(c.name);
     const ScratchDir dir;
@@ -463,6 +464,51 @@ TEST(AcquisitionTest, GivenASessionOfAnotherRecordingOrSetup_WhenResuming_ThenRe
   EXPECT_FALSE(CheckResume(Session{}, current).has_value());
   const Outcome same = RunAcquisition(WorldOptions(13U), path);
   EXPECT_EQ(same.report.final_state, State::kDone) << same.report.error;
+}
+
+// [utest->req~acquire.recording~1]
+TEST(AcquisitionTest, GivenOnlySomeSectionsHoldSamples_WhenCheckingAResume_ThenAnySampleCountsAndOnlyARecordingOrSampleIsChecked) {
+  Trace("req~acquire.recording~1");
+  Recording current;
+  current.tracker_model = "NDI Combined API tracker";
+  current.tracker_serial = "world seed 5";
+  current.arm_model = "sawcal simulated AUBO-i5";
+  current.arm_serial = "arm 5";
+  current.marker_tool = "marker";
+  current.probe_tool = "probe";
+  // An eye-in-hand file is refused as soon as it holds one sample, in whichever
+  // section: the samples are found past empty sections.
+  Session pivot_only;
+  pivot_only.setup = HandEyeSetup::kEyeInHand;
+  pivot_only.hand_eye = std::vector<HandEyeStation>{};
+  pivot_only.pivot = std::vector<Pose>{Pose::Identity()};
+  Session tooth_only;
+  tooth_only.setup = HandEyeSetup::kEyeInHand;
+  tooth_only.pivot = std::vector<Pose>{};
+  tooth_only.teeth = std::array<std::vector<RecordedToothSample>, 3>{};
+  (*tooth_only.teeth)[1].push_back(RecordedToothSample{});
+  for (const Session* s : {&pivot_only, &tooth_only}) {
+    const std::optional<InputError> refused = CheckResume(*s, current);
+    ASSERT_TRUE(refused.has_value());
+    EXPECT_EQ(refused->path, "setup");
+    EXPECT_NE(refused->reason.find("'eye-in-hand'"), std::string::npos) << refused->reason;
+  }
+  // Empty sections only and no recording: nothing was recorded, the file starts afresh.
+  Session empty_sections;
+  empty_sections.setup = HandEyeSetup::kEyeInHand;
+  empty_sections.hand_eye = std::vector<HandEyeStation>{};
+  empty_sections.teeth = std::array<std::vector<RecordedToothSample>, 3>{};
+  EXPECT_FALSE(CheckResume(empty_sections, current).has_value());
+  // No sample but a recording: the recording is still checked against the devices.
+  Session recorded_only;
+  recorded_only.recording = current;
+  recorded_only.recording->tracker_serial = "world seed 6";
+  const std::optional<InputError> other = CheckResume(recorded_only, current);
+  ASSERT_TRUE(other.has_value());
+  EXPECT_EQ(other->path, "recording.tracker.serial");
+  EXPECT_NE(other->reason.find("on file 'world seed 6', now 'world seed 5'"), std::string::npos) << other->reason;
+  recorded_only.recording = current;
+  EXPECT_FALSE(CheckResume(recorded_only, current).has_value());
 }
 
 // [utest->req~session.one-recording~1]

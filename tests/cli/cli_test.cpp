@@ -375,6 +375,7 @@ TEST(CliTest, GivenPointArguments_WhenBuildingFrame_ThenFrameOrRefusal) {
       {{"--p1", "1,2,3", "--p2", "1,2,3.1", "--p3", "-2,0,0"}, "--p1/--p2/--p3", "saw points coincide"},
       {{"--p1", "1,0.1,0", "--p2", "5,0,0", "--p3", "-2,0,0"}, "--p1/--p2/--p3", "collinear"},
   };
+  ASSERT_EQ(std::size(cases), 9U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
     std::vector<std::string> args = {"frame"};
     args.insert(args.end(), c.args.begin(), c.args.end());
@@ -509,6 +510,26 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--dr-unit", "rad"});
   ASSERT_EQ(rad.exit_code, kExitOk) << rad.err;
   EXPECT_NE(test::ReadFile(third + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
+}
+
+// [utest->req~cli.simulate~1]
+TEST(CliTest, GivenManifoldNoiseWithOnlyARobotRotationSigma_WhenSimulating_ThenTheRobotPosesAreNoisy) {
+  Trace("req~cli.simulate~1");
+  const ScratchDir dir;
+  const auto table1 = [&dir](const std::string& name, const std::string& robot_deg) {
+    const CliRun run = RunLenient({"simulate", "--experiment", "table1", "--trials", "2", "--seed", "5", "--noise",
+                                   "manifold", "--robot-sigma-mm", "0", "--robot-sigma-deg", robot_deg,
+                                   "--hand-eye-stations", "10", "--threads", "1", "--out", dir.Path(name)});
+    EXPECT_EQ(run.exit_code, kExitOk) << run.err;
+    return test::ReadFile(dir.Path(name) + "/table1.csv");
+  };
+  const std::string exact = table1("exact", "0");
+  const std::string rotated = table1("rotated", "0.5");
+  ASSERT_EQ(exact.rfind("experiment,", 0), 0U) << exact;
+  ASSERT_EQ(rotated.rfind("experiment,", 0), 0U) << rotated;
+  // A rotation sigma alone turns the robot noise on: the hand-eye errors change.
+  EXPECT_NE(rotated, exact);
+  EXPECT_EQ(table1("exact_again", "0"), exact);  // and the run is reproducible, so the difference is the noise
 }
 
 // [utest->req~cli.simulate~1] [utest->req~cli.exit-codes~1]

@@ -217,6 +217,7 @@ TEST(ReportTest, GivenAFileThatIsNotAJudgedResult_WhenReported_ThenExit2OneLineA
   // The page never replaces its own input.
   EXPECT_EQ(Report(result, result, dir), 64);
   EXPECT_EQ(test::ReadFile(result), real);
+  ASSERT_EQ(std::size(cases), 7U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
     const std::string input = dir.Write("input.json", c.text);

@@ -153,6 +153,7 @@ TEST(NdiProtocolTest, GivenCorruptedTxReplies_WhenParsing_ThenErrorWithOffsetAnd
        "transform error: expected '+' or '-'"},
       {Resealed("00ZZZZXXXX\r"), 2, "system status: expected a hex digit"},
   };
+  ASSERT_EQ(std::size(cases), 16U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
     SCOPED_TRACE(c.reply);
     const ProtocolResult<NdiTrackingReply> sut = ParseTxReply(c.reply);
@@ -215,6 +216,7 @@ TEST(NdiProtocolTest, GivenCorruptedBxReplies_WhenParsing_ThenErrorWithOffsetAnd
       {std::vector<std::uint8_t>(good.begin(), good.begin() + 5), 5, "shorter than its 8-byte frame"},
       {std::vector<std::uint8_t>(good.begin(), good.end() - 1), 2, "does not match the reply"},
   };
+  ASSERT_EQ(std::size(cases), 10U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
     SCOPED_TRACE(c.reason_part);
     const ProtocolResult<NdiTrackingReply> sut = ParseBxReply(c.reply);

@@ -196,5 +196,57 @@ TEST(NdiTrackerTest, GivenBadRepliesSilenceOrAPulledCable_WhenReadingAFrame_Then
   }
 }
 
+/// A TX reply `body` (handles and system status) closed with its CRC and CR.
+std::string TxReply(const std::string& body) {
+  const std::vector<std::uint8_t> b(body.begin(), body.end());
+  char crc[5];
+  std::snprintf(crc, sizeof(crc), "%04X", static_cast<unsigned>(Crc16(b.data(), b.size())));
+  return body + crc + "\r";
+}
+
+// [utest->req~hw.ndi-tracker~1]
+TEST(NdiTrackerTest, GivenNoValidToolInTheReply_WhenReadingAFrame_ThenTheFrameNumberIsTheFirstSeenToolsAndNothingIsVisible) {
+  Trace("req~hw.ndi-tracker~1");
+  {
+    // A disabled port reports a frame number too, but not one of a measurement:
+    // the frame is the missing tool's (0x2222), the first one the cameras looked for.
+    ScriptedTransport link(6U);
+    link.Queue(TxReply("02" "01DISABLED" "00000031" "00001111" "\n" "02MISSING" "00000031" "00002222" "\n" "0000"));
+    NdiTracker tracker(link, NdiReplyFormat::kText, kTools);
+    const DeviceResult<TrackerFrame> sut = tracker.ReadFrame(kTimeout);
+    ASSERT_TRUE(sut.has_value()) << sut.error().reason;
+    EXPECT_EQ(sut->frame_number, 0x2222U);
+    ASSERT_EQ(sut->tools.size(), 2U);
+    EXPECT_EQ(sut->tools[0].name, "marker");
+    EXPECT_FALSE(sut->tools[0].visible);  // DISABLED
+    EXPECT_EQ(sut->tools[1].name, "probe");
+    EXPECT_FALSE(sut->tools[1].visible);  // MISSING
+  }
+  {
+    // Only disabled and unoccupied ports: no frame number is taken from them.
+    ScriptedTransport link(64U);
+    link.Queue(TxReply("02" "01DISABLED" "00000031" "00003333" "\n" "02UNOCCUPIED" "\n" "0000"));
+    NdiTracker tracker(link, NdiReplyFormat::kText, kTools);
+    const DeviceResult<TrackerFrame> sut = tracker.ReadFrame(kTimeout);
+    ASSERT_TRUE(sut.has_value()) << sut.error().reason;
+    EXPECT_EQ(sut->frame_number, 0U);
+    ASSERT_EQ(sut->tools.size(), 2U);
+    EXPECT_FALSE(sut->tools[0].visible);
+    EXPECT_FALSE(sut->tools[1].visible);
+  }
+  {
+    // No handle at all: both named tools are reported, neither visible.
+    ScriptedTransport link(64U);
+    link.Queue(TxReply("00" "0000"));
+    NdiTracker tracker(link, NdiReplyFormat::kText, kTools);
+    const DeviceResult<TrackerFrame> sut = tracker.ReadFrame(kTimeout);
+    ASSERT_TRUE(sut.has_value()) << sut.error().reason;
+    EXPECT_EQ(sut->frame_number, 0U);
+    ASSERT_EQ(sut->tools.size(), 2U);
+    EXPECT_FALSE(sut->tools[0].visible);
+    EXPECT_FALSE(sut->tools[1].visible);
+  }
+}
+
 }  // namespace
 }  // namespace sawcal::hw

@@ -193,6 +193,19 @@ TEST(SessionTest, GivenUnwritableTarget_WhenWritingAtomically_ThenReasonAndNoFil
 }
 
 // [utest->req~cli.atomic-output~2]
+TEST(SessionTest, GivenABareFileName_WhenWritingAtomically_ThenTheTemporaryIsInTheCurrentFolderAndNothingIsLeft) {
+  Trace("req~cli.atomic-output~2");
+  const test::ScratchDir dir;
+  const std::filesystem::path before = std::filesystem::current_path();
+  std::filesystem::current_path(dir.Path(""));
+  const std::optional<std::string> failure = WriteFileAtomically("plain.json", "{\"b\":2}\n");
+  std::filesystem::current_path(before);
+  EXPECT_FALSE(failure.has_value()) << failure.value_or("");
+  EXPECT_EQ(test::ReadFile(dir.Path("plain.json")), "{\"b\":2}\n");
+  EXPECT_EQ(dir.Files(), std::vector<std::string>{"plain.json"});
+}
+
+// [utest->req~cli.atomic-output~2]
 TEST(SessionTest, GivenDiskFullDuringWrite_WhenWritingAtomically_ThenReasonAndNothingLeft) {
   Trace("req~cli.atomic-output~2");
   const test::ScratchDir dir;
@@ -256,6 +269,7 @@ TEST(SessionTest, GivenDuplicateKeysOrANulByte_WhenParsing_ThenRefusedWithThePat
       {"a long key, cut", "{\"" + std::string(60U, 'k') + ".\":1,\"" + std::string(60U, 'k') + ".\":2}",
        "$[\"" + std::string(40U, 'k') + "...\"]", "key appears more than once"},
   };
+  ASSERT_EQ(std::size(cases), 10U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
     const InputError e = ParseError(c.text);
@@ -385,6 +399,7 @@ struct Mutation {
 };
 
 void ExpectRefusals(const json& valid, const std::vector<Mutation>& cases) {
+  ASSERT_FALSE(cases.empty());  // each caller's table size is asserted where it is built
   for (const Mutation& c : cases) {
     json bad = valid;
     c.mutate(bad);
@@ -418,6 +433,7 @@ TEST(SessionTest, GivenARecording_WhenSerializingAndParsing_ThenRoundTripAndEver
       {[](json& d) { d["recording"]["arm"].erase("model"); }, "recording.arm.model", "missing"},
       {[](json& d) { d["recording"]["probe_tool"] = nullptr; }, "recording.probe_tool", "expected a string"},
   };
+  ASSERT_EQ(cases.size(), 6U);  // the table's size: an emptied or cut table fails
   ExpectRefusals(j, cases);
 }
 
@@ -471,6 +487,7 @@ TEST(SessionTest, GivenARecordingId_WhenSerializing_ThenEverySampleIsTaggedAndAM
       {[](json& d) { d["recording"]["id"] = "0123456789abcdeg"; }, "recording.id", "is not a recording id"},
       {[](json& d) { d["recording"]["id"] = 12; }, "recording.id", "expected a string"},
   };
+  ASSERT_EQ(cases.size(), 9U);  // the table's size: an emptied or cut table fails
   ExpectRefusals(j, cases);
   EXPECT_TRUE(IsRecordingId("0123456789abcdef"));
   EXPECT_TRUE(IsRecordingId("ffffffffffffffff"));

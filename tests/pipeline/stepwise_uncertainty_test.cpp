@@ -4,6 +4,7 @@
 // and the pipeline's chaining. Coverage over many sessions is the Release-only
 // StepwiseCoverageTest.
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
@@ -230,6 +231,9 @@ TEST(StepwiseUncertaintyTest, GivenBadArguments_WhenPropagating_ThenEachIsRefuse
   const PivotResult pr = *CalibratePivot(pivot);
   EXPECT_EQ(PropagatePivot(pivot, pr, PoseNoise{0.0, 0.1}).error().code, ErrorCode::kInvalidArgument);
   EXPECT_EQ(PropagatePivot(pivot, pr, PoseNoise{0.01, std::nan("")}).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(PropagatePivot(pivot, pr, PoseNoise{std::nan(""), 0.1}).error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(PropagatePivot(pivot, pr, PoseNoise{std::numeric_limits<double>::infinity(), 0.1}).error().code,
+            ErrorCode::kInvalidArgument);
   EXPECT_EQ(PropagatePivot(Span<const Pose>(pivot.data(), 3U), pr, kNoise).error().code, ErrorCode::kTooFewSamples);
   const std::vector<Pose> still(5U, pivot[0]);
   EXPECT_EQ(PropagatePivot(still, pr, kNoise).error().code, ErrorCode::kDegenerateAxes);

@@ -552,5 +552,39 @@ TEST(EfficiencyTest, GivenAFewSessions_WhenRunningTheEfficiencyExperiment_ThenTh
   EXPECT_EQ(EfficiencyPlot(rows).substr(1, 3), "PNG");
 }
 
+// [utest->req~sim.experiments~1]
+TEST(ExperimentTest, GivenNoRowsOrCellsWiderThanTheirColumns_WhenPrintingAFigureTable_ThenTheHeaderSaysValueAndNoCellIsCut) {
+  Trace("req~sim.experiments~1");
+  // A sweep with no rows (every trial failed): the blocks and their headers, over 0 trials.
+  ExperimentResult empty;
+  empty.experiment = Experiment::kFig7;
+  const std::string none = ExperimentTable(empty);
+  std::string header = "value" + std::string(11U, ' ');
+  for (const HandEyeSolver solver : kAllHandEyeSolvers) {
+    const std::string name = HandEyeSolverName(solver);
+    header += name + std::string(name.size() < 12U ? 12U - name.size() : 0U, ' ');
+  }
+  EXPECT_NE(none.find("fig7: true tooth-point error mm, mean over 0 trials, direct, closed form\n" + header + "\n\n"),
+            std::string::npos)
+      << none;
+  EXPECT_EQ(std::count(none.begin(), none.end(), '\n'), 4 * 3);  // four blocks: title, header, blank line
+  // A variable name and an error wider than their columns are printed whole.
+  ExperimentResult wide;
+  wide.experiment = Experiment::kFig7;
+  Row row;
+  row.config.solver = kAllHandEyeSolvers[0];
+  row.variable = "gain_of_every_noise_source";  // 26 characters, column 16
+  row.value = 0.5;
+  row.trials = 3U;
+  row.tooth_error_mm.mean = 123456789.0;  // "123456789.000": 13 characters, column 12
+  wide.rows.push_back(row);
+  const std::string table = ExperimentTable(wide);
+  EXPECT_NE(table.find("mean over 3 trials, direct, closed form\ngain_of_every_noise_source" +
+                       std::string(HandEyeSolverName(kAllHandEyeSolvers[0]))),
+            std::string::npos)
+      << table;
+  EXPECT_NE(table.find("\n0.5" + std::string(13U, ' ') + "123456789.000\n"), std::string::npos) << table;
+}
+
 }  // namespace
 }  // namespace sawcal::sim

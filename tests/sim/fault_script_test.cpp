@@ -45,6 +45,11 @@ TEST(FaultScriptTest, GivenEveryKindOfFault_WhenParsing_ThenEachLandsInTheScript
   ASSERT_TRUE(empty.has_value());
   EXPECT_TRUE(empty->tracker.empty());
   EXPECT_FALSE(empty->disconnect_at.has_value());
+  // An operator section without wobble_frames keeps the default settling time.
+  const InputResult<sim::FaultScript> still = ParseFaultScript(R"({"schema": "sawcal.faults.v1", "operator": {}})");
+  ASSERT_TRUE(still.has_value()) << still.error().path << ": " << still.error().reason;
+  EXPECT_EQ(still->wobble_frames, sim::FaultScript{}.wobble_frames);
+  EXPECT_EQ(still->wobble_frames, 12U);
 }
 
 // [utest->req~acquire.fault-script~1]
@@ -65,6 +70,8 @@ TEST(FaultScriptTest, GivenMalformedScripts_WhenParsing_ThenTheOffendingPathAndR
       {R"({"schema": "sawcal.faults.v1", "tracker": {}})", "tracker", "expected an array"},
       {R"({"schema": "sawcal.faults.v1", "tracker": [3]})", "tracker[0]", "expected an object"},
       {R"({"schema": "sawcal.faults.v1", "tracker": [{"first_frame": 1}]})", "tracker[0].kind", "expected one of"},
+      {R"({"schema": "sawcal.faults.v1", "tracker": [{"kind": 3, "first_frame": 1}]})", "tracker[0].kind",
+       "expected one of"},
       {R"({"schema": "sawcal.faults.v1", "tracker": [{"kind": "melt", "first_frame": 1}]})", "tracker[0].kind",
        "found 'melt'"},
       {R"({"schema": "sawcal.faults.v1", "tracker": [{"kind": "hide", "tool": 3, "first_frame": 1}]})",
@@ -89,6 +96,7 @@ TEST(FaultScriptTest, GivenMalformedScripts_WhenParsing_ThenTheOffendingPathAndR
       {R"({"schema": "sawcal.faults.v1", "operator": {"wobble_frames": 1e6}})", "operator.wobble_frames",
        "whole number"},
   };
+  ASSERT_EQ(std::size(cases), 23U);  // the table's size: an emptied or cut table fails
   for (const Bad& c : cases) {
     const InputResult<sim::FaultScript> s = ParseFaultScript(c.text);
     ASSERT_FALSE(s.has_value()) << c.text;
@@ -112,6 +120,7 @@ TEST(FaultScriptTest, GivenAKeyTwiceOrANulByte_WhenParsing_ThenRefusedWithThePat
           {"kind": "drop", "first_frame": 2, "kind": "hide"}]})", "tracker[1].kind", "key appears more than once"},
       {std::string(R"({"schema": "sawcal.faults.v1"})") + std::string(1U, '\0') + "{", "$", "NUL byte at offset 30"},
   };
+  ASSERT_EQ(std::size(cases), 3U);  // the table's size: an emptied or cut table fails
   for (const Bad& c : cases) {
     const InputResult<sim::FaultScript> r = ParseFaultScript(c.text);
     ASSERT_FALSE(r.has_value()) << c.text;

@@ -348,5 +348,44 @@ TEST(PlotTest, GivenEmptyConstantOrUnusableData_WhenRendered_ThenAxesStillDrawAn
   EXPECT_NE(a.Pixels(), Image(12, 8, Rgb{255U, 255U, 255U}).Pixels());
 }
 
+// [utest->req~sim.plots~1]
+TEST(PlotTest, GivenPunctuationAfterTheLettersOrAFigureWithoutPanels_WhenDrawn_ThenItsOwnGlyphAndNoLegend) {
+  Trace("req~sim.plots~1");
+  // '|' sorts after 'z' and is in the font: drawn as its own glyph (the middle
+  // column of the cell), neither upper-cased nor the '?' of an unknown character.
+  const Rgb white{255U, 255U, 255U};
+  Image bar(6, 7, white);
+  bar.Text(0, 0, "|", 1, Rgb{});
+  for (int y = 0; y < 7; ++y) {
+    for (int x = 0; x < 6; ++x) {
+      const Rgb c = bar.At(x, y);
+      const bool black = (c.r == 0U) && (c.g == 0U) && (c.b == 0U);
+      EXPECT_EQ(black, x == 2) << x << "," << y;
+    }
+  }
+  Image q(6, 7, white);
+  q.Text(0, 0, "?", 1, Rgb{});
+  EXPECT_NE(bar.Pixels(), q.Pixels());
+  // No panels: one panel's height of blank space and no legend, only the title drawn.
+  Figure fig;
+  fig.title = "none";
+  const Image img = Render(fig);
+  EXPECT_EQ(img.Width(), fig.columns * fig.panel_width);
+  EXPECT_EQ(img.Height(), 36 + fig.panel_height + 30);
+  bool title = false;
+  for (int y = 0; y < img.Height(); ++y) {
+    for (int x = 0; x < img.Width(); ++x) {
+      const Rgb c = img.At(x, y);
+      const bool blank = (c.r == 255U) && (c.g == 255U) && (c.b == 255U);
+      if (y < 36) {
+        title = title || !blank;
+      } else {
+        ASSERT_TRUE(blank) << x << "," << y;
+      }
+    }
+  }
+  EXPECT_TRUE(title);
+}
+
 }  // namespace
 }  // namespace sawcal::plot

@@ -118,5 +118,29 @@ TEST(SimTrackerTest, GivenAFaultScript_WhenReading_ThenEachFaultInItsFramesOnly)
   }
 }
 
+// [utest->req~sim.tracker~1]
+TEST(SimTrackerTest, GivenAStaleFaultFromTheFirstFrame_WhenReading_ThenTheFirstFrameIsFreshAndTheNextRepeatsIt) {
+  Trace("req~sim.tracker~1");
+  SimTrackerOptions o;
+  o.faults = {{TrackerFault::Kind::kStale, "", 0U, 1U}};
+  SimulatedTracker tracker(o);
+  tracker.SetTruePose("marker", kFacing);
+  const hw::DeviceResult<hw::TrackerFrame> first = tracker.ReadFrame(hw::Timeout{10});
+  const hw::DeviceResult<hw::TrackerFrame> second = tracker.ReadFrame(hw::Timeout{10});
+  const hw::DeviceResult<hw::TrackerFrame> third = tracker.ReadFrame(hw::Timeout{10});
+  // Nothing to repeat yet: frame 0 is measured.
+  ASSERT_TRUE(first.has_value());
+  EXPECT_EQ(first->frame_number, 0U);
+  ASSERT_EQ(first->tools.size(), 1U);
+  EXPECT_TRUE(first->tools[0].visible);
+  EXPECT_TRUE(first->tools[0].tracker_T_tool.matrix().allFinite());
+  // Frame 1 is stale: frame 0 again; frame 2 is measured anew.
+  ASSERT_TRUE(second.has_value());
+  EXPECT_EQ(second->frame_number, 0U);
+  EXPECT_TRUE(second->tools[0].tracker_T_tool.isApprox(first->tools[0].tracker_T_tool, 0.0));
+  ASSERT_TRUE(third.has_value());
+  EXPECT_EQ(third->frame_number, 2U);
+}
+
 }  // namespace
 }  // namespace sawcal::sim
