@@ -1,6 +1,7 @@
 // RapidCheck properties of the core math. Rotations come from integer-scaled
 // angles (tenths of a degree), never from Eigen::Random.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <utility>
@@ -40,6 +41,16 @@ Mat3 GenRotation() {
   return RotationFromTenthsOfDegree(rx, ry, rz);
 }
 
+/// Three flange poses (the identity, and angles (45°, 0°, 30°) and (0°, −45°, −60°)
+/// about x, y and z) whose relative rotations span every axis: every generated station set starts
+/// with them, so a well-posed problem is guaranteed by construction and a
+/// refusal is a failure of the property, never a discarded case.
+std::vector<Pose> AnchorFlanges() {
+  return {MakePose(RotationFromTenthsOfDegree(0, 0, 0), Vec3(500.0, 0.0, 400.0)),
+          MakePose(RotationFromTenthsOfDegree(450, 0, 300), Vec3(450.0, 100.0, 450.0)),
+          MakePose(RotationFromTenthsOfDegree(0, -450, -600), Vec3(550.0, -100.0, 350.0))};
+}
+
 // [utest->req~saw-frame.construction~1]
 RC_GTEST_PROP(SawFrameProperty, AnyNonDegeneratePointsGiveARightHandedFrameAtP1, ()) {
   ::testing::Test::RecordProperty("requirements", "req~saw-frame.construction~1");
@@ -69,12 +80,13 @@ RC_GTEST_PROP(ToothPointProperty, EliminationDoesNotDependOnTheHandEyeTranslatio
   ::testing::Test::RecordProperty("requirements", "req~tooth.elimination~1");
   const Pose base_T_tracker = MakePose(GenRotation(), Vec3(1500.0, 200.0, 600.0));
   const Vec3 flange_p = *GenPoint() + Vec3(0.0, 0.0, 200.0);
-  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(3, 20));
+  const std::vector<Pose> anchors = AnchorFlanges();
+  const std::size_t n = anchors.size() + static_cast<std::size_t>(*rc::gen::inRange(0, 17));
   std::vector<ToothSample> samples;
   const Pose tracker_T_base = base_T_tracker.inverse(Eigen::Isometry);
   for (std::size_t i = 0; i < n; ++i) {
     ToothSample s;
-    s.base_T_flange = MakePose(GenRotation(), *GenPoint() + Vec3(500.0, 0.0, 400.0));
+    s.base_T_flange = (i < anchors.size()) ? anchors[i] : MakePose(GenRotation(), *GenPoint() + Vec3(500.0, 0.0, 400.0));
     // Measurement noise up to ±0.5 mm, from integers.
     const Vec3 noise = 0.005 * Vec3(*rc::gen::inRange(-100, 101), *rc::gen::inRange(-100, 101),
                                     *rc::gen::inRange(-100, 101));
@@ -82,7 +94,7 @@ RC_GTEST_PROP(ToothPointProperty, EliminationDoesNotDependOnTheHandEyeTranslatio
     samples.push_back(s);
   }
   const Result<ToothResult> reference = CalibrateToothPoint(samples, base_T_tracker, ToothMethod::kElimination);
-  RC_PRE(reference.has_value());
+  RC_ASSERT(reference.has_value());
   Pose shifted = base_T_tracker;
   shifted.translation() += *GenPoint();
   const Result<ToothResult> sut = CalibrateToothPoint(samples, shifted, ToothMethod::kElimination);
@@ -140,11 +152,12 @@ HandEyeWorld GenHandEyeWorld() {
   HandEyeWorld w;
   w.base_T_tracker = GenPose(2000.0);
   w.flange_T_marker = GenPose(150.0);
-  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(4, 16));
+  const std::vector<Pose> anchors = AnchorFlanges();
+  const std::size_t n = anchors.size() + static_cast<std::size_t>(*rc::gen::inRange(1, 13));
   const Pose tracker_T_base = w.base_T_tracker.inverse(Eigen::Isometry);
   for (std::size_t i = 0; i < n; ++i) {
     HandEyeStation s;
-    s.base_T_flange = GenStation();
+    s.base_T_flange = (i < anchors.size()) ? anchors[i] : GenStation();
     s.tracker_T_marker = tracker_T_base * s.base_T_flange * w.flange_T_marker;
     w.stations.push_back(s);
   }
@@ -162,7 +175,7 @@ RC_GTEST_PROP(HandEyeProperty, EverySolverRecoversAnyGeneratedTruthExactly, ()) 
   const HandEyeWorld w = GenHandEyeWorld();
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     const Result<HandEyeResult> sut = SolveHandEye(w.stations, solver);
-    RC_PRE(sut.has_value());  // a draw whose motions do not span is refused, rightly
+    RC_ASSERT(sut.has_value());  // the anchors make every draw well posed
 
     RC_ASSERT(Near(w.base_T_tracker, sut->base_T_fixed, 1e-6, 1e-8));
     RC_ASSERT(Near(w.flange_T_marker, sut->flange_T_mounted, 1e-6, 1e-8));
@@ -175,7 +188,7 @@ RC_GTEST_PROP(HandEyeProperty, ResultFollowsAChangeOfBaseOrTrackerFrameAndIgnore
   ::testing::Test::RecordProperty("requirements", "req~hand-eye.park-martin~1,req~hand-eye.order-invariance~1");
   const HandEyeWorld w = GenHandEyeWorld();
   const Result<HandEyeResult> ref = SolveHandEye(w.stations, HandEyeSolver::kParkMartin);
-  RC_PRE(ref.has_value());
+  RC_ASSERT(ref.has_value());
   const Pose new_base_T_base = GenPose(500.0);
   const Pose new_tracker_T_tracker = GenPose(500.0);
   const std::vector<std::size_t> order = GenPermutation(w.stations.size());
@@ -236,6 +249,12 @@ RC_GTEST_PROP(EstimatorProperty, BothEstimatesAndTheirCovariancesFollowAFrameCha
   o.noise.tracker_sigma_mm = 0.1;
   o.noise.tracker_sigma_rad = 0.1 * 3.14159265358979323846 / 180.0;
   const sim::GeneratedSession g = sim::GenerateSession(o);
+  // A precondition on the drawn world, not on the result: teeth the saw frame
+  // must refuse or nearly so (p1 within 3 mm of the line p2–p3 on the truth,
+  // where the estimate's error of some tenths of a mm may cross the 0.5 mm limit) are
+  // another property's subject (saw-frame.degenerate). Any other refusal fails.
+  const std::array<Vec3, 3>& p = g.truth.flange_p;
+  RC_PRE((p[1] - p[2]).cross(p[0] - p[2]).norm() / (p[1] - p[2]).norm() > 3.0);
   const Pose new_base_T_base = GenPose(500.0);
   const Pose new_tracker_T_tracker = GenPose(500.0);
   const Session moved = MovedSession(g.session, new_base_T_base, new_tracker_T_tracker);
@@ -243,7 +262,10 @@ RC_GTEST_PROP(EstimatorProperty, BothEstimatesAndTheirCovariancesFollowAFrameCha
     CalibrationOptions options;
     options.estimator = estimator;
     const InputResult<CalibrationReport> ref = Calibrate(g.session, options);
-    RC_PRE(ref.has_value());  // a draw too noisy for its small session is refused, rightly
+    if (!ref) {
+      RC_LOG() << "seed " << o.seed << ": " << ref.error().path << ": " << ref.error().reason << "\n";
+    }
+    RC_ASSERT(ref.has_value());
     const InputResult<CalibrationReport> sut = Calibrate(moved, options);
     RC_ASSERT(sut.has_value());
     const JointCovariance& c_ref =
@@ -270,11 +292,12 @@ RC_GTEST_PROP(HandEyeProperty, EyeInHandEverySolverExactAndFollowsAChangeOfBaseO
   ::testing::Test::RecordProperty("requirements", "req~hand-eye.eye-in-hand~1,req~hand-eye.shah~1");
   const Pose flange_T_tracker = GenPose(150.0);
   const Pose base_T_marker = GenPose(2000.0);
-  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(4, 16));
+  const std::vector<Pose> anchors = AnchorFlanges();
+  const std::size_t n = anchors.size() + static_cast<std::size_t>(*rc::gen::inRange(1, 13));
   std::vector<HandEyeStation> stations;
   for (std::size_t i = 0; i < n; ++i) {
     HandEyeStation s;
-    s.base_T_flange = GenStation();
+    s.base_T_flange = (i < anchors.size()) ? anchors[i] : GenStation();
     s.tracker_T_marker = (s.base_T_flange * flange_T_tracker).inverse(Eigen::Isometry) * base_T_marker;
     stations.push_back(s);
   }
@@ -287,7 +310,7 @@ RC_GTEST_PROP(HandEyeProperty, EyeInHandEverySolverExactAndFollowsAChangeOfBaseO
   }
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     const Result<HandEyeResult> sut = SolveHandEye(stations, solver, HandEyeSetup::kEyeInHand);
-    RC_PRE(sut.has_value());  // a draw whose motions do not span is refused, rightly
+    RC_ASSERT(sut.has_value());  // the anchors make every draw well posed
     RC_ASSERT(Near(base_T_marker, sut->base_T_fixed, 1e-6, 1e-8));
     RC_ASSERT(Near(flange_T_tracker, sut->flange_T_mounted, 1e-6, 1e-8));
     const Result<HandEyeResult> other = SolveHandEye(moved, solver, HandEyeSetup::kEyeInHand);
@@ -302,14 +325,15 @@ RC_GTEST_PROP(PivotProperty, RecoversTruthWithZeroResidualAndFollowsTheTrackerFr
   ::testing::Test::RecordProperty("requirements", "req~pivot.solve~1,req~pivot.residuals~1");
   const Vec3 tip = *GenPoint() + Vec3(0.0, 0.0, 150.0);
   const Vec3 pivot = *GenPoint() * 10.0;
-  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(4, 30));
+  const std::vector<Pose> anchors = AnchorFlanges();
+  const std::size_t n = anchors.size() + static_cast<std::size_t>(*rc::gen::inRange(1, 27));
   std::vector<Pose> samples;
   for (std::size_t i = 0; i < n; ++i) {
-    const Mat3 r = GenStation().linear();
+    const Mat3 r = (i < anchors.size()) ? Mat3(anchors[i].linear()) : Mat3(GenStation().linear());
     samples.push_back(MakePose(r, pivot - r * tip));
   }
   const Result<PivotResult> sut = CalibratePivot(samples);
-  RC_PRE(sut.has_value());
+  RC_ASSERT(sut.has_value());  // the anchors' rotations fix the tip
   RC_ASSERT((sut->probe_p_tip - tip).norm() < 1e-6);
   RC_ASSERT((sut->tracker_p_pivot - pivot).norm() < 1e-6);
   RC_ASSERT(sut->rms_error_mm < 1e-6);
@@ -330,12 +354,13 @@ RC_GTEST_PROP(ToothPointProperty, BothMethodsRecoverTruthIgnoreOrderAndFollowABa
   ::testing::Test::RecordProperty("requirements", "req~tooth.direct~1,req~tooth.elimination~1,req~tooth.metric~1");
   const Pose base_T_tracker = GenPose(2000.0);
   const Vec3 flange_p = *GenPoint() + Vec3(0.0, 0.0, 200.0);
-  const std::size_t n = static_cast<std::size_t>(*rc::gen::inRange(3, 20));
+  const std::vector<Pose> anchors = AnchorFlanges();
+  const std::size_t n = anchors.size() + static_cast<std::size_t>(*rc::gen::inRange(0, 17));
   const Pose tracker_T_base = base_T_tracker.inverse(Eigen::Isometry);
   std::vector<ToothSample> samples;
   for (std::size_t i = 0; i < n; ++i) {
     ToothSample s;
-    s.base_T_flange = GenStation();
+    s.base_T_flange = (i < anchors.size()) ? anchors[i] : GenStation();
     s.tracker_p_tip = tracker_T_base * (s.base_T_flange * flange_p);
     samples.push_back(s);
   }
@@ -348,7 +373,7 @@ RC_GTEST_PROP(ToothPointProperty, BothMethodsRecoverTruthIgnoreOrderAndFollowABa
   }
   for (const ToothMethod m : {ToothMethod::kDirect, ToothMethod::kElimination}) {
     const Result<ToothResult> sut = CalibrateToothPoint(samples, base_T_tracker, m);
-    RC_PRE(sut.has_value());
+    RC_ASSERT(sut.has_value());
     RC_ASSERT((sut->flange_p - flange_p).norm() < 1e-6);
     RC_ASSERT(sut->metric_mm < 1e-6);
     RC_ASSERT(sut->residual_rms_mm < 1e-6);
