@@ -97,6 +97,21 @@ pkgconfig_static() {
 # [utest->req~package.cmake~1]
 check "StaticInstall_ConsumerOfCoreAlone" "req~package.cmake~1" static_core
 check "StaticInstall_ConsumerOfEveryComponent" "req~package.cmake~1" static_all
+optional_component() {
+  # Ceres hidden: refine (which a static build links Ceres into) is not found,
+  # core is, and so is the package; with Ceres there, refine is found.
+  consumer "$work/static-optional-hidden" -DCMAKE_PREFIX_PATH="$static_prefix" \
+    -DSAWCAL_CONSUMER_COMPONENTS=optional-refine -DCMAKE_DISABLE_FIND_PACKAGE_Ceres=ON
+  "$work/static-optional-hidden/core_only"
+  consumer "$work/static-optional" -DCMAKE_PREFIX_PATH="$static_prefix" -DSAWCAL_CONSUMER_COMPONENTS=optional-refine
+}
+unknown_component() {
+  rm -rf "$work/static-unknown"
+  cmake -S "$root/tests/consumer" -B "$work/static-unknown" -DCMAKE_PREFIX_PATH="$static_prefix" \
+    -DSAWCAL_CONSUMER_COMPONENTS=unknown
+}
+check "StaticInstall_OptionalComponentWithoutItsDependency" "req~package.cmake~1" optional_component
+check "StaticInstall_UnknownComponentIsNamed" "req~package.cmake~1" unknown_component
 # [utest->req~package.pkg-config~1]
 check "StaticInstall_PkgConfigCompilesAndLinks" "req~package.pkg-config~1" pkgconfig_static
 

@@ -5,6 +5,16 @@
 #                                       builds core_only, and fails to configure if
 #                                       that pulled in Ceres, nlohmann-json or any
 #                                       other sawcal component
+#   -DSAWCAL_CONSUMER_COMPONENTS=optional-refine
+#                                       COMPONENTS core OPTIONAL_COMPONENTS refine:
+#                                       refine must be found unless Ceres is hidden
+#                                       (-DCMAKE_DISABLE_FIND_PACKAGE_Ceres=ON), and the
+#                                       package found either way; builds core_only.
+#                                       For a static install only: a shared refine
+#                                       carries Ceres inside and needs no find_package
+#   -DSAWCAL_CONSUMER_COMPONENTS=unknown  COMPONENTS core no_such_component: the
+#                                       package must be not found, with a message
+#                                       naming the component (configure only)
 #   -DSAWCAL_CONSUMER_COMPONENTS=all    find_package(sawcal) (every component and
 #                                       sawcal::sawcal): also builds with_io and
 #                                       all_headers
@@ -31,6 +41,34 @@ if(SAWCAL_SOURCE_DIR)
   set(expected_version 0)
   file(STRINGS ${SAWCAL_SOURCE_DIR}/CMakeLists.txt version_line REGEX "^project\\(sawcal VERSION")
   string(REGEX MATCH "[0-9]+\\.[0-9]+\\.[0-9]+" expected_version "${version_line}")
+elseif(SAWCAL_CONSUMER_COMPONENTS STREQUAL "optional-refine")
+  # core required, refine optional: with Ceres hidden (CMAKE_DISABLE_FIND_PACKAGE_Ceres)
+  # the package is still found, without sawcal::refine.
+  find_package(sawcal 0.1 REQUIRED COMPONENTS core OPTIONAL_COMPONENTS refine)
+  if(NOT sawcal_core_FOUND OR NOT TARGET sawcal::core)
+    message(FATAL_ERROR "consumer: the required component core was not loaded")
+  endif()
+  if(CMAKE_DISABLE_FIND_PACKAGE_Ceres)
+    if(sawcal_refine_FOUND OR TARGET sawcal::refine)
+      message(FATAL_ERROR "consumer: refine was reported found without Ceres")
+    endif()
+  elseif(NOT sawcal_refine_FOUND OR NOT TARGET sawcal::refine)
+    message(FATAL_ERROR "consumer: the optional component refine was not loaded although Ceres is there")
+  endif()
+  message(STATUS "consumer: sawcal_refine_FOUND=${sawcal_refine_FOUND}")
+  set(SAWCAL_CONSUMER_COMPONENTS "core")
+  set(expected_version ${sawcal_VERSION})
+elseif(SAWCAL_CONSUMER_COMPONENTS STREQUAL "unknown")
+  # A component sawcal does not have: not found, and the message names it.
+  find_package(sawcal 0.1 COMPONENTS core no_such_component)
+  if(sawcal_FOUND)
+    message(FATAL_ERROR "consumer: sawcal was found with an unknown component")
+  endif()
+  if(NOT sawcal_NOT_FOUND_MESSAGE MATCHES "no component no_such_component \\(its components: core, refine")
+    message(FATAL_ERROR "consumer: the message does not name the unknown component: '${sawcal_NOT_FOUND_MESSAGE}'")
+  endif()
+  message(STATUS "consumer: ${sawcal_NOT_FOUND_MESSAGE}")
+  return()
 elseif(SAWCAL_CONSUMER_COMPONENTS STREQUAL "core")
   find_package(sawcal 0.1 REQUIRED COMPONENTS core)
   foreach(target sawcal::refine sawcal::pipeline sawcal::io sawcal::hw sawcal::acquire sawcal::sawcal
