@@ -40,13 +40,32 @@ def case(name, reqs=None, failure=False, skipped=False):
     return f'<testcase classname="Suite" name="{name}" status="run">{body}</testcase>'
 
 
-def make_project(cases, reqs=REQS, source=SOURCE):
+HAZARD = """# Hazards
+
+### Cut off plan
+`haz~off-plan~1`
+
+Cause: a wrong
+point.
+Effect: a wrong cut.
+Severity: critical
+Controls: req~alpha~2,
+req~beta~1
+Note: a remark, with commas,
+over two lines.
+"""
+
+
+def make_project(cases, reqs=REQS, source=SOURCE, hazards=None):
     """A scratch project (requirements, one source file, one JUnit file): (root, xml)."""
     root = tempfile.mkdtemp()
     os.makedirs(os.path.join(root, "requirements"))
     os.makedirs(os.path.join(root, "src"))
     with open(os.path.join(root, "requirements", "r.md"), "w", encoding="utf-8") as f:
         f.write(reqs)
+    if hazards is not None:
+        with open(os.path.join(root, "requirements", "hazards.md"), "w", encoding="utf-8") as f:
+            f.write(hazards)
     with open(os.path.join(root, "src", "a.cpp"), "w", encoding="utf-8") as f:
         f.write(source)
     xml = os.path.join(root, "results.xml")
@@ -56,8 +75,8 @@ def make_project(cases, reqs=REQS, source=SOURCE):
 
 
 class TraceGates(unittest.TestCase):
-    def run_tool(self, cases, reqs=REQS, source=SOURCE):
-        root, xml = make_project(cases, reqs, source)
+    def run_tool(self, cases, reqs=REQS, source=SOURCE, hazards=None):
+        root, xml = make_project(cases, reqs, source, hazards)
         err = io.StringIO()
         out = io.StringIO()
         with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
@@ -155,6 +174,47 @@ class TraceGates(unittest.TestCase):
         self.assertIn("fuzz executions: 1398765", outputs[1]["report.md"])
         self.assertIn("../coverage-report/html/index.html", outputs[1]["report.html"])
         self.assertNotEqual(outputs[0]["report.md"], outputs[1]["report.md"])
+
+    def test_hazard_with_passing_controls_is_controlled(self):
+        rc, err, matrix = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1")], hazards=HAZARD)
+        self.assertEqual(rc, 0, err)
+        self.assertIn("- hazards: 1, controlled by requirements with passing tests: 1", matrix)
+        self.assertIn("| `haz~off-plan~1` | Cut off plan | critical | `req~alpha~2` (covered)<br>"
+                      "`req~beta~1` (covered) | controlled |", matrix)
+
+    def test_a_hazard_note_is_not_read_as_controls(self):
+        hazards = tracetool.read_hazards(make_project([], hazards=HAZARD)[0] + "/requirements")
+        self.assertEqual(hazards["haz~off-plan~1"]["controls"], ["req~alpha~2", "req~beta~1"])
+        self.assertEqual(hazards["haz~off-plan~1"]["note"], "a remark, with commas, over two lines.")
+
+    def test_hazard_whose_control_has_no_passing_test_fails(self):
+        rc, err, matrix = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1", failure=True)],
+                                        hazards=HAZARD)
+        self.assertEqual(rc, 1)
+        self.assertIn("hazard haz~off-plan~1: control req~beta~1 has no passing test (FAILING)", err)
+        self.assertIn("| NOT CONTROLLED |", matrix)
+
+    def test_hazard_without_control_fails(self):
+        hazards = HAZARD.replace("Controls: req~alpha~2,\nreq~beta~1\n", "")
+        rc, err, matrix = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1")], hazards=hazards)
+        self.assertEqual(rc, 1)
+        self.assertIn("hazard haz~off-plan~1 has no control", err)
+        self.assertIn("| none | NOT CONTROLLED |", matrix)
+
+    def test_hazard_naming_an_unknown_or_outdated_control_fails(self):
+        hazards = HAZARD.replace("req~beta~1\n", "req~beta~1, req~gamma~1, req~alpha~1\n")
+        rc, err, _ = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1")], hazards=hazards)
+        self.assertEqual(rc, 1)
+        self.assertIn("hazard haz~off-plan~1: control req~gamma~1 is not a requirement", err)
+        self.assertIn("hazard haz~off-plan~1: control req~alpha~1 is outdated (current revision req~alpha~2)",
+                      err)
+
+    def test_hazard_without_cause_or_with_an_unknown_severity_fails(self):
+        hazards = HAZARD.replace("Cause: a wrong\npoint.\n", "").replace("critical", "bad")
+        rc, err, _ = self.run_tool([case("A", "req~alpha~2"), case("B", "req~beta~1")], hazards=hazards)
+        self.assertEqual(rc, 1)
+        self.assertIn("hazard haz~off-plan~1 has no cause", err)
+        self.assertIn("hazard haz~off-plan~1 has severity 'bad', not one of catastrophic", err)
 
     def test_figures_without_a_report_folder_are_a_usage_error(self):
         with contextlib.redirect_stderr(io.StringIO()), self.assertRaises(SystemExit) as stop:
