@@ -86,6 +86,18 @@ build_and_test() {  # preset
 build_and_test gcc
 summary+=("gcc 12: build (-Werror) and ctest passed")
 
+begin "SOUP"
+# docs/soup.md is what this machine's dpkg and ldd say of the third-party software;
+# CI (a fresh machine after install-deps) fails if the committed list differs.
+if [ "${CI:-}" = "true" ]; then
+  python3 tools/soup.py build/gcc/sawcal --check
+else
+  python3 tools/soup.py build/gcc/sawcal
+  git diff --quiet -- docs/soup.md 2>/dev/null || echo "check: note: docs/soup.md was regenerated; commit it (CI fails on a stale list)"
+fi
+summary+=("SOUP: docs/soup.md's linked components and loaded libraries match this machine's packages")
+end "SOUP"
+
 begin "package"
 # The GCC tree installed, a shared build packaged as a .deb and installed, and
 # tests/consumer built against each (its results join the GCC tree's).
