@@ -108,6 +108,7 @@ if [ "${CI:-}" = "true" ]; then
   # The matrix depends only on the sources and the GCC tree's test results: a
   # stale one fails here, not an hour later (it is rebuilt again at the end).
   python3 tools/trace.py --results build/gcc/test-results/*.xml --out traceability >/dev/null
+  python3 tools/summary.py --results build/gcc/test-results/*.xml --check
   if ! git diff --quiet -- traceability; then
     echo "check: traceability/ differs from the committed matrix; regenerate it with tools/check.sh and commit it" >&2
     git --no-pager diff --stat -- traceability >&2
@@ -160,6 +161,17 @@ python3 tools/trace.py --results build/gcc/test-results/*.xml --out traceability
   --extra "deviations=$deviations" \
   --extra "commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)" \
   --link "coverage report (lcov/genhtml)=../coverage-report/html/index.html"
+# The verification summary: the figures the sources and tests determine, and those
+# this run measured (coverage always; fuzzing and static analysis unless quick).
+measured=(--coverage build/coverage-report/summary.json)
+if [ "$quick" != "1" ]; then
+  measured+=(--fuzz build/sanitize/fuzz-summary.txt --static clang-tidy=0 --static cppcheck=0)
+fi
+if [ "${CI:-}" = "true" ]; then
+  python3 tools/summary.py --results build/gcc/test-results/*.xml "${measured[@]}" --check
+else
+  python3 tools/summary.py --results build/gcc/test-results/*.xml "${measured[@]}"
+fi
 if [ "${CI:-}" = "true" ] && ! git diff --quiet -- traceability; then
   echo "check: traceability/ differs from the committed matrix; regenerate it with tools/check.sh and commit it" >&2
   git --no-pager diff -- traceability | head -40 >&2
@@ -188,6 +200,7 @@ for s in "${summary[@]}"; do echo "- $s"; done
 echo "- requirements traced: $reqs, all covered by passing tests (traceability/matrix.md; this run's report with its figures: build/trace-report/report.html)"
 echo "- property tests: $(grep -c '<testcase' build/gcc/test-results/sawcal_property_tests.xml) properties x 200 cases (RC_PARAMS seed=20261212)"
 echo "- deviations: $deviations"
+echo "- verification summary: traceability/summary.md"
 echo "- stage times:"
 for s in "${stage_times[@]}"; do echo "    $s"; done
 echo "- time: $((finish - start)) s"
