@@ -1,42 +1,84 @@
 
 include(GoogleTest)
 
-add_library(sawcal_test_support STATIC support/test_support.cpp)
-target_include_directories(sawcal_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(sawcal_test_support PUBLIC sawcal_cli sawcal_hw GTest::gtest sawcal_warnings sawcal_instrumentation)
+# One test binary per layer, each linking only its layer (which brings those below
+# it) and the test helpers, so that a library calling into a layer it does not
+# link fails to link here (seen: a call from core to ParseSession fails
+# sawcal_core_tests with an undefined reference). Fixtures: the simulator
+# (sawcal_sim: its random numbers and pose noise, the session generator, the
+# simulated world) makes the inputs of the core, refine, pipeline, io and acquire
+# tests, and the experiments library (sawcal_experiment) the planted outliers and
+# the joint truth of the pipeline tests; what such a fixture links (sim: hw, json;
+# experiment: pipeline, refine, sim) is not checked in that binary. The hw binary
+# links nothing else. Tests that run the command line are in the CLI's binary,
+# whatever layer their subject is in.
+#
+# The test helpers: sawcal_test_base (comparisons, requirement tags, scratch
+# folders; core only) and sawcal_test_cli (in-process CLI runs).
+add_library(sawcal_test_base STATIC support/test_support.cpp)
+target_include_directories(sawcal_test_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(sawcal_test_base PUBLIC sawcal_core GTest::gtest sawcal_warnings sawcal_instrumentation)
+add_library(sawcal_test_cli STATIC support/cli_run.cpp)
+target_link_libraries(sawcal_test_cli PUBLIC sawcal_test_base sawcal_cli sawcal_warnings sawcal_instrumentation)
 
-add_executable(sawcal_unit_tests
+# The statistical, allocation and property test binaries link sawcal_test_support:
+# every library, through the CLI's.
+add_library(sawcal_test_support INTERFACE)
+target_link_libraries(sawcal_test_support INTERFACE sawcal_test_cli)
+
+# sawcal_layer_tests(NAME SHARDS LIBS <libraries…> SOURCES <files…>): a test
+# binary run as SHARDS ctest entries (GoogleTest sharding: every test case in
+# exactly one shard, so that `ctest -j` uses every core); each shard writes its
+# own complete JUnit XML file for tools/trace.py.
+function(sawcal_layer_tests name shards)
+  cmake_parse_arguments(PARSE_ARGV 2 arg "" "" "LIBS;SOURCES")
+  add_executable(${name} ${arg_SOURCES})
+  # Tests of internal helpers include headers under src/.
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_link_libraries(${name} PRIVATE ${arg_LIBS} sawcal_test_base GTest::gtest_main
+    sawcal_warnings sawcal_instrumentation)
+  target_compile_definitions(${name} PRIVATE
+    SAWCAL_EXTERNAL_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data/external"
+    SAWCAL_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples"
+    SAWCAL_EXECUTABLE="$<TARGET_FILE:sawcal>"
+    SAWCAL_DEBIAN_PYTHON="${SAWCAL_DEBIAN_PYTHON}"
+    SAWCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SAWCAL_CHROMIUM="${SAWCAL_CHROMIUM}")
+  # Some tests run the real executable (redirections an in-process run cannot have).
+  add_dependencies(${name} sawcal)
+  math(EXPR last "${shards} - 1")
+  foreach(shard RANGE ${last})
+    add_test(NAME ${name}_${shard}
+      COMMAND ${name} --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/${name}_${shard}.xml)
+    set_tests_properties(${name}_${shard} PROPERTIES
+      ENVIRONMENT "GTEST_TOTAL_SHARDS=${shards};GTEST_SHARD_INDEX=${shard}")
+  endforeach()
+endfunction()
+
+# tools/sawcal-report is tested through Python and rendered by Debian's Chromium (tools/install-deps.sh).
+# Debian's own Python 3 (the one python3-matplotlib and python3-pil install into), not whatever is first on PATH.
+find_program(SAWCAL_CHROMIUM chromium REQUIRED)
+find_program(SAWCAL_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+
+sawcal_layer_tests(sawcal_core_tests 1 LIBS sawcal_core sawcal_sim SOURCES
   core/geometry_test.cpp core/pivot_test.cpp core/hand_eye_test.cpp core/tooth_point_test.cpp
-  core/saw_frame_test.cpp io/session_test.cpp io/acceptance_io_test.cpp io/result_io_test.cpp pipeline/calibration_test.cpp
-  pipeline/stepwise_uncertainty_test.cpp pipeline/acceptance_test.cpp pipeline/outlier_test.cpp
-  cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
+  core/saw_frame_test.cpp external/external_data_test.cpp)
+sawcal_layer_tests(sawcal_hw_tests 1 LIBS sawcal_hw SOURCES
+  hw/ndi_protocol_test.cpp hw/ndi_tracker_test.cpp)
+sawcal_layer_tests(sawcal_refine_tests 1 LIBS sawcal_refine sawcal_sim SOURCES
+  refine/hand_eye_refine_test.cpp)
+sawcal_layer_tests(sawcal_pipeline_tests 2 LIBS sawcal_pipeline sawcal_sim sawcal_experiment SOURCES
+  pipeline/calibration_test.cpp pipeline/stepwise_uncertainty_test.cpp pipeline/acceptance_test.cpp
+  pipeline/outlier_test.cpp pipeline/joint_estimate_test.cpp)
+sawcal_layer_tests(sawcal_io_tests 1 LIBS sawcal_io sawcal_sim nlohmann_json::nlohmann_json SOURCES
+  io/session_test.cpp io/acceptance_io_test.cpp)
+sawcal_layer_tests(sawcal_sim_tests 2 LIBS sawcal_sim sawcal_experiment nlohmann_json::nlohmann_json SOURCES
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
-  sim/experiment_test.cpp sim/plot_test.cpp acquire/acquisition_test.cpp sim/fault_script_test.cpp
-  external/external_data_test.cpp package/package_test.cpp
-  refine/hand_eye_refine_test.cpp refine/joint_estimate_test.cpp hw/ndi_protocol_test.cpp hw/ndi_tracker_test.cpp)
-# Tests of internal I/O helpers include src/io/json_values.hpp.
-target_include_directories(sawcal_unit_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(sawcal_unit_tests PRIVATE sawcal_test_support GTest::gtest_main
-  nlohmann_json::nlohmann_json sawcal_warnings sawcal_instrumentation)
-target_compile_definitions(sawcal_unit_tests PRIVATE
-  SAWCAL_EXTERNAL_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data/external"
-  SAWCAL_EXAMPLES_DIR="${PROJECT_SOURCE_DIR}/examples"
-  SAWCAL_EXECUTABLE="$<TARGET_FILE:sawcal>")
-# Some tests run the real executable (redirections an in-process run cannot have).
-add_dependencies(sawcal_unit_tests sawcal)
-# The unit tests run as SAWCAL_TEST_SHARDS ctest entries (GoogleTest sharding:
-# every test case in exactly one shard), so that `ctest -j` runs them on every
-# core; each shard writes its own complete JUnit XML file for tools/trace.py
-# (per-test ctest entries would overwrite one file).
-set(SAWCAL_TEST_SHARDS 4 CACHE STRING "ctest entries the unit test executable is split into")
-math(EXPR _last_shard "${SAWCAL_TEST_SHARDS} - 1")
-foreach(shard RANGE ${_last_shard})
-  add_test(NAME sawcal_unit_tests_${shard}
-    COMMAND sawcal_unit_tests
-            --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_unit_tests_${shard}.xml)
-  set_tests_properties(sawcal_unit_tests_${shard} PROPERTIES
-    ENVIRONMENT "GTEST_TOTAL_SHARDS=${SAWCAL_TEST_SHARDS};GTEST_SHARD_INDEX=${shard}")
-endforeach()
+  sim/experiment_test.cpp sim/plot_test.cpp sim/fault_script_test.cpp)
+sawcal_layer_tests(sawcal_acquire_tests 1 LIBS sawcal_acquire sawcal_sim SOURCES
+  acquire/acquisition_test.cpp)
+sawcal_layer_tests(sawcal_cli_tests 3 LIBS sawcal_test_cli sawcal_sim nlohmann_json::nlohmann_json SOURCES
+  cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
+  cli/result_io_test.cpp cli/acquire_cli_test.cpp package/package_test.cpp)
 
 # Statistical claims (coverage of the joint estimate's 95 % regions, the outlier rejection's share found, over
 # hundreds of seeded sessions): optimised builds only. The coverage and
@@ -66,12 +108,6 @@ endif()
 # known to come from our own generator), and calibrating it must land within
 # 1.5 mm of its truth.
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
-# tools/sawcal-report is tested through Python and rendered by Debian's Chromium (tools/install-deps.sh).
-# Debian's own Python 3 (the one python3-matplotlib and python3-pil install into), not whatever is first on PATH.
-find_program(SAWCAL_CHROMIUM chromium REQUIRED)
-find_program(SAWCAL_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
-target_compile_definitions(sawcal_unit_tests PRIVATE SAWCAL_DEBIAN_PYTHON="${SAWCAL_DEBIAN_PYTHON}"
-  SAWCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}" SAWCAL_CHROMIUM="${SAWCAL_CHROMIUM}")
 add_test(NAME example_regenerates
   COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DEXAMPLES=${PROJECT_SOURCE_DIR}/examples
           -DOUT=${PROJECT_BINARY_DIR}/example-check -P ${PROJECT_SOURCE_DIR}/tests/example_regenerates.cmake)

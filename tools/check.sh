@@ -8,8 +8,8 @@
 # Four build trees, each built once and reused: build/gcc (GCC 12, also the
 # benchmarks), build/clang (Clang 14, also compile_commands.json for clang-tidy),
 # build/coverage (GCC --coverage) and build/sanitize (Clang ASan+UBSan, also the
-# libFuzzer targets). ctest runs on every core (the unit tests are split into
-# shards).
+# libFuzzer targets). ctest runs on every core (the unit tests are a binary per
+# layer, the larger ones split into shards).
 #
 # The committed traceability/matrix.* holds only what the code and the tests
 # determine (requirement -> test -> verdict); CI fails if a clean run changes it.

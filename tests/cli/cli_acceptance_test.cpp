@@ -9,6 +9,7 @@
 #include "sawcal/cli.hpp"
 #include "sawcal/io.hpp"
 #include "sawcal/sim/session_generator.hpp"
+#include "support/cli_run.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {

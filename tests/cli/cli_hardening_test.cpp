@@ -22,6 +22,7 @@
 
 #include "sawcal/cli.hpp"
 #include "sawcal/io.hpp"
+#include "support/cli_run.hpp"
 #include "support/session_fixture.hpp"
 #include "support/test_support.hpp"
 

@@ -10,7 +10,9 @@
 
 #include "sawcal/cli.hpp"
 #include "sawcal/io.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "sawcal/version.hpp"
+#include "support/cli_run.hpp"
 #include "support/session_fixture.hpp"
 #include "support/test_support.hpp"
 

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "sawcal/hand_eye.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {

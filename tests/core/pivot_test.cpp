@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "sawcal/pivot.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {

@@ -2,6 +2,7 @@
 #include <cmath>
 #include <vector>
 
+#include "sawcal/sim/session_generator.hpp"
 #include "sawcal/tooth_point.hpp"
 #include "support/test_support.hpp"
 

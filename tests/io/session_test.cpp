@@ -14,6 +14,7 @@
 
 #include "io/json_values.hpp"
 #include "sawcal/io.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "support/session_fixture.hpp"
 #include "support/test_support.hpp"
 

@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "sawcal/calibration.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "support/session_fixture.hpp"
 #include "support/test_support.hpp"
 

@@ -8,6 +8,7 @@
 #include "sawcal/calibration.hpp"
 #include "sawcal/sim/efficiency.hpp"
 #include "sawcal/sim/experiment.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "sawcal/statistics.hpp"
 #include "support/test_support.hpp"
 

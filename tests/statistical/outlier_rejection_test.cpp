@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "sawcal/sim/outlier_experiment.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {

@@ -1,5 +1,6 @@
-// Shared test helpers: pose/point comparison with printed values, requirement
-// tagging, in-process CLI runs, and scratch folders.
+// Shared test helpers of every layer's test binary: pose/point comparison with
+// printed values, requirement tagging and scratch folders. They use the core only
+// (sawcal_test_base); in-process CLI runs are in cli_run.hpp (sawcal_test_cli).
 #ifndef SAWCAL_TESTS_SUPPORT_TEST_SUPPORT_HPP
 #define SAWCAL_TESTS_SUPPORT_TEST_SUPPORT_HPP
 
@@ -9,7 +10,6 @@
 #include <gtest/gtest.h>
 
 #include "sawcal/geometry.hpp"
-#include "sawcal/sim/session_generator.hpp"
 
 namespace sawcal {
 namespace test {
@@ -23,19 +23,6 @@ void Trace(const char* requirement_ids);
                                      double tol_rad);
 /// Points equal within tol_mm (Euclidean distance).
 ::testing::AssertionResult PointsNear(const Vec3& expected, const Vec3& actual, double tol_mm);
-
-struct CliRun {
-  int exit_code{0};
-  std::string out;
-  std::string err;
-};
-/// Runs sawcal::RunCli in-process; `input` is its standard input (a SESSION of "-").
-CliRun RunSawcal(const std::vector<std::string>& args, const std::string& input = std::string());
-/// RunSawcal with `--accept LenientAcceptance()` added to a calibrate, pivot,
-/// hand-eye or frame command (unless it asks for help or names --accept): for
-/// tests of what a command computes or refuses, where exit 0 means "computed".
-/// The verdict itself is tested with the built-in limits (cli_acceptance_test).
-CliRun RunLenient(std::vector<std::string> args, const std::string& input = std::string());
 
 /// A fresh empty folder under the system temp dir, removed on destruction.
 class ScratchDir {
@@ -55,12 +42,6 @@ class ScratchDir {
 };
 
 [[nodiscard]] std::string ReadFile(const std::string& path);
-
-/// An acceptance file (sawcal.acceptance.v1) that every computed result
-/// passes: every "at most" limit 1e6 (1 for a fraction), every "at least" limit 0. For tests of
-/// behaviour other than the verdict: `calibrate S --accept LenientAcceptance()`
-/// exits 0 on any result it can compute. Written once per test process.
-[[nodiscard]] const std::string& LenientAcceptance();
 
 [[nodiscard]] bool FileExists(const std::string& path);
 

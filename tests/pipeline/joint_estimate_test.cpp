@@ -11,6 +11,7 @@
 #include "sawcal/joint.hpp"
 #include "sawcal/saw_frame.hpp"
 #include "sawcal/sim/efficiency.hpp"
+#include "sawcal/sim/session_generator.hpp"
 #include "sawcal/statistics.hpp"
 #include "support/test_support.hpp"
 
