@@ -72,7 +72,8 @@ void InstallTempFileCleanup();
 struct Provenance {
   std::string sawcal_version;
   std::string session_file;    ///< empty when there is none (frame)
-  std::string session_sha256;  ///< SHA-256 of the session file's bytes, lower-case hex
+  std::string session_sha256;  ///< SHA-256 of the session file's bytes, lower-case hex (Sha256Hex);
+                               ///< written as null unless it is 64 such digits
   std::vector<std::string> arguments;  ///< the command line after the program name
 };
 

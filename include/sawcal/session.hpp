@@ -29,6 +29,7 @@
 #include <array>
 #include <cstddef>
 #include <optional>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -59,11 +60,20 @@ constexpr std::size_t kMaxSectionEntries = 5000U;
 /// nothing, so that the parser's memory is bounded whatever the bytes.
 constexpr std::size_t kMaxJsonValues = 2000000U;
 
+/// What kind of refusal an InputError is; the command line's exit code follows
+/// from it (cli.hpp: kExitInvalidInput, kExitIoError), never from the message.
+enum class InputErrorKind : std::uint8_t {
+  kInvalid,     ///< the content is wrong (a value, a key, a size over a limit)
+  kUnreadable,  ///< the file or stream could not be opened or read
+};
+
 /// A refusal at the I/O boundary: the JSON path of the offending value
-/// ("hand_eye[3].tracker_T_marker[0][1]", "$" for the whole file) and the reason.
+/// ("hand_eye[3].tracker_T_marker[0][1]", "$" for the whole file), the reason,
+/// and its kind.
 struct InputError {
   std::string path;
   std::string reason;
+  InputErrorKind kind{InputErrorKind::kInvalid};
 };
 
 template <typename T>

@@ -158,7 +158,7 @@ int LoadSession(const std::string& path, std::istream& in, const Output& output,
   const InputResult<std::string> text = (path == kStdinPath) ? ReadTextStream(in, "standard input", kMaxSessionBytes)
                                                              : ReadTextFile(path, kMaxSessionBytes);
   if (!text) {
-    if (text.error().reason.rfind("cannot", 0) == 0) {
+    if (text.error().kind == InputErrorKind::kUnreadable) {
       return output.IoFailure(text.error().reason);
     }
     return output.InputFailure(text.error());
@@ -183,8 +183,9 @@ int LoadAcceptance(const std::string& path, const Output& output, AcceptanceLimi
   }
   const InputResult<std::string> text = ReadTextFile(path, kMaxSessionBytes);
   if (!text) {
-    return (text.error().reason.rfind("cannot", 0) == 0) ? output.IoFailure(text.error().reason)
-                                                        : output.InputFailure(InputError{"--accept", text.error().reason});
+    return (text.error().kind == InputErrorKind::kUnreadable)
+               ? output.IoFailure(text.error().reason)
+               : output.InputFailure(InputError{"--accept", text.error().reason});
   }
   const InputResult<AcceptanceLimits> parsed = ParseAcceptance(*text, path);
   if (!parsed) {
@@ -455,7 +456,10 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   if (!faults_path.empty()) {
     const InputResult<std::string> text = ReadTextFile(faults_path, kMaxSessionBytes);
     if (!text) {
-      return output.IoFailure(text.error().reason);
+      // As for a session: unreadable is exit 3, too large exit 2.
+      return (text.error().kind == InputErrorKind::kUnreadable)
+                 ? output.IoFailure(text.error().reason)
+                 : output.InputFailure(InputError{"--faults", text.error().reason});
     }
     const InputResult<sim::FaultScript> script = ParseFaultScript(*text);
     if (!script) {

@@ -162,9 +162,12 @@ std::string WithVerdict(const Json& result, const Verdict& verdict, const Proven
   acceptance["checks"] = checks;
   root["acceptance"] = acceptance;
   const bool session = !provenance.session_file.empty();
+  // Only a SHA-256 as Sha256Hex writes it: anything else a caller passes is
+  // written as null, which ReadResult reads as "no hash" (it refuses any other text).
+  const bool hashed = session && IsLowerHex(provenance.session_sha256, kSha256HexDigits);
   root["provenance"] = Json{{"sawcal_version", provenance.sawcal_version},
                             {"session_file", session ? Json(provenance.session_file) : Json(nullptr)},
-                            {"session_sha256", session ? Json(provenance.session_sha256) : Json(nullptr)},
+                            {"session_sha256", hashed ? Json(provenance.session_sha256) : Json(nullptr)},
                             {"arguments", provenance.arguments}};
   for (auto it = result.begin(); it != result.end(); ++it) {
     root[it.key()] = it.value();

@@ -32,6 +32,9 @@ inline constexpr std::size_t kMaxKeyShown = 40U;
 /// "a" + 3 → "a[3]".
 [[nodiscard]] std::string JoinIndex(const std::string& path, std::size_t index);
 
+/// The length of a SHA-256 written as hexadecimal digits (Sha256Hex).
+inline constexpr std::size_t kSha256HexDigits = 64U;
+
 /// Whether `text` is exactly `digits` lower-case hexadecimal digits (a recording
 /// id, a SHA-256 as Sha256Hex writes it).
 [[nodiscard]] bool IsLowerHex(const std::string& text, std::size_t digits);

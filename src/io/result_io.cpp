@@ -20,9 +20,6 @@ using io::PointMember;
 
 InputError Fail(const std::string& path, std::string reason) { return InputError{path, std::move(reason)}; }
 
-/// The length of a SHA-256 written as hexadecimal digits (Sha256Hex).
-constexpr std::size_t kSha256HexDigits = 64U;
-
 /// "accepted" must say what the checks say: true exactly when every one passed.
 std::optional<InputError> CheckVerdict(const Json& root, bool accepted) {
   const InputResult<const Json*> acceptance = ObjectMember(root, "$", "acceptance");
@@ -195,7 +192,7 @@ InputResult<ResultDocument> ParseResult(const std::string& text) {
     return tl::make_unexpected(sha.error());
   }
   if (!(*sha)->is_null()) {
-    if (!(*sha)->is_string() || !io::IsLowerHex((*sha)->get_ref<const std::string&>(), kSha256HexDigits)) {
+    if (!(*sha)->is_string() || !io::IsLowerHex((*sha)->get_ref<const std::string&>(), io::kSha256HexDigits)) {
       return tl::make_unexpected(
           Fail("provenance.session_sha256", "expected a SHA-256 (64 lower-case hexadecimal digits) or null"));
     }

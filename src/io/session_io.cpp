@@ -402,7 +402,7 @@ InputResult<std::string> ReadTextStream(std::istream& in, const std::string& nam
     }
   }
   if (in.bad()) {
-    return tl::make_unexpected(Fail("$", "cannot read " + name));
+    return tl::make_unexpected(InputError{"$", "cannot read " + name, InputErrorKind::kUnreadable});
   }
   return text;
 }
@@ -410,7 +410,8 @@ InputResult<std::string> ReadTextStream(std::istream& in, const std::string& nam
 InputResult<std::string> ReadTextFile(const std::string& path, std::size_t max_bytes) {
   std::ifstream in(path, std::ios::binary);
   if (!in) {
-    return tl::make_unexpected(Fail("$", "cannot open '" + path + "': " + std::strerror(errno)));
+    return tl::make_unexpected(
+        InputError{"$", "cannot open '" + path + "': " + std::strerror(errno), InputErrorKind::kUnreadable});
   }
   return ReadTextStream(in, "'" + path + "'", max_bytes);
 }

@@ -459,6 +459,29 @@ TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
   const std::string huge = dir.Write("huge.json", "");
   std::filesystem::resize_file(huge, kMaxSessionBytes + 1U);
   EXPECT_TRUE(Refused(RunLenient({"calibrate", huge}), dir, 1U, "$", "is larger than the limit of 67108864 bytes"));
+  // So is a fault script or an acceptance file that large (the exit code follows the
+  // error's kind, not its words: a fault script too large was exit 3), and a missing
+  // one is exit 3 like a missing session.
+  for (const char* flag : {"--faults", "--accept"}) {
+    SCOPED_TRACE(flag);
+    const std::vector<std::string> head =
+        (std::string(flag) == "--faults")
+            ? std::vector<std::string>{"acquire", "--simulated", "--quiet", "-o", dir.Path("s.json"), flag}
+            : std::vector<std::string>{"calibrate", dir.Write("small.json", test::SmallSessionJson().dump()), flag};
+    std::vector<std::string> too_large = head;
+    too_large.push_back(huge);
+    const CliRun large = test::RunSawcal(too_large);
+    EXPECT_EQ(large.exit_code, kExitInvalidInput) << large.err;
+    EXPECT_NE(large.err.find(std::string(flag) + ": "), std::string::npos) << large.err;
+    EXPECT_NE(large.err.find("is larger than the limit of 67108864 bytes"), std::string::npos) << large.err;
+    std::vector<std::string> absent = head;
+    absent.push_back(dir.Path("absent-limits-or-faults.json"));
+    const CliRun gone = test::RunSawcal(absent);
+    EXPECT_EQ(gone.exit_code, kExitIoError) << gone.err;
+    EXPECT_NE(gone.err.find("cannot open"), std::string::npos) << gone.err;
+    EXPECT_FALSE(std::filesystem::exists(dir.Path("s.json")));
+    std::filesystem::remove(dir.Path("small.json"));
+  }
   std::filesystem::remove(huge);
   const std::string session = dir.Write("session.json", test::SmallSessionJson().dump());
   const CliRun unwritable = RunLenient({"calibrate", session, "-o", dir.Path("no/such/dir/result.json")});

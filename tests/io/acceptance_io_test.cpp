@@ -129,8 +129,8 @@ TEST(AcceptanceFileTest, GivenABadFile_WhenParsed_ThenItIsRefusedWithTheJsonPath
 }
 
 TEST(AcceptanceFileTest, GivenAVerdict_WhenAResultIsWritten_ThenAcceptedIsItsFirstKeyAndEveryCheckIsListed) {
-  // [utest->req~accept.result~1]
-  test::Trace("req~accept.result~1");
+  // [utest->req~accept.result~1] [utest->req~accept.provenance~1]
+  test::Trace("req~accept.result~1,req~accept.provenance~1");
   Verdict v;
   v.accepted = false;
   v.limits_source = "site.json";
@@ -182,6 +182,17 @@ TEST(AcceptanceFileTest, GivenAVerdict_WhenAResultIsWritten_ThenAcceptedIsItsFir
   const json frame = json::parse(io::WithVerdict(result, v, Provenance{"1", "", "", {"frame"}}));
   EXPECT_TRUE(frame["provenance"]["session_file"].is_null());
   EXPECT_TRUE(frame["provenance"]["session_sha256"].is_null());
+  // A hash that is not a SHA-256 as Sha256Hex writes it is written as null, so
+  // that what is written always reads back (ReadResult refuses any other text).
+  for (const std::string& bad : {std::string(), std::string("abc123"), std::string(64U, 'A'), std::string(65U, 'a'),
+                                 std::string(63U, '0') + "g"}) {
+    SCOPED_TRACE(bad);
+    Provenance odd = provenance;
+    odd.session_sha256 = bad;
+    const json written = json::parse(io::WithVerdict(result, v, odd));
+    EXPECT_TRUE(written["provenance"]["session_sha256"].is_null());
+    EXPECT_EQ(written["provenance"]["session_file"], "s\xef\xbf\xbd.json");
+  }
 }
 
 TEST(AcceptanceFileTest, GivenTheStandardsTestVectors_WhenHashed_ThenSha256MatchesThem) {

@@ -145,10 +145,12 @@ TEST(SessionTest, GivenMissingOrOversizedFile_WhenReading_ThenRefused) {
   const InputResult<std::string> missing = ReadTextFile(dir.Path("absent.json"), 100U);
   ASSERT_FALSE(missing.has_value());
   EXPECT_EQ(missing.error().reason.rfind("cannot open", 0), 0U);
+  EXPECT_EQ(missing.error().kind, InputErrorKind::kUnreadable);  // the exit code follows the kind (exit 3)
   const std::string path = dir.Write("big.json", std::string(200, ' '));
   const InputResult<std::string> big = ReadTextFile(path, 100U);
   ASSERT_FALSE(big.has_value());
   EXPECT_NE(big.error().reason.find("larger than the limit of 100 bytes"), std::string::npos);
+  EXPECT_EQ(big.error().kind, InputErrorKind::kInvalid);  // too large is bad content (exit 2)
   const InputResult<std::string> ok = ReadTextFile(path, 200U);
   ASSERT_TRUE(ok.has_value());
   EXPECT_EQ(ok->size(), 200U);
@@ -166,6 +168,8 @@ TEST(SessionTest, GivenMissingOrOversizedFile_WhenReading_ThenRefused) {
   const InputResult<std::string> bad = ReadTextStream(failed, "standard input", 102U);
   ASSERT_FALSE(bad.has_value());
   EXPECT_EQ(bad.error().reason, "cannot read standard input");
+  EXPECT_EQ(bad.error().kind, InputErrorKind::kUnreadable);
+  EXPECT_EQ(too_long.error().kind, InputErrorKind::kInvalid);
 }
 
 // [utest->req~cli.atomic-output~2]
