@@ -43,8 +43,9 @@ enum class ErrorCode : std::uint8_t {
 /// Marker for "no sample index applies".
 constexpr std::size_t kNoIndex = static_cast<std::size_t>(-1);
 
-/// A refusal. `reason` is a fixed text; `figure` is the value that failed and
-/// `threshold` the named limit it was compared against (both NaN if none apply).
+/// A refusal. `reason` is a fixed text; when `has_figure` is set, `figure` is
+/// the value that failed and `threshold` the named limit it was compared
+/// against (both 0 and meaningless otherwise: MakeError without a figure).
 struct Error {
   ErrorCode code{ErrorCode::kInvalidArgument};
   const char* reason{""};

@@ -24,15 +24,6 @@ tl::unexpected<ProtocolError> Fail(std::size_t offset, const std::string& reason
   return tl::make_unexpected(ProtocolError{offset, reason});
 }
 
-std::string Hex4(std::uint16_t v) {
-  static const char* const kDigits = "0123456789ABCDEF";
-  std::string s(4U, '0');
-  for (std::size_t i = 0U; i < 4U; ++i) {
-    s[3U - i] = kDigits[(v >> (4U * i)) & 0xFU];
-  }
-  return s;
-}
-
 int HexValue(char c) noexcept {
   if ((c >= '0') && (c <= '9')) {
     return c - '0';
@@ -145,8 +136,8 @@ ProtocolResult<std::string> CheckedText(const std::string& reply) {
   std::string text = reply.substr(0U, crc_at);
   const std::uint16_t actual = CrcOf(text.begin(), text.end());
   if (actual != stated) {
-    return Fail(crc_at, "CRC mismatch: reply says " + Hex4(static_cast<std::uint16_t>(stated)) + ", its bytes give " +
-                            Hex4(actual));
+    return Fail(crc_at, "CRC mismatch: reply says " + Crc16Text(static_cast<std::uint16_t>(stated)) + ", its bytes give " +
+                            Crc16Text(actual));
   }
   return text;
 }
@@ -172,6 +163,15 @@ float LeFloat(const std::vector<std::uint8_t>& b, std::size_t at) {
 std::uint16_t Crc16(const std::uint8_t* data, std::size_t size) noexcept {
   // [impl->req~hw.ndi-protocol~1]
   return CrcOf(data, data + size);
+}
+
+std::string Crc16Text(std::uint16_t crc) {
+  static const char* const kDigits = "0123456789ABCDEF";
+  std::string s(4U, '0');
+  for (std::size_t i = 0U; i < 4U; ++i) {
+    s[3U - i] = kDigits[(crc >> (4U * i)) & 0xFU];
+  }
+  return s;
 }
 
 ProtocolResult<NdiTrackingReply> ParseTxReply(const std::string& reply) {

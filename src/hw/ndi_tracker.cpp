@@ -1,6 +1,5 @@
 #include "sawcal/hw/ndi_tracker.hpp"
 
-#include <cstdio>
 #include <utility>
 
 namespace sawcal::hw {
@@ -18,9 +17,8 @@ tl::unexpected<DeviceError> DeviceFail(DeviceErrorKind kind, const std::string& 
 std::vector<std::uint8_t> NdiTrackingCommand(NdiReplyFormat format) {
   const std::string text = (format == NdiReplyFormat::kText) ? "TX:0001" : "BX:0001";
   std::vector<std::uint8_t> bytes(text.begin(), text.end());
-  char crc[5];
-  std::snprintf(crc, sizeof(crc), "%04X", static_cast<unsigned>(Crc16(bytes.data(), bytes.size())));
-  bytes.insert(bytes.end(), crc, crc + 4);
+  const std::string crc = Crc16Text(Crc16(bytes.data(), bytes.size()));
+  bytes.insert(bytes.end(), crc.begin(), crc.end());
   bytes.push_back(static_cast<std::uint8_t>('\r'));
   return bytes;
 }

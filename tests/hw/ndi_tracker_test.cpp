@@ -101,10 +101,13 @@ TEST(NdiTrackerTest, GivenATxReplyInPieces_WhenReadingAFrame_ThenNamedToolsWithP
   const std::vector<std::uint8_t> cmd = NdiTrackingCommand(NdiReplyFormat::kText);
   EXPECT_EQ(link.written[0], cmd);
   EXPECT_EQ(std::string(cmd.begin(), cmd.begin() + 7), "TX:0001");
-  const std::vector<std::uint8_t> body(cmd.begin(), cmd.begin() + 7);
-  char crc[5];
-  std::snprintf(crc, sizeof(crc), "%04X", static_cast<unsigned>(Crc16(body.data(), body.size())));
-  EXPECT_EQ(std::string(cmd.begin() + 7, cmd.end()), std::string(crc) + "\r");
+  // 031A computed apart from this code (CRC-16/ARC: reflected polynomial 0xA001, initial value 0).
+  EXPECT_EQ(std::string(cmd.begin() + 7, cmd.end()), "031A\r");
+  const std::vector<std::uint8_t> bx = NdiTrackingCommand(NdiReplyFormat::kBinary);
+  EXPECT_EQ(std::string(bx.begin(), bx.end()), "BX:0001C26D\r");
+  EXPECT_EQ(Crc16Text(0x0000U), "0000");
+  EXPECT_EQ(Crc16Text(0xABCDU), "ABCD");
+  EXPECT_EQ(Crc16Text(0x0F01U), "0F01");
   EXPECT_EQ(sut->frame_number, 0xABCDU);
   ASSERT_EQ(sut->tools.size(), 2U);
   EXPECT_EQ(sut->tools[0].name, "marker");

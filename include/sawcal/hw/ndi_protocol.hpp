@@ -46,6 +46,11 @@ namespace sawcal::hw {
 // [impl->req~hw.ndi-protocol~1]
 [[nodiscard]] std::uint16_t Crc16(const std::uint8_t* data, std::size_t size) noexcept;
 
+/// A CRC as the text framing writes it: four upper-case hexadecimal digits
+/// ("031A" for the CRC of "TX:0001").
+// [impl->req~hw.ndi-protocol~1]
+[[nodiscard]] std::string Crc16Text(std::uint16_t crc);
+
 enum class ToolState : std::uint8_t { kValid, kMissing, kDisabled, kUnoccupied };
 
 struct NdiToolReading {
