@@ -63,6 +63,11 @@ def determined(root, results):
     }
 
 
+# The uncounted categories in the order the summary lists them (summary.json sorts
+# its keys, so a figure kept from it must not be listed in the order read).
+NOT_COUNTED = ("exclusion markers", "closing-brace lines", "non-decision branches", "exception branches")
+
+
 def read_coverage(path):
     with open(path, encoding="utf-8") as f:
         d = json.load(f)
@@ -150,7 +155,8 @@ def render(summary):
                      f"{cov['branches']['total']}) | {on} | not lower by more than {BRANCH_TOLERANCE_PP} "
                      f"percentage points (gate in `tools/coverage_gate.py`) |")
         lines.append("| not counted, by category (rules in `requirements/coding-standard.md`) | "
-                     + ", ".join(f"{k}: {v}" for k, v in cov["not_counted"].items()) + f" | {on} | reported |")
+                     + ", ".join(f"{k}: {cov['not_counted'][k]}" for k in NOT_COUNTED if k in cov["not_counted"])
+                     + f" | {on} | reported |")
     fz = m.get("fuzzing")
     if fz:
         runs = sum(t["executions"] for t in fz["targets"].values())
