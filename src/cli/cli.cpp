@@ -80,6 +80,13 @@ class Output {
     return kExitIoError;
   }
 
+  /// A file read refused by ReadTextFile / ReadTextStream: exit 3 when it could
+  /// not be opened or read, exit 2 (reported at `path`) when its bytes were
+  /// refused (over the size limit). The exit code follows the error's kind.
+  int ReadFailure(const InputError& e, const std::string& path) const {
+    return (e.kind == InputErrorKind::kUnreadable) ? IoFailure(e.reason) : InputFailure(InputError{path, e.reason});
+  }
+
   int UsageFailure(const std::string& what) const {
     Error(Safe(what) + " (run 'sawcal --help')");
     return kExitUsage;
@@ -158,10 +165,7 @@ int LoadSession(const std::string& path, std::istream& in, const Output& output,
   const InputResult<std::string> text = (path == kStdinPath) ? ReadTextStream(in, "standard input", kMaxSessionBytes)
                                                              : ReadTextFile(path, kMaxSessionBytes);
   if (!text) {
-    if (text.error().kind == InputErrorKind::kUnreadable) {
-      return output.IoFailure(text.error().reason);
-    }
-    return output.InputFailure(text.error());
+    return output.ReadFailure(text.error(), text.error().path);
   }
   InputResult<Session> parsed = ParseSession(*text);
   if (!parsed) {
@@ -183,9 +187,7 @@ int LoadAcceptance(const std::string& path, const Output& output, AcceptanceLimi
   }
   const InputResult<std::string> text = ReadTextFile(path, kMaxSessionBytes);
   if (!text) {
-    return (text.error().kind == InputErrorKind::kUnreadable)
-               ? output.IoFailure(text.error().reason)
-               : output.InputFailure(InputError{"--accept", text.error().reason});
+    return output.ReadFailure(text.error(), "--accept");
   }
   const InputResult<AcceptanceLimits> parsed = ParseAcceptance(*text, path);
   if (!parsed) {
@@ -456,10 +458,7 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   if (!faults_path.empty()) {
     const InputResult<std::string> text = ReadTextFile(faults_path, kMaxSessionBytes);
     if (!text) {
-      // As for a session: unreadable is exit 3, too large exit 2.
-      return (text.error().kind == InputErrorKind::kUnreadable)
-                 ? output.IoFailure(text.error().reason)
-                 : output.InputFailure(InputError{"--faults", text.error().reason});
+      return output.ReadFailure(text.error(), "--faults");  // as for a session
     }
     const InputResult<sim::FaultScript> script = ParseFaultScript(*text);
     if (!script) {
