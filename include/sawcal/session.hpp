@@ -13,8 +13,17 @@
 //     "probe_tip": [x, y, z],                             optional
 //     "teeth": { "p1": [ {"base_T_flange": M, "tracker_T_probe": M}  or
 //                        {"base_T_flange": M, "tracker_p_tip": [x,y,z]}, ... ],
-//                "p2": [...], "p3": [...] }
+//                "p2": [...], "p3": [...],
+//                "p4": [...], "p5": [...], ... }     more points on the cutting
+//                                                      edge, optional, numbered on from p4
+//     "blade_face": { "offset_mm": x,                  optional
+//                     "points": [ [station, ...], ... ] }   optional
 //   }
+// A blade_face point is a list of tooth stations (as in "teeth") on one flat
+// face of the blade: one station for a single touch (the point may lie anywhere
+// on the face), several for a fixed point touched from several stations.
+// offset_mm is the signed distance of the touched face from the blade's
+// mid-plane along the saw frame's y axis; when absent it is estimated.
 // Every section is optional in the file; each command states which it needs.
 // A session whose recording has an "id" tags every sample with it
 // ("recording": id beside the sample's poses); a sample without the tag, or
@@ -54,6 +63,10 @@ constexpr std::size_t kMaxJsonDepth = 32U;
 /// metric, so time grows with the square of the count (see the README's
 /// "Cost of a session" for the benchmark at this bound).
 constexpr std::size_t kMaxSectionEntries = 5000U;
+/// Most points in the session's extra teeth (p4, p5, …) and in its
+/// blade_face.points, each; every point's stations are a section
+/// (kMaxSectionEntries).
+constexpr std::size_t kMaxBladePoints = 64U;
 /// Most JSON values (objects, arrays, numbers, strings, …) one document may
 /// hold: about twice what the largest valid session needs (kMaxSectionEntries
 /// in every section: about 1 M values), counted by a first pass that keeps
@@ -105,6 +118,18 @@ struct Recording {
   std::string id;
 };
 
+/// Stations of one touched point (teeth beyond p3, points of the blade face).
+using PointStations = std::vector<RecordedToothSample>;
+
+/// Points touched on one flat face of the blade (the session's "blade_face").
+struct BladeFace {
+  /// Signed distance of the face from the blade's mid-plane along the saw
+  /// frame's y axis, mm; absent: estimated with the plane.
+  std::optional<double> offset_mm;
+  /// One entry per point: one station for a single touch, several for a fixed point.
+  std::vector<PointStations> points;
+};
+
 struct Session {
   Setup setup{Setup::kEyeToHand};
   std::optional<Recording> recording;
@@ -112,6 +137,9 @@ struct Session {
   std::optional<std::vector<Pose>> pivot;  ///< tracker_T_probe per sample
   std::optional<Vec3> probe_tip;           ///< probe_p_tip, if known
   std::optional<std::array<std::vector<RecordedToothSample>, 3>> teeth;
+  /// Points on the cutting edge beyond p1–p3: p4, p5, … in order (empty: none).
+  std::vector<PointStations> extra_teeth;
+  std::optional<BladeFace> blade_face;
 };
 
 }  // namespace sawcal

@@ -1,5 +1,7 @@
+#include <algorithm>
 #include <array>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -174,6 +176,132 @@ InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const
   return out;
 }
 
+/// The stations of one point beyond p1 to p3 (a tooth p4, p5, ..., a point of
+/// the blade face): an array of at least one station, each read by ReadTooth.
+InputResult<PointStations> ReadPointStations(const Json& value, const std::string& path,
+                                             const std::string& session_id) {
+  if (!value.is_array()) {
+    return tl::make_unexpected(Fail(path, std::string("expected an array, found ") + io::TypeName(value)));
+  }
+  if (value.empty()) {
+    return tl::make_unexpected(Fail(path, "no stations: a point needs at least one"));
+  }
+  return ReadTooth(value, path, session_id);
+}
+
+/// The number of the first tooth beyond the saw frame's own p1 to p3.
+constexpr std::size_t kFirstExtraTooth = 4U;
+
+/// Whether a key of "teeth" names a point: 'p' and one or more ASCII digits.
+/// Other keys are ignored, as every unlisted key is.
+bool IsToothKey(const std::string& key) {
+  constexpr std::size_t kShortest = 2U;  // "p" and one digit
+  if ((key.size() < kShortest) || (key.front() != 'p')) {
+    return false;
+  }
+  return std::all_of(key.begin() + 1, key.end(), [](char ch) { return (ch >= '0') && (ch <= '9'); });
+}
+
+/// The teeth beyond p3 in `teeth` (p4, p5, ... in order; empty: none). Every
+/// key p<digits> is a point: numbered without a leading zero, on from p4
+/// without a gap, at most kMaxBladePoints of them, each a non-empty array of
+/// stations.
+InputResult<std::vector<PointStations>> ReadExtraTeeth(const Json& teeth, const std::string& path,
+                                                       const std::string& session_id) {
+  // [impl->req~session.extra-teeth~1]
+  std::vector<std::string> keys;
+  for (auto it = teeth.begin(); it != teeth.end(); ++it) {
+    const std::string& key = it.key();
+    if (IsToothKey(key)) {
+      if (key[1] == '0') {
+        return tl::make_unexpected(
+            Fail(JoinKey(path, key), "ambiguous numbering: '" + key +
+                                         "' is not a tooth number (teeth are p1, p2, p3, p4, ..., without a "
+                                         "leading zero)"));
+      }
+      if ((key != "p1") && (key != "p2") && (key != "p3")) {
+        keys.push_back(key);
+      }
+    }
+  }
+  if (keys.size() > kMaxBladePoints) {
+    return tl::make_unexpected(Fail(path, std::to_string(keys.size()) + " teeth beyond p3, more than the limit of " +
+                                              std::to_string(kMaxBladePoints)));
+  }
+  // Without leading zeros, shorter digit strings are smaller numbers.
+  std::sort(keys.begin(), keys.end(), [](const std::string& a, const std::string& b) {
+    return (a.size() != b.size()) ? (a.size() < b.size()) : (a < b);
+  });
+  std::vector<PointStations> out;
+  out.reserve(keys.size());
+  for (std::size_t i = 0U; i < keys.size(); ++i) {
+    const std::string expected = "p" + std::to_string(kFirstExtraTooth + i);
+    const std::string item = JoinKey(path, keys[i]);
+    if (keys[i] != expected) {
+      return tl::make_unexpected(
+          Fail(item, "teeth beyond p3 must be numbered on from p4 without a gap: " + expected + " is missing"));
+    }
+    InputResult<PointStations> stations = ReadPointStations(teeth[keys[i]], item, session_id);
+    if (!stations) {
+      return tl::make_unexpected(stations.error());
+    }
+    out.push_back(std::move(*stations));
+  }
+  return out;
+}
+
+/// The largest |offset_mm| of a blade face from the blade's mid-plane, mm: a
+/// saw blade is far thinner; a larger value is a mistake (metres, a coordinate).
+constexpr double kMaxFaceOffsetMm = 10.0;
+
+/// A number as JSON writes it (the shortest text that reads back the same).
+std::string Shown(double x) { return Json(x).dump(); }
+
+/// The `blade_face` object: {"offset_mm": x (optional), "points": [[station,
+/// ...], ...]}, 1 to kMaxBladePoints points of at least one station each.
+InputResult<BladeFace> ReadBladeFace(const Json& value, const std::string& path, const std::string& session_id) {
+  // [impl->req~session.blade-face~1]
+  if (!value.is_object()) {
+    return tl::make_unexpected(NotAnObject(value, path));
+  }
+  BladeFace face;
+  const auto offset = value.find("offset_mm");
+  if (offset != value.end()) {
+    const std::string offset_path = JoinKey(path, "offset_mm");
+    const InputResult<double> x = io::ReadNumber(*offset, offset_path);
+    if (!x) {
+      return tl::make_unexpected(x.error());
+    }
+    if (std::abs(*x) > kMaxFaceOffsetMm) {
+      return tl::make_unexpected(Fail(offset_path, Shown(*x) + " mm from the blade's mid-plane, more than the limit of " +
+                                                       Shown(kMaxFaceOffsetMm) + " mm either side"));
+    }
+    face.offset_mm = *x;
+  }
+  const InputResult<const Json*> points = ArrayMember(value, path, "points");
+  if (!points) {
+    return tl::make_unexpected(points.error());
+  }
+  const Json& list = **points;
+  const std::string points_path = JoinKey(path, "points");
+  if (list.empty()) {
+    return tl::make_unexpected(Fail(points_path, "no points: a blade face needs at least one"));
+  }
+  if (list.size() > kMaxBladePoints) {
+    return tl::make_unexpected(Fail(points_path, std::to_string(list.size()) + " points, more than the limit of " +
+                                                     std::to_string(kMaxBladePoints)));
+  }
+  face.points.reserve(list.size());
+  for (std::size_t i = 0U; i < list.size(); ++i) {
+    InputResult<PointStations> stations = ReadPointStations(list[i], JoinIndex(points_path, i), session_id);
+    if (!stations) {
+      return tl::make_unexpected(stations.error());
+    }
+    face.points.push_back(std::move(*stations));
+  }
+  return face;
+}
+
 /// The optional `recording` object: {"tracker": {"model", "serial"}, "arm":
 /// {"model", "serial"}, "marker_tool", "probe_tool", "id" (optional)}, every
 /// member a string; the id 16 hexadecimal digits.
@@ -321,6 +449,22 @@ InputResult<Session> ParseSession(const std::string& text) {
       points[k] = std::move(*samples);
     }
     session.teeth = std::move(points);
+    InputResult<std::vector<PointStations>> extra = ReadExtraTeeth(teeth, "teeth", session_id);
+    if (!extra) {
+      return tl::make_unexpected(extra.error());
+    }
+    session.extra_teeth = std::move(*extra);
+  }
+  if (root.contains("blade_face")) {
+    if (!session.teeth) {
+      return tl::make_unexpected(Fail("blade_face", "a blade face needs the session's teeth (p1 to p3): its "
+                                                    "points mean something only in the saw frame they define"));
+    }
+    InputResult<BladeFace> face = ReadBladeFace(root["blade_face"], "blade_face", session_id);
+    if (!face) {
+      return tl::make_unexpected(face.error());
+    }
+    session.blade_face = std::move(*face);
   }
   return session;
 }
@@ -365,24 +509,48 @@ std::string SerializeSession(const Session& session) {
   if (session.probe_tip) {
     root["probe_tip"] = io::PointToJson(*session.probe_tip);
   }
-  if (session.teeth) {
-    Json teeth = Json::object();
-    const char* const names[3] = {"p1", "p2", "p3"};
-    for (std::size_t k = 0U; k < 3U; ++k) {
-      Json arr = Json::array();
-      for (const RecordedToothSample& s : (*session.teeth)[k]) {
-        Json item = {{"base_T_flange", io::PoseToJson(s.base_T_flange)}};
-        if (s.tracker_T_probe) {
-          item["tracker_T_probe"] = io::PoseToJson(*s.tracker_T_probe);
-        }
-        if (s.tracker_p_tip) {
-          item["tracker_p_tip"] = io::PointToJson(*s.tracker_p_tip);
-        }
-        arr.push_back(tagged(item));
+  const auto stations = [&tagged](const std::vector<RecordedToothSample>& samples) {
+    Json arr = Json::array();
+    for (const RecordedToothSample& s : samples) {
+      Json item = {{"base_T_flange", io::PoseToJson(s.base_T_flange)}};
+      if (s.tracker_T_probe) {
+        item["tracker_T_probe"] = io::PoseToJson(*s.tracker_T_probe);
       }
-      teeth[names[k]] = arr;
+      if (s.tracker_p_tip) {
+        item["tracker_p_tip"] = io::PointToJson(*s.tracker_p_tip);
+      }
+      arr.push_back(tagged(item));
+    }
+    return arr;
+  };
+  // Extra teeth and a blade face are written even without p1 to p3, so that
+  // such a session is refused when read rather than silently cut.
+  if (session.teeth || !session.extra_teeth.empty()) {
+    Json teeth = Json::object();
+    if (session.teeth) {
+      const char* const names[3] = {"p1", "p2", "p3"};
+      for (std::size_t k = 0U; k < 3U; ++k) {
+        teeth[names[k]] = stations((*session.teeth)[k]);
+      }
+    }
+    // [impl->req~session.extra-teeth~1]
+    for (std::size_t k = 0U; k < session.extra_teeth.size(); ++k) {
+      teeth["p" + std::to_string(kFirstExtraTooth + k)] = stations(session.extra_teeth[k]);
     }
     root["teeth"] = teeth;
+  }
+  if (session.blade_face) {
+    // [impl->req~session.blade-face~1]
+    Json face = Json::object();
+    if (session.blade_face->offset_mm) {
+      face["offset_mm"] = *session.blade_face->offset_mm;
+    }
+    Json points = Json::array();
+    for (const PointStations& point : session.blade_face->points) {
+      points.push_back(stations(point));
+    }
+    face["points"] = points;
+    root["blade_face"] = face;
   }
   return root.dump(1) + "\n";
 }

@@ -503,5 +503,352 @@ TEST(SessionTest, GivenARecordingId_WhenSerializing_ThenEverySampleIsTaggedAndAM
   EXPECT_FALSE(IsRecordingId("0123456789abcde`"));
 }
 
+/// SmallSessionJson with teeth p4 (two pose stations) and p5 (one tip station)
+/// and a blade face 0.6 mm below the mid-plane: point 0 a single touch (tip),
+/// point 1 a fixed point touched from three stations (poses).
+json WithExtraTeethAndFace() {
+  json j = SmallSessionJson();
+  json tip = j["teeth"]["p1"][2];
+  tip.erase("tracker_T_probe");
+  tip["tracker_p_tip"] = {10.5, -20.25, -1500.0};
+  j["teeth"]["p4"] = json::array({j["teeth"]["p1"][0], j["teeth"]["p1"][1]});
+  j["teeth"]["p5"] = json::array({tip});
+  json face_tip = j["teeth"]["p2"][0];
+  face_tip.erase("tracker_T_probe");
+  face_tip["tracker_p_tip"] = {1.0, 2.0, -1400.0};
+  j["blade_face"] = {{"offset_mm", -0.6},
+                     {"points", json::array({json::array({face_tip}),
+                                             json::array({j["teeth"]["p3"][0], j["teeth"]["p3"][1],
+                                                          j["teeth"]["p3"][2]})})}};
+  return j;
+}
+
+/// A session in memory with both new sections, every station's numbers at full
+/// precision (0.1 * 3 is not 0.3).
+Session WithExtraTeethAndFaceSession(const std::string& recording_id) {
+  Session s = SmallSession().session;
+  if (!recording_id.empty()) {
+    s.recording = Recording{"NDI Vega", "P9-01234", "AUBO-i5", "A5-777", "marker", "probe", recording_id};
+  }
+  const std::array<std::vector<RecordedToothSample>, 3>& teeth = *s.teeth;
+  RecordedToothSample tip = teeth[0][1];
+  tip.tracker_T_probe.reset();
+  tip.tracker_p_tip = Vec3(0.1 * 3.0, -1.0 / 3.0, -1500.0 + (1.0 / 7.0));
+  s.extra_teeth = {PointStations{teeth[0][0], tip}, PointStations{teeth[1][2]}, PointStations{teeth[2][3], teeth[2][4]}};
+  BladeFace face;
+  face.offset_mm = -0.1 * 7.0;
+  face.points = {PointStations{tip}, PointStations{teeth[1][0], teeth[1][1], teeth[1][2]}};
+  s.blade_face = face;
+  return s;
+}
+
+::testing::AssertionResult SameStations(const PointStations& expected, const PointStations& actual) {
+  if (expected.size() != actual.size()) {
+    return ::testing::AssertionFailure() << expected.size() << " stations expected, " << actual.size() << " read";
+  }
+  for (std::size_t i = 0U; i < expected.size(); ++i) {
+    const RecordedToothSample& e = expected[i];
+    const RecordedToothSample& a = actual[i];
+    if ((e.base_T_flange.matrix() != a.base_T_flange.matrix()) ||
+        (e.tracker_T_probe.has_value() != a.tracker_T_probe.has_value()) ||
+        (e.tracker_p_tip.has_value() != a.tracker_p_tip.has_value()) ||
+        (e.tracker_T_probe && (e.tracker_T_probe->matrix() != a.tracker_T_probe->matrix())) ||
+        (e.tracker_p_tip && (*e.tracker_p_tip != *a.tracker_p_tip))) {
+      return ::testing::AssertionFailure() << "station " << i << " differs";
+    }
+  }
+  return ::testing::AssertionSuccess();
+}
+
+// [utest->req~session.extra-teeth~1]
+TEST(SessionTest, GivenTeethP4AndP5_WhenParsing_ThenReadInOrderWithTheirStations) {
+  Trace("req~session.extra-teeth~1");
+  json j = WithExtraTeethAndFace();
+  j.erase("blade_face");
+  // Keys not of the form p<digits> are still ignored.
+  j["teeth"]["p4_note"] = "touched twice";
+  j["teeth"]["P7"] = json::array();
+  j["teeth"]["px"] = 1;
+  j["teeth"]["p"] = 2;
+  const InputResult<Session> sut = ParseSession(j.dump());
+  ASSERT_TRUE(sut.has_value()) << sut.error().path << ": " << sut.error().reason;
+  const InputResult<Session> plain = ParseSession(SmallSessionJson().dump());
+  ASSERT_TRUE(plain.has_value());
+  EXPECT_TRUE(plain->extra_teeth.empty());
+  EXPECT_FALSE(plain->blade_face.has_value());
+  EXPECT_FALSE(sut->blade_face.has_value());
+  ASSERT_EQ(sut->extra_teeth.size(), 2U);
+  // p4 holds p1's first two stations, read by the same code.
+  EXPECT_TRUE(SameStations(PointStations{(*plain->teeth)[0][0], (*plain->teeth)[0][1]}, sut->extra_teeth[0]));
+  ASSERT_EQ(sut->extra_teeth[1].size(), 1U);
+  const RecordedToothSample& tip = sut->extra_teeth[1][0];
+  EXPECT_FALSE(tip.tracker_T_probe.has_value());
+  ASSERT_TRUE(tip.tracker_p_tip.has_value());
+  EXPECT_EQ(*tip.tracker_p_tip, Vec3(10.5, -20.25, -1500.0));
+  EXPECT_EQ(tip.base_T_flange.matrix(), (*plain->teeth)[0][2].base_T_flange.matrix());
+  // p1 to p3 are as before.
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    EXPECT_TRUE(SameStations((*plain->teeth)[k], (*sut->teeth)[k])) << k;
+  }
+  // Ten extra teeth: p10 sorts before p4 as text, but is read as the seventh.
+  json ten = SmallSessionJson();
+  for (std::size_t n = 4U; n <= 13U; ++n) {
+    ten["teeth"]["p" + std::to_string(n)] = json::array({ten["teeth"]["p1"][(n - 4U) % 6U]});
+    ten["teeth"]["p" + std::to_string(n)][0]["base_T_flange"][0][3] = static_cast<double>(n);
+  }
+  const InputResult<Session> many = ParseSession(ten.dump());
+  ASSERT_TRUE(many.has_value()) << many.error().path << ": " << many.error().reason;
+  ASSERT_EQ(many->extra_teeth.size(), 10U);
+  for (std::size_t k = 0U; k < 10U; ++k) {
+    EXPECT_EQ(many->extra_teeth[k][0].base_T_flange(0, 3), static_cast<double>(k + 4U)) << k;
+  }
+}
+
+// [utest->req~session.blade-face~1]
+TEST(SessionTest, GivenABladeFaceWithAndWithoutAnOffset_WhenParsing_ThenPointsStationsAndOffsetRead) {
+  Trace("req~session.blade-face~1");
+  json j = WithExtraTeethAndFace();
+  const InputResult<Session> sut = ParseSession(j.dump());
+  ASSERT_TRUE(sut.has_value()) << sut.error().path << ": " << sut.error().reason;
+  EXPECT_EQ(sut->extra_teeth.size(), 2U);
+  ASSERT_TRUE(sut->blade_face.has_value());
+  ASSERT_TRUE(sut->blade_face->offset_mm.has_value());
+  EXPECT_EQ(*sut->blade_face->offset_mm, -0.6);
+  ASSERT_EQ(sut->blade_face->points.size(), 2U);
+  // A single touch, tip form.
+  ASSERT_EQ(sut->blade_face->points[0].size(), 1U);
+  const RecordedToothSample& touch = sut->blade_face->points[0][0];
+  EXPECT_FALSE(touch.tracker_T_probe.has_value());
+  ASSERT_TRUE(touch.tracker_p_tip.has_value());
+  EXPECT_EQ(*touch.tracker_p_tip, Vec3(1.0, 2.0, -1400.0));
+  // A fixed point from three stations, pose form: p3's first three.
+  EXPECT_TRUE(SameStations(PointStations{(*sut->teeth)[2][0], (*sut->teeth)[2][1], (*sut->teeth)[2][2]},
+                           sut->blade_face->points[1]));
+  EXPECT_TRUE(sut->blade_face->points[1][2].tracker_T_probe.has_value());
+  // Without offset_mm: absent (estimated later), the points the same; at the limits: accepted.
+  j["blade_face"].erase("offset_mm");
+  const InputResult<Session> estimated = ParseSession(j.dump());
+  ASSERT_TRUE(estimated.has_value()) << estimated.error().path << ": " << estimated.error().reason;
+  EXPECT_FALSE(estimated->blade_face->offset_mm.has_value());
+  EXPECT_EQ(estimated->blade_face->points.size(), 2U);
+  EXPECT_TRUE(SameStations(sut->blade_face->points[1], estimated->blade_face->points[1]));
+  for (const double limit : {10.0, -10.0, 0.0}) {
+    j["blade_face"]["offset_mm"] = limit;
+    const InputResult<Session> edge = ParseSession(j.dump());
+    ASSERT_TRUE(edge.has_value()) << limit << ": " << edge.error().path << ": " << edge.error().reason;
+    EXPECT_EQ(*edge->blade_face->offset_mm, limit);
+  }
+  // kMaxBladePoints points are accepted.
+  j["blade_face"]["points"] = json::array();
+  for (std::size_t i = 0U; i < kMaxBladePoints; ++i) {
+    j["blade_face"]["points"].push_back(json::array({j["teeth"]["p1"][i % 6U]}));
+  }
+  const InputResult<Session> full = ParseSession(j.dump());
+  ASSERT_TRUE(full.has_value()) << full.error().path << ": " << full.error().reason;
+  EXPECT_EQ(full->blade_face->points.size(), kMaxBladePoints);
+}
+
+// [utest->req~session.extra-teeth~1] [utest->req~session.blade-face~1]
+TEST(SessionTest, GivenExtraTeethAndABladeFace_WhenSerializingAndParsing_ThenBitExactRoundTrip) {
+  Trace("req~session.extra-teeth~1,req~session.blade-face~1");
+  const Session s = WithExtraTeethAndFaceSession("");
+  const std::string text = SerializeSession(s);
+  const json j = json::parse(text);
+  EXPECT_TRUE(j["teeth"].contains("p4"));
+  EXPECT_TRUE(j["teeth"].contains("p6"));
+  EXPECT_FALSE(j["teeth"].contains("p7"));
+  EXPECT_EQ(j["blade_face"]["points"].size(), 2U);
+  const InputResult<Session> back = ParseSession(text);
+  ASSERT_TRUE(back.has_value()) << back.error().path << ": " << back.error().reason;
+  ASSERT_EQ(back->extra_teeth.size(), s.extra_teeth.size());
+  for (std::size_t k = 0U; k < s.extra_teeth.size(); ++k) {
+    EXPECT_TRUE(SameStations(s.extra_teeth[k], back->extra_teeth[k])) << "p" << (k + 4U);
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    EXPECT_TRUE(SameStations((*s.teeth)[k], (*back->teeth)[k])) << k;
+  }
+  ASSERT_TRUE(back->blade_face.has_value());
+  ASSERT_TRUE(back->blade_face->offset_mm.has_value());
+  EXPECT_EQ(*back->blade_face->offset_mm, *s.blade_face->offset_mm);  // bit for bit: -0.7000000000000001
+  ASSERT_EQ(back->blade_face->points.size(), s.blade_face->points.size());
+  for (std::size_t i = 0U; i < s.blade_face->points.size(); ++i) {
+    EXPECT_TRUE(SameStations(s.blade_face->points[i], back->blade_face->points[i])) << i;
+  }
+  EXPECT_EQ(SerializeSession(*back), text);
+  // Without an offset, none is written and none is read; without the sections, none is written.
+  Session estimated = s;
+  estimated.blade_face->offset_mm.reset();
+  const std::string estimated_text = SerializeSession(estimated);
+  EXPECT_FALSE(json::parse(estimated_text)["blade_face"].contains("offset_mm"));
+  const InputResult<Session> estimated_back = ParseSession(estimated_text);
+  ASSERT_TRUE(estimated_back.has_value()) << estimated_back.error().path << ": " << estimated_back.error().reason;
+  EXPECT_FALSE(estimated_back->blade_face->offset_mm.has_value());
+  EXPECT_EQ(SerializeSession(*estimated_back), estimated_text);
+  const json plain = json::parse(SerializeSession(SmallSession().session));
+  EXPECT_FALSE(plain.contains("blade_face"));
+  EXPECT_EQ(plain["teeth"].size(), 3U);
+  // Sections a reader would refuse are still written, so the refusal is made on reading, not lost.
+  Session orphan;
+  orphan.extra_teeth = s.extra_teeth;
+  orphan.blade_face = s.blade_face;
+  EXPECT_EQ(ParseError(SerializeSession(orphan)).path, "teeth.p1");
+  orphan.extra_teeth.clear();
+  EXPECT_EQ(ParseError(SerializeSession(orphan)).path, "blade_face");
+}
+
+// [utest->req~session.extra-teeth~1]
+TEST(SessionTest, GivenBadTeethBeyondP3_WhenParsing_ThenRefusedWithThePathAndTheRule) {
+  Trace("req~session.extra-teeth~1");
+  json j = WithExtraTeethAndFace();
+  j.erase("blade_face");
+  ASSERT_TRUE(ParseSession(j.dump()).has_value());
+  const std::vector<Mutation> cases = {
+      {[](json& d) {
+         d["teeth"]["p6"] = d["teeth"]["p4"];
+         d["teeth"].erase("p5");
+       },
+       "teeth.p6", "teeth beyond p3 must be numbered on from p4 without a gap: p5 is missing"},
+      {[](json& d) { d["teeth"].erase("p4"); }, "teeth.p5",
+       "teeth beyond p3 must be numbered on from p4 without a gap: p4 is missing"},
+      {[](json& d) { d["teeth"]["p40"] = d["teeth"]["p4"]; }, "teeth.p40", "without a gap: p6 is missing"},
+      {[](json& d) { d["teeth"]["p04"] = d["teeth"]["p4"]; }, "teeth.p04",
+       "ambiguous numbering: 'p04' is not a tooth number (teeth are p1, p2, p3, p4, ..., without a leading zero)"},
+      {[](json& d) { d["teeth"]["p0"] = d["teeth"]["p4"]; }, "teeth.p0", "ambiguous numbering: 'p0'"},
+      {[](json& d) { d["teeth"]["p01"] = d["teeth"]["p1"]; }, "teeth.p01", "ambiguous numbering: 'p01'"},
+      {[](json& d) { d["teeth"]["p4"] = json::array(); }, "teeth.p4", "no stations: a point needs at least one"},
+      {[](json& d) { d["teeth"]["p5"] = json::object(); }, "teeth.p5", "expected an array, found an object"},
+      {[](json& d) {
+         for (std::size_t n = 4U; n <= 3U + kMaxBladePoints + 1U; ++n) {
+           d["teeth"]["p" + std::to_string(n)] = json::array({d["teeth"]["p1"][0]});
+         }
+       },
+       "teeth", "65 teeth beyond p3, more than the limit of 64"},
+      {[](json& d) { d["teeth"]["p5"][0]["tracker_p_tip"][1] = "x"; }, "teeth.p5[0].tracker_p_tip[1]",
+       "expected a number, found a string"},
+      {[](json& d) { d["teeth"]["p4"][1]["tracker_T_probe"][1][3] = nullptr; }, "teeth.p4[1].tracker_T_probe[1][3]",
+       "expected a number, found null"},
+      {[](json& d) { d["teeth"]["p4"][0]["tracker_p_tip"] = {1.0, 2.0, 3.0}; }, "teeth.p4[0]",
+       "give tracker_T_probe or tracker_p_tip, not both"},
+      {[](json& d) { d["teeth"]["p4"][1] = 5; }, "teeth.p4[1]", "expected an object, found a number"},
+      // Extra teeth need p1 to p3.
+      {[](json& d) { d["teeth"].erase("p2"); }, "teeth.p2", "missing"},
+  };
+  ASSERT_EQ(cases.size(), 14U);  // the table's size: an emptied or cut table fails
+  ExpectRefusals(j, cases);
+  // Exactly kMaxBladePoints extra teeth are accepted.
+  json at = j;
+  for (std::size_t n = 4U; n <= 3U + kMaxBladePoints; ++n) {
+    at["teeth"]["p" + std::to_string(n)] = json::array({at["teeth"]["p1"][0]});
+  }
+  const InputResult<Session> accepted = ParseSession(at.dump());
+  ASSERT_TRUE(accepted.has_value()) << accepted.error().path << ": " << accepted.error().reason;
+  EXPECT_EQ(accepted->extra_teeth.size(), kMaxBladePoints);
+}
+
+// [utest->req~session.blade-face~1]
+TEST(SessionTest, GivenABadBladeFace_WhenParsing_ThenRefusedWithThePathAndTheRule) {
+  Trace("req~session.blade-face~1");
+  const json j = WithExtraTeethAndFace();
+  ASSERT_TRUE(ParseSession(j.dump()).has_value());
+  const std::vector<Mutation> cases = {
+      {[](json& d) { d.erase("teeth"); }, "blade_face",
+       "a blade face needs the session's teeth (p1 to p3): its points mean something only in the saw frame"},
+      {[](json& d) { d["blade_face"] = json::array(); }, "blade_face", "expected an object, found an array"},
+      {[](json& d) { d["blade_face"].erase("points"); }, "blade_face.points", "missing"},
+      {[](json& d) { d["blade_face"]["points"] = {{"a", 1}}; }, "blade_face.points",
+       "expected an array, found an object"},
+      {[](json& d) { d["blade_face"]["points"] = json::array(); }, "blade_face.points",
+       "no points: a blade face needs at least one"},
+      {[](json& d) {
+         json& points = d["blade_face"]["points"];
+         const json first = points[0];
+         while (points.size() <= kMaxBladePoints) {
+           points.push_back(first);
+         }
+       },
+       "blade_face.points", "65 points, more than the limit of 64"},
+      {[](json& d) { d["blade_face"]["points"][1] = d["teeth"]["p1"][0]; }, "blade_face.points[1]",
+       "expected an array, found an object"},
+      {[](json& d) { d["blade_face"]["points"][1] = json::array(); }, "blade_face.points[1]",
+       "no stations: a point needs at least one"},
+      {[](json& d) { d["blade_face"]["offset_mm"] = "0.6"; }, "blade_face.offset_mm",
+       "expected a number, found a string"},
+      {[](json& d) { d["blade_face"]["offset_mm"] = nullptr; }, "blade_face.offset_mm",
+       "expected a number, found null"},
+      {[](json& d) { d["blade_face"]["offset_mm"] = 10.5; }, "blade_face.offset_mm",
+       "10.5 mm from the blade's mid-plane, more than the limit of 10.0 mm either side"},
+      {[](json& d) { d["blade_face"]["offset_mm"] = -1000.0; }, "blade_face.offset_mm",
+       "-1000.0 mm from the blade's mid-plane, more than the limit of 10.0 mm"},
+      {[](json& d) { d["blade_face"]["points"][1][2]["tracker_T_probe"][1][3] = "1"; },
+       "blade_face.points[1][2].tracker_T_probe[1][3]", "expected a number, found a string"},
+      {[](json& d) { d["blade_face"]["points"][1][0]["base_T_flange"][2] = {1.0, 2.0}; },
+       "blade_face.points[1][0].base_T_flange[2]", "expected a row of 4 numbers, found an array of 2"},
+      {[](json& d) { d["blade_face"]["points"][0][0]["tracker_p_tip"] = {1.0, 2.0}; },
+       "blade_face.points[0][0].tracker_p_tip", "expected an array of 3 numbers, found an array of 2"},
+      {[](json& d) { d["blade_face"]["points"][0][0].erase("tracker_p_tip"); }, "blade_face.points[0][0]",
+       "missing tracker_T_probe or tracker_p_tip"},
+      {[](json& d) { d["blade_face"]["points"][1][1] = "station"; }, "blade_face.points[1][1]",
+       "expected an object, found a string"},
+  };
+  ASSERT_EQ(cases.size(), 17U);  // the table's size: an emptied or cut table fails
+  ExpectRefusals(j, cases);
+  // A face point longer than a section is refused by the section bound.
+  json longest = j;
+  json& point = longest["blade_face"]["points"][0];
+  const json touch = point[0];
+  while (point.size() <= kMaxSectionEntries) {
+    point.push_back(touch);
+  }
+  const InputError e = ParseError(longest.dump());
+  EXPECT_EQ(e.path, "blade_face.points[0]");
+  EXPECT_EQ(e.reason, "5001 entries, more than the limit of 5000 per section");
+  // A number that is not finite never reaches the face reader: JSON text cannot
+  // hold one, and the document parser refuses an overflow first.
+  std::string overflow = j.dump();
+  const std::string offset = "\"offset_mm\":-0.6";
+  ASSERT_NE(overflow.find(offset), std::string::npos);
+  overflow.replace(overflow.find(offset), offset.size(), "\"offset_mm\":1e999");
+  const InputError inf = ParseError(overflow);
+  EXPECT_EQ(inf.path, "$");
+  EXPECT_NE(inf.reason.find("number overflow"), std::string::npos) << inf.reason;
+}
+
+// [utest->req~session.extra-teeth~1] [utest->req~session.blade-face~1]
+TEST(SessionTest, GivenARecordingId_WhenWritingAndReadingExtraTeethAndAFace_ThenEverySampleIsTaggedAndAnUntaggedOneRefused) {
+  Trace("req~session.extra-teeth~1,req~session.blade-face~1");
+  const Session s = WithExtraTeethAndFaceSession("0123456789abcdef");
+  const std::string text = SerializeSession(s);
+  const InputResult<Session> back = ParseSession(text);
+  ASSERT_TRUE(back.has_value()) << back.error().path << ": " << back.error().reason;
+  EXPECT_EQ(SerializeSession(*back), text);
+  const json j = json::parse(text);
+  std::size_t tagged = 0U;
+  for (const char* name : {"p4", "p5", "p6"}) {
+    for (const json& sample : j["teeth"][name]) {
+      EXPECT_EQ(sample.at("recording"), "0123456789abcdef");
+      ++tagged;
+    }
+  }
+  for (const json& point : j["blade_face"]["points"]) {
+    for (const json& sample : point) {
+      EXPECT_EQ(sample.at("recording"), "0123456789abcdef");
+      ++tagged;
+    }
+  }
+  EXPECT_EQ(tagged, 5U + 4U);
+  const std::vector<Mutation> cases = {
+      {[](json& d) { d["blade_face"]["points"][1][2].erase("recording"); }, "blade_face.points[1][2].recording",
+       "missing: every sample of recording '0123456789abcdef' carries its id"},
+      {[](json& d) { d["blade_face"]["points"][0][0]["recording"] = "fedcba9876543210"; },
+       "blade_face.points[0][0].recording",
+       "a sample of recording 'fedcba9876543210' in the session of recording '0123456789abcdef'"},
+      {[](json& d) { d["teeth"]["p5"][0].erase("recording"); }, "teeth.p5[0].recording",
+       "missing: every sample of recording '0123456789abcdef' carries its id"},
+      {[](json& d) { d["teeth"]["p6"][1]["recording"] = 7; }, "teeth.p6[1].recording", "expected a string"},
+  };
+  ASSERT_EQ(cases.size(), 4U);  // the table's size: an emptied or cut table fails
+  ExpectRefusals(j, cases);
+}
+
 }  // namespace
 }  // namespace sawcal
