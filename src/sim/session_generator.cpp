@@ -1,6 +1,9 @@
 #include "sawcal/sim/session_generator.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <cstddef>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 
@@ -122,6 +125,12 @@ Pose Perturb(const Pose& pose, double sigma_rad, double sigma_mm, Random& rng) {
   return pose * MakePose(RotationExp(omega), eps);
 }
 
+Vec3 FaceMarkInSaw(double phase, std::size_t i, std::size_t count, double dx, double dz, double offset_mm) {
+  constexpr double kTwoPi = 6.283185307179586;
+  const double angle = phase + (kTwoPi * static_cast<double>(i)) / static_cast<double>(std::max<std::size_t>(count, 1U));
+  return Vec3((10.0 * std::cos(angle)) + dx, offset_mm, (32.5 + (10.0 * std::sin(angle))) + dz);
+}
+
 GeneratedSession GenerateSession(const GeneratorOptions& options) {
   // [impl->req~sim.session-generator~1]
   Random rng(options.seed);
@@ -173,11 +182,13 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
     out.session.probe_tip = truth.probe_p_tip;
   }
 
-  std::array<std::vector<RecordedToothSample>, 3> teeth;
-  for (std::size_t k = 0U; k < 3U; ++k) {
-    for (std::size_t n = 0U; n < options.tooth_stations; ++n) {
+  // The stations of one touched point (flange frame), every tooth and face
+  // point alike.
+  const auto touches = [&](const Vec3& flange_p, std::size_t stations) {
+    PointStations samples;
+    for (std::size_t n = 0U; n < stations; ++n) {
       const Pose base_T_flange = station();
-      const Vec3 tracker_p = tracker_T_base * (base_T_flange * truth.flange_p[k]);
+      const Vec3 tracker_p = tracker_T_base * (base_T_flange * flange_p);
       const Mat3 r = probe_nominal * rng.RandomTilt(options.pivot_tilt_rad);
       const Pose tracker_T_probe = Perturb(MakePose(r, tracker_p - r * truth.probe_p_tip),
                                            noise.tracker_sigma_rad, noise.tracker_sigma_mm, rng);
@@ -188,10 +199,55 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
       } else {
         s.tracker_T_probe = tracker_T_probe;
       }
-      teeth[k].push_back(s);
+      samples.push_back(s);
     }
+    return samples;
+  };
+
+  std::array<std::vector<RecordedToothSample>, 3> teeth;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    teeth[k] = touches(truth.flange_p[k], options.tooth_stations);
   }
   out.session.teeth = teeth;
+
+  // The extra points, drawn after everything above (see the header comment).
+  // a, b and h of DrawProbeAndSaw, from p2 = (a, 0, −h) and p3 = (−b, 0, −h).
+  const Pose saw_T_flange = truth.flange_T_saw.inverse(Eigen::Isometry);
+  const Vec3 saw_p2 = saw_T_flange * truth.flange_p[1];
+  const Vec3 saw_p3 = saw_T_flange * truth.flange_p[2];
+  const double a = saw_p2.x();
+  const double b = -saw_p3.x();
+  const double h = -saw_p2.z();
+  for (std::size_t i = 0U; i < options.extra_teeth; ++i) {
+    const double x = rng.Uniform(-b - 3.0, a + 3.0);
+    const double z = rng.Uniform(-h - 1.0, 0.0);
+    const Vec3 flange_p = truth.flange_T_saw * Vec3(x, 0.0, z);
+    truth.extra_teeth_p.push_back(flange_p);
+    out.session.extra_teeth.push_back(touches(flange_p, options.tooth_stations));
+  }
+  truth.face_offset_mm = options.face_offset_mm;
+  if (options.face_points > 0U) {
+    BladeFace face;
+    if (options.write_face_offset) {
+      face.offset_mm = options.face_offset_mm;
+    }
+    // Fixed points (several stations) are marks the user places spread out: on
+    // a ring of radius 10 mm about (0, 32.5) at equal angles from a random
+    // phase, each moved up to 2 mm along x and z. Single touches land anywhere.
+    constexpr double kTwoPi = 6.283185307179586;  // the ring's phase
+    const bool fixed = options.face_stations > 1U;
+    const double phase = fixed ? rng.Uniform(0.0, kTwoPi) : 0.0;
+    for (std::size_t i = 0U; i < options.face_points; ++i) {
+      const double x = fixed ? rng.Uniform(-2.0, 2.0) : rng.Uniform(-12.0, 12.0);
+      const double z = fixed ? rng.Uniform(-2.0, 2.0) : rng.Uniform(20.0, 45.0);
+      const Vec3 in_saw = fixed ? FaceMarkInSaw(phase, i, options.face_points, x, z, options.face_offset_mm)
+                                : Vec3(x, options.face_offset_mm, z);
+      const Vec3 flange_p = truth.flange_T_saw * in_saw;
+      truth.face_p.push_back(flange_p);
+      face.points.push_back(touches(flange_p, options.face_stations));
+    }
+    out.session.blade_face = std::move(face);
+  }
   out.truth = truth;
   return out;
 }
@@ -215,6 +271,21 @@ std::string TruthToJson(const WorldTruth& truth, const GeneratorOptions& options
                    {"p2", {{"flange_p", PointJson(truth.flange_p[1])}}},
                    {"p3", {{"flange_p", PointJson(truth.flange_p[2])}}}};
   root["flange_T_saw"] = PoseJson(truth.flange_T_saw);
+  // Only when present, so that documents without them are unchanged.
+  if (!truth.extra_teeth_p.empty()) {
+    nlohmann::json extra = nlohmann::json::array();
+    for (const Vec3& p : truth.extra_teeth_p) {
+      extra.push_back(PointJson(p));
+    }
+    root["extra_teeth"] = extra;
+  }
+  if (!truth.face_p.empty()) {
+    nlohmann::json points = nlohmann::json::array();
+    for (const Vec3& p : truth.face_p) {
+      points.push_back(PointJson(p));
+    }
+    root["blade_face"] = {{"offset_mm", truth.face_offset_mm}, {"points", points}};
+  }
   return root.dump(2) + "\n";
 }
 
