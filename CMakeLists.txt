@@ -150,7 +150,7 @@ target_link_libraries(sawcal_sim PUBLIC sawcal_core sawcal_hw PRIVATE nlohmann_j
 
 # The paper's simulation experiments (Monte Carlo on worker threads) and their PNG plots.
 find_package(Threads REQUIRED)
-sawcal_tool_library(sawcal_experiment src/sim/experiment.cpp src/sim/plot.cpp src/sim/efficiency.cpp
+sawcal_tool_library(sawcal_experiment src/sim/experiment.cpp src/sim/plot.cpp src/sim/efficiency.cpp src/sim/layout_experiment.cpp
                src/sim/outlier_experiment.cpp)
 target_link_libraries(sawcal_experiment PUBLIC sawcal_sim sawcal_refine sawcal_pipeline PRIVATE Threads::Threads)
 

@@ -419,5 +419,85 @@ RC_GTEST_PROP(GeometryProperty, ValidationAcceptsEveryRigidPoseAndRefusesEveryCo
   RC_ASSERT(sut.error().code == expected);
 }
 
+/// Every robot pose of a session seen from another flange frame: base_T_flange · M.
+Session FlangeMoved(Session s, const Pose& flange_T_new) {
+  for (HandEyeStation& st : *s.hand_eye) {
+    st.base_T_flange = st.base_T_flange * flange_T_new;
+  }
+  const auto move = [&flange_T_new](PointStations& stations) {
+    for (RecordedToothSample& st : stations) {
+      st.base_T_flange = st.base_T_flange * flange_T_new;
+    }
+  };
+  for (PointStations& t : *s.teeth) {
+    move(t);
+  }
+  for (PointStations& t : s.extra_teeth) {
+    move(t);
+  }
+  for (PointStations& f : s.blade_face->points) {
+    move(f);
+  }
+  return s;
+}
+
+// [utest->req~blade-plane.estimate~1]
+RC_GTEST_PROP(BladePlaneProperty, ThreeTeethKeepTheirFrameThePlaneFollowsTheFlangeAndAPointOnItMovesNothing, ()) {
+  ::testing::Test::RecordProperty("requirements", "req~blade-plane.estimate~1");
+  sim::GeneratorOptions o;
+  o.seed = static_cast<std::uint64_t>(*rc::gen::inRange(1, 1000000));
+  o.hand_eye_stations = 12U;
+  o.pivot_samples = 16U;
+  o.tooth_stations = 8U;
+  o.tooth_tip_in_tracker = *rc::gen::arbitrary<bool>();
+  o.noise.tracker_sigma_mm = 0.1;
+  o.noise.tracker_sigma_rad = 0.1 * 3.14159265358979323846 / 180.0;
+  const sim::GeneratedSession plain = sim::GenerateSession(o);
+  const std::array<Vec3, 3>& p = plain.truth.flange_p;
+  RC_PRE((p[1] - p[2]).cross(p[0] - p[2]).norm() / (p[1] - p[2]).norm() > 3.0);  // as the estimator property
+  // p1–p3 alone: no plane unknown, the three-point frame of the estimated points bit for bit.
+  const InputResult<CalibrationReport> three = Calibrate(plain.session, CalibrationOptions{});
+  RC_ASSERT(three.has_value());
+  RC_ASSERT(!three->joint->blade_plane.has_value());
+  const Result<Pose> frame = SawFrameFromPoints(three->joint->flange_p[0], three->joint->flange_p[1],
+                                                three->joint->flange_p[2]);
+  RC_ASSERT(frame.has_value());
+  RC_ASSERT(frame->matrix() == three->flange_T_saw.matrix());
+
+  o.face_points = 3U;
+  o.face_stations = 5U;
+  o.write_face_offset = *rc::gen::arbitrary<bool>();
+  const sim::GeneratedSession g = sim::GenerateSession(o);
+  const InputResult<CalibrationReport> ref = Calibrate(g.session, CalibrationOptions{});
+  if (!ref) {
+    RC_LOG() << "seed " << o.seed << ": " << ref.error().path << ": " << ref.error().reason << "\n";
+  }
+  RC_ASSERT(ref.has_value());
+  const BladePlane& plane = *ref->joint->blade_plane;
+  // Seen from another flange frame, the plane and the frame move with it.
+  const Pose flange_T_new = GenPose(100.0);
+  const InputResult<CalibrationReport> moved = Calibrate(FlangeMoved(g.session, flange_T_new), CalibrationOptions{});
+  RC_ASSERT(moved.has_value());
+  const Pose new_T_flange = flange_T_new.inverse(Eigen::Isometry);
+  RC_ASSERT(Near(new_T_flange * ref->flange_T_saw, moved->flange_T_saw, 1e-4, 1e-6));
+  RC_ASSERT((new_T_flange.linear() * plane.normal - moved->joint->blade_plane->normal).norm() < 1e-6);
+  // A point exactly on the estimated face, seen from four of the session's
+  // stations through the estimate itself, leaves the estimate where it is.
+  const Vec3 on_face = ref->flange_T_saw * Vec3(3.0, plane.face_offset_mm, 30.0);
+  PointStations stations;
+  for (std::size_t i = 0U; i < 4U; ++i) {
+    RecordedToothSample st;
+    st.base_T_flange = (*g.session.teeth)[i % 3U][i].base_T_flange;
+    st.tracker_p_tip = ref->joint->base_T_tracker.inverse(Eigen::Isometry) * (st.base_T_flange * on_face);
+    stations.push_back(st);
+  }
+  Session more = g.session;
+  more.blade_face->points.push_back(stations);
+  const InputResult<CalibrationReport> sut = Calibrate(more, CalibrationOptions{});
+  RC_ASSERT(sut.has_value());
+  RC_ASSERT((sut->joint->blade_plane->normal - plane.normal).norm() < 1e-6);
+  RC_ASSERT((sut->flange_T_saw.translation() - ref->flange_T_saw.translation()).norm() < 1e-4);
+}
+
 }  // namespace
 }  // namespace sawcal

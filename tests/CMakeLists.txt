@@ -68,23 +68,24 @@ sawcal_layer_tests(sawcal_refine_tests 1 LIBS sawcal_refine sawcal_sim SOURCES
   refine/hand_eye_refine_test.cpp)
 sawcal_layer_tests(sawcal_pipeline_tests 2 LIBS sawcal_pipeline sawcal_sim sawcal_experiment SOURCES
   pipeline/calibration_test.cpp pipeline/stepwise_uncertainty_test.cpp pipeline/acceptance_test.cpp
-  pipeline/outlier_test.cpp pipeline/joint_estimate_test.cpp)
+  pipeline/outlier_test.cpp pipeline/joint_estimate_test.cpp pipeline/blade_plane_test.cpp)
 sawcal_layer_tests(sawcal_io_tests 1 LIBS sawcal_io sawcal_sim nlohmann_json::nlohmann_json SOURCES
   io/session_test.cpp io/acceptance_io_test.cpp)
 sawcal_layer_tests(sawcal_sim_tests 2 LIBS sawcal_sim sawcal_experiment nlohmann_json::nlohmann_json SOURCES
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
-  sim/experiment_test.cpp sim/plot_test.cpp sim/fault_script_test.cpp)
+  sim/experiment_test.cpp sim/plot_test.cpp sim/fault_script_test.cpp sim/layout_experiment_test.cpp)
 sawcal_layer_tests(sawcal_acquire_tests 1 LIBS sawcal_acquire sawcal_sim SOURCES
   acquire/acquisition_test.cpp)
 sawcal_layer_tests(sawcal_cli_tests 3 LIBS sawcal_test_cli sawcal_sim nlohmann_json::nlohmann_json SOURCES
   cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
-  cli/result_io_test.cpp cli/acquire_cli_test.cpp package/package_test.cpp)
+  cli/result_io_test.cpp cli/acquire_cli_test.cpp cli/blade_plane_cli_test.cpp package/package_test.cpp)
 
 # Statistical claims (coverage of the joint estimate's 95 % regions, the outlier rejection's share found, over
 # hundreds of seeded sessions): optimised builds only. The coverage and
 # sanitizer trees run the small seeded cases of the same code in the unit tests.
 if(NOT SAWCAL_COVERAGE AND NOT SAWCAL_SANITIZE AND NOT SAWCAL_FUZZ AND CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")
-  add_executable(sawcal_statistical_tests statistical/joint_coverage_test.cpp statistical/outlier_rejection_test.cpp)
+  add_executable(sawcal_statistical_tests statistical/joint_coverage_test.cpp statistical/outlier_rejection_test.cpp
+    statistical/blade_plane_target_test.cpp)
   target_link_libraries(sawcal_statistical_tests PRIVATE sawcal_test_support GTest::gtest_main
     sawcal_warnings sawcal_instrumentation)
   add_test(NAME sawcal_statistical_tests

@@ -6,7 +6,7 @@ execute_process(COMMAND ${SAWCAL} simulate --experiment all --trials 2 --hand-ey
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "sawcal simulate --experiment all failed: ${rc}")
 endif()
-foreach(name table1 table2 fig6a fig6b fig7 blade efficiency)
+foreach(name table1 table2 fig6a fig6b fig7 blade efficiency layout)
   if(NOT EXISTS ${OUT}/${name}.csv)
     message(FATAL_ERROR "missing ${name}.csv")
   endif()

@@ -237,9 +237,14 @@ struct JointSamples {
   JointSamples& operator=(JointSamples&&) noexcept = default;
   ~JointSamples() = default;
   std::array<std::vector<JointToothSample>, 3> teeth;
+  std::vector<std::vector<JointToothSample>> extra_teeth;  ///< p4, …
+  std::vector<std::vector<JointToothSample>> face_points;  ///< blade_face.points
+  std::vector<Span<const JointToothSample>> extra_views;
+  std::vector<Span<const JointToothSample>> face_views;
   JointData data;
 };
-/// The session's data for EstimateJoint / JointBoundAt (hand_eye and teeth required).
+/// The session's data for EstimateJoint / JointBoundAt (hand_eye and teeth
+/// required), with the extra teeth, the blade face's points and its offset.
 [[nodiscard]] JointSamples JointSamplesOf(const Session& session);
 /// A temporary session would leave the views dangling.
 JointSamples JointSamplesOf(Session&& session) = delete;

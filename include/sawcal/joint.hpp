@@ -31,6 +31,21 @@
 // `scaled` is set. Data that fit better than the model (a variance factor below
 // 1) never shrink C: a claim of more accuracy than the model would need more
 // than a quiet fit (an isotropic tip σ on anisotropic tip noise fits "too well").
+//
+// The blade plane (points beyond p1–p3). With extra teeth (p4, …) or points on
+// the blade's face, the blade plane is an unknown too: a rotation R_b whose y
+// axis is the plane's unit normal (perturbed only about its x and z axes: two
+// degrees of freedom), the mid-plane's distance d from the flange origin along
+// it, and the face's offset o from the mid-plane (given, or estimated when the
+// face points are there). Every point then has two unknowns, its coordinates
+// (u, w) in the plane: a tooth is R_b · (u, d, w), a face point R_b · (u, d + o, w);
+// a face point's stations share them (a fixed point), and a single touch has
+// its own. The saw frame is then: origin p1, x along p2 − p3 (in the plane),
+// y the plane's normal with the sign for which p1 lies on the +z side of the
+// line p2–p3 (the three-point frame's convention), z = x × y; its covariance
+// follows from the plane's and the points' blocks of C by central differences.
+// Without points beyond p1–p3 nothing of this is set up and the estimate is the
+// three-point one bit for bit.
 #ifndef SAWCAL_JOINT_HPP
 #define SAWCAL_JOINT_HPP
 
@@ -57,6 +72,13 @@ using Mat6 = Eigen::Matrix<double, 6, 6>;
 constexpr double kMinScaledInformation = 1e-10;
 /// Level of the χ² test of the fit: p below it means the data are noisier than the model.
 constexpr double kChiSquareTestLevel = 0.01;
+/// Smallest spread of the blade face points, mm: the RMS distance of their
+/// first estimates (the stations' mean in the flange frame) from the line that
+/// fits them best. Points spread less lie on a line (a face 20–45 mm behind
+/// the teeth is 20 mm and more across): refused. How well a spread-out set fixes
+/// the normal is the covariance's to say, and the acceptance's to judge.
+constexpr double kMinFaceSpreadMm = 1.0;
+
 /// Default σ of a tooth sample given as tracker_p_tip, per axis, mm: a tip 150 mm
 /// from the probe's origin under 0.1 mm / 0.1° pose noise scatters by about
 /// 0.1 mm along the probe and 0.28 mm across it (RMS over axes 0.24 mm); the
@@ -91,6 +113,13 @@ struct JointData {
   Span<const Pose> pivot;                           ///< tracker_T_probe, may be empty
   std::array<Span<const JointToothSample>, 3> teeth;
   std::optional<Vec3> known_probe_tip;              ///< held fixed when given
+  /// Points on the cutting edge beyond p3 (p4, …), each its samples; on the mid-plane.
+  Span<const Span<const JointToothSample>> extra_teeth;
+  /// Points on the blade's face, each its samples (one for a single touch).
+  Span<const Span<const JointToothSample>> face_points;
+  /// The face's signed offset from the mid-plane along the normal, mm: held
+  /// fixed when given, estimated otherwise (with face points).
+  std::optional<double> face_offset_mm;
 };
 
 /// Initial values (the stepwise pipeline's results).
@@ -100,6 +129,25 @@ struct JointInitial {
   Vec3 probe_p_tip{Vec3::Zero()};
   Vec3 tracker_p_pivot{Vec3::Zero()};
   std::array<Vec3, 3> flange_p{{Vec3::Zero(), Vec3::Zero(), Vec3::Zero()}};
+  /// First estimates of the extra teeth and the face points, flange frame (one
+  /// per entry of JointData's; the blade plane is fitted to them and p1–p3).
+  std::vector<Vec3> extra_teeth_p;
+  std::vector<Vec3> face_p;
+};
+
+/// The blade plane of an estimate with points beyond p1–p3.
+struct BladePlane {
+  Vec3 normal{Vec3::UnitY()};  ///< unit, flange frame: flange_T_saw's y axis
+  double distance_mm{0.0};     ///< of the mid-plane from the flange origin along `normal`
+  double face_offset_mm{0.0};  ///< of the face from the mid-plane along `normal`
+  bool face_offset_estimated{false};
+  double face_offset_sd_mm{0.0};  ///< its standard deviation, when estimated
+  std::vector<Vec3> extra_teeth_p;   ///< p4, …, flange frame
+  std::vector<Mat3> extra_teeth_covariance;
+  std::vector<Vec3> face_p;  ///< the face points, flange frame
+  /// Each face point's distance from the face plane before the fit (its first
+  /// estimate against the plane the fit found), mm: what an outlier shows.
+  std::vector<double> face_first_distance_mm;
 };
 
 /// Covariances of the outputs (mm², rad², rad·mm), after scaling when `scaled`.
@@ -125,6 +173,8 @@ struct JointResult {
   std::array<Vec3, 3> flange_p{{Vec3::Zero(), Vec3::Zero(), Vec3::Zero()}};
   Pose flange_T_saw{Pose::Identity()};
   JointCovariance covariance;
+  /// Set when the data hold points beyond p1–p3 (the plane was an unknown).
+  std::optional<BladePlane> blade_plane;
   double chi2{0.0};             ///< Σ |r|² at the solution
   std::size_t dof{0U};          ///< residual components − unknowns
   double variance_factor{0.0};  ///< χ² / dof
@@ -144,7 +194,9 @@ struct JointResult {
 /// residuals for the unknowns (kTooFewSamples), a solve that does not converge
 /// (kNotConverged), residuals that are not finite (kNotFinite) and an unobservable direction (kUnobservable, the weakest
 /// unknown named in the reason, the eigenvalue as figure, its limit as
-/// threshold). The data are assumed validated (the stepwise pipeline's checks
+/// threshold), and, with points beyond p1–p3, initial values that do not match
+/// them in number (kInvalidArgument) and face points spread less than
+/// kMinFaceSpreadMm (kCollinearPoints, the spread as figure). The data are assumed validated (the stepwise pipeline's checks
 /// run first).
 // [impl->req~joint.estimate~1] [impl->req~joint.covariance~1] [impl->req~joint.refusals~1]
 [[nodiscard]] Result<JointResult> EstimateJoint(const JointData& data, const JointInitial& initial,

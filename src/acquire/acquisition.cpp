@@ -68,7 +68,7 @@ class Run {
     if (!Pivot()) {
       return Finish();
     }
-    Teeth(plan.teeth);
+    Teeth(plan);
     return Finish();
   }
 
@@ -339,27 +339,69 @@ class Run {
   }
 
   // -------------------------------------------------------------- teeth ----
-  void Teeth(const std::array<std::vector<Pose>, 3>& plan) {
+  /// One touched point: a tooth or a point of the blade face.
+  struct Point {
+    hw::Instruction instruction;
+    std::size_t index;  ///< the tooth (0 = p1), or the face point
+    std::string phase;  ///< "tooth p2", "face point 1", "face touch 3"
+    std::size_t needed;  ///< stations to record
+    bool last;           ///< the last point of the session
+  };
+
+  void Teeth(const StationPlan& plan) {
     if (!report_.session.teeth) {
       report_.session.teeth = std::array<std::vector<RecordedToothSample>, 3>{};
     }
+    const std::size_t face_total = options_.face_points + options_.face_touches;
     for (std::size_t k = 0U; k < 3U; ++k) {
-      const std::string phase = "tooth p" + std::to_string(k + 1U);
-      std::vector<RecordedToothSample>& samples = (*report_.session.teeth)[k];
-      if (samples.size() >= options_.tooth_stations) {
-        Fire((k == 2U) ? Event::kAllTeethComplete : Event::kToothComplete,
-             "resumed: " + phase + " on file (" + std::to_string(samples.size()) + " stations)");
-        continue;
+      const Point point{hw::Instruction::kTouchTooth, k, "tooth p" + std::to_string(k + 1U), options_.tooth_stations,
+                        (k == 2U) && (face_total == 0U)};
+      if (!Touch(point, plan.teeth[k], (*report_.session.teeth)[k])) {
+        return;
       }
-      if (!Tooth(k, plan[k], phase, samples)) {
+    }
+    // [impl->req~acquire.face~1]
+    for (std::size_t m = 0U; m < face_total; ++m) {
+      const bool fixed = m < options_.face_points;
+      const Point point{hw::Instruction::kTouchFace, m,
+                        fixed ? "face point " + std::to_string(m + 1U)
+                              : "face touch " + std::to_string(m - options_.face_points + 1U),
+                        fixed ? options_.tooth_stations : 1U, m + 1U == face_total};
+      // A point enters the session with its first station (a file never holds
+      // an empty one); a resumed file may hold the first points already.
+      if (!report_.session.blade_face) {
+        report_.session.blade_face = BladeFace{options_.face_offset_mm, {}};
+      }
+      std::vector<PointStations>& points = report_.session.blade_face->points;
+      if (points.size() <= m) {
+        points.emplace_back();
+      }
+      const std::vector<Pose> none;
+      if (!Touch(point, (m < plan.face.size()) ? plan.face[m] : none, points[m])) {
+        if (points.back().empty()) {
+          points.pop_back();
+        }
+        if (points.empty()) {
+          report_.session.blade_face.reset();
+        }
         return;
       }
     }
     person_.Show(hw::Prompt{hw::Instruction::kPutProbeAway, 0U, "done: put the probe away"});
   }
 
-  bool Tooth(std::size_t k, const std::vector<Pose>& plan, const std::string& phase,
-             std::vector<RecordedToothSample>& samples) {
+  /// A point's stations, or nothing more when they are on file (resume).
+  bool Touch(const Point& point, const std::vector<Pose>& plan, std::vector<RecordedToothSample>& samples) {
+    if (samples.size() >= point.needed) {
+      Fire(point.last ? Event::kAllTeethComplete : Event::kToothComplete,
+           "resumed: " + point.phase + " on file (" + std::to_string(samples.size()) + " stations)");
+      return true;
+    }
+    return Tooth(point, plan, samples);
+  }
+
+  bool Tooth(const Point& point, const std::vector<Pose>& plan, std::vector<RecordedToothSample>& samples) {
+    const std::string& phase = point.phase;
     for (std::size_t i = 0U; i < plan.size(); ++i) {
       const bool recorded = std::any_of(samples.begin(), samples.end(), [&](const RecordedToothSample& s) {
         return Near(s.base_T_flange, plan[i], 1.0, 1.0);
@@ -367,7 +409,7 @@ class Run {
       if (recorded) {
         continue;
       }
-      person_.Show(hw::Prompt{hw::Instruction::kPutProbeAway, k, "arm moving"});
+      person_.Show(hw::Prompt{hw::Instruction::kPutProbeAway, point.index, "arm moving"});
       const std::optional<hw::FlangeSample> arrival = MoveAndSettle(plan[i], phase, i);
       if (lost_) {
         return false;
@@ -375,7 +417,7 @@ class Run {
       if (!arrival) {
         continue;
       }
-      person_.Show(hw::Prompt{hw::Instruction::kTouchTooth, k, "hold the probe tip still on " + phase});
+      person_.Show(hw::Prompt{point.instruction, point.index, "hold the probe tip still on " + phase});
       std::vector<Vec3> window;
       bool taken = false;
       std::string last_reason = "probe not still (RMS spread above the limit)";
@@ -421,7 +463,8 @@ class Run {
           continue;
         }
         if (!Near(flange->base_T_flange, arrival->base_T_flange, options_.settle_mm, options_.settle_deg)) {
-          last_reason = "the arm moved while the tooth was probed";
+          last_reason = (point.instruction == hw::Instruction::kTouchFace) ? "the arm moved while the face point was probed"
+                                                                           : "the arm moved while the tooth was probed";
           Reject(phase, i, last_reason);
           window.clear();
           continue;
@@ -441,10 +484,10 @@ class Run {
           return false;
         }
         const std::string line = "[" + phase + " " + std::to_string(samples.size()) + "/" +
-                                 std::to_string(options_.tooth_stations) + "] station " + std::to_string(i) +
+                                 std::to_string(point.needed) + "] station " + std::to_string(i) +
                                  " accepted (still within " + std::to_string(spread) + " mm)";
-        if (samples.size() >= options_.tooth_stations) {
-          Fire((k == 2U) ? Event::kAllTeethComplete : Event::kToothComplete, line);
+        if (samples.size() >= point.needed) {
+          Fire(point.last ? Event::kAllTeethComplete : Event::kToothComplete, line);
           return true;
         }
         Fire(Event::kSampleAccepted, line);
@@ -460,7 +503,7 @@ class Run {
       }
     }
     Fail(phase + " plan exhausted: " + std::to_string(samples.size()) + " of " +
-         std::to_string(options_.tooth_stations) + " stations recorded");
+         std::to_string(point.needed) + " stations recorded");
     return false;
   }
 
@@ -625,6 +668,11 @@ StationPlan PlanStations(const Pose& home, const PlanOptions& options) {
     plan.teeth[k] = PlanAround(home, options.tooth_stations, options.tooth_max_angle_rad, options.tooth_max_offset_mm,
                                7U * (k + 1U));
   }
+  for (std::size_t m = 0U; m < options.face_points + options.face_touches; ++m) {
+    const std::size_t count = (m < options.face_points) ? options.tooth_stations : options.touch_stations;
+    plan.face.push_back(
+        PlanAround(home, count, options.tooth_max_angle_rad, options.tooth_max_offset_mm, 7U * (m + 4U)));
+  }
   return plan;
 }
 
@@ -670,6 +718,7 @@ std::optional<InputError> CheckResume(const Session& resume, const Recording& cu
       samples = samples || !t.empty();
     }
   }
+  samples = samples || !resume.extra_teeth.empty() || resume.blade_face.has_value();
   if (!samples && !resume.recording) {
     return std::nullopt;  // nothing recorded yet
   }

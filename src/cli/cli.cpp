@@ -20,6 +20,7 @@
 #include "sawcal/calibration.hpp"
 #include "sawcal/io.hpp"
 #include "sawcal/sim/efficiency.hpp"
+#include "sawcal/sim/layout_experiment.hpp"
 #include "sawcal/sim/outlier_experiment.hpp"
 #include "sawcal/sim/experiment.hpp"
 #include "sawcal/sim/fault_script_io.hpp"
@@ -419,6 +420,22 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
       }
     }
   }
+  if ((name == "all") || (name == "layout")) {
+    // [impl->req~sim.layout~1]
+    sim::LayoutOptions layout;
+    layout.sessions = options.trials;
+    layout.seed = options.seed;
+    const std::vector<sim::LayoutRow> rows = sim::RunLayout(layout);
+    out << sim::LayoutTable(rows) << "\n";
+    const std::string base = (std::filesystem::path(dir) / "layout").string();
+    for (const auto& [path, text] : {std::pair<std::string, std::string>{base + ".csv", sim::LayoutCsv(rows)},
+                                     std::pair<std::string, std::string>{base + ".png", sim::LayoutPlot(rows)}}) {
+      const std::optional<std::string> failure = WriteFileAtomically(path, text);
+      if (failure) {
+        return output.IoFailure(*failure);
+      }
+    }
+  }
   if ((name == "all") || (name == "blade")) {
     // Cheap draws: 100 per Monte Carlo trial.
     const std::vector<sim::BladeRow> rows =
@@ -497,9 +514,11 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   }
   acquire::AcquisitionOptions options = acquisition;
   options.tracker_latency = world.tracker_latency;
+  acquire::PlanOptions plan;
+  plan.face_points = acquisition.face_points;
+  plan.face_touches = acquisition.face_touches;
   const acquire::AcquisitionReport report =
-      acquire::Acquire(w.Arm(), w.Tracker(), w.Person(), acquire::PlanStations(w.Home(), acquire::PlanOptions{}),
-                       options, resume);
+      acquire::Acquire(w.Arm(), w.Tracker(), w.Person(), acquire::PlanStations(w.Home(), plan), options, resume);
   if (report.write_failed) {
     return output.IoFailure(report.error);
   }
@@ -512,7 +531,9 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   }
   out << "acquired: " << report.session.hand_eye->size() << " hand-eye stations, " << report.session.pivot->size()
       << " pivot samples, " << (*report.session.teeth)[0].size() << "/" << (*report.session.teeth)[1].size() << "/"
-      << (*report.session.teeth)[2].size() << " tooth stations; " << report.rejections.size()
+      << (*report.session.teeth)[2].size() << " tooth stations; "
+      << (report.session.blade_face ? report.session.blade_face->points.size() : 0U) << " blade face points; "
+      << report.rejections.size()
       << " refusals logged; session in " << options.session_path << "\n";
   return kExitOk;
 }
@@ -698,7 +719,7 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   experiment.noise.manifold.tracker_sigma_mm = 0.1;
   CLI::App* sim_cmd = app.add_subcommand("simulate", "Run the paper's simulation experiments: tables, CSV and PNG plots");
   sim_cmd->add_option("--experiment", experiment_name, "Experiment to run")
-      ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "outliers", "all"}))
+      ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "outliers", "layout", "all"}))
       ->required();
   sim_cmd->add_option("--trials", experiment.trials, "Monte Carlo trials")
       ->check(CLI::Range(1, 100000))->capture_default_str();
@@ -751,6 +772,7 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   acquire::AcquisitionOptions acquisition;
   double acq_sigma_mm = 0.1;
   double acq_sigma_deg = 0.1;
+  double face_offset_mm = 0.0;
   bool quiet = false;
   CLI::App* acquire_cmd = app.add_subcommand("acquire", "Record a session with the guided workflow (simulated devices)");
   acquire_cmd->add_flag("--simulated", simulated, "Use the simulated arm, tracker and operator")->required();
@@ -764,6 +786,16 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
       ->check(CLI::Range(3, 40))->capture_default_str();
   acquire_cmd->add_option("--tooth-stations", acquisition.tooth_stations, "Stations per tooth point to record")
       ->check(CLI::Range(3, 20))->capture_default_str();
+  acquire_cmd->add_option("--face-points", acquisition.face_points,
+                          "Fixed points on the blade's face to record, --tooth-stations stations each")
+      ->check(CLI::Range(0, 64))->capture_default_str();
+  acquire_cmd->add_option("--face-touches", acquisition.face_touches,
+                          "Single touches of the blade's face to record (anywhere on it), one station each")
+      ->check(CLI::Range(0, 64))->capture_default_str();
+  CLI::Option* const face_offset = acquire_cmd->add_option("--face-offset-mm", face_offset_mm,
+                          "The touched face's offset from the blade's mid-plane, written to the session (else "
+                          "estimated)")
+      ->check(Real(-10.0, 10.0));
   acquire_cmd->add_option("--tracker-sigma-mm", acq_sigma_mm, "Simulated tracker noise, mm per axis")
       ->check(Real(0.0, 5.0))->capture_default_str();
   acquire_cmd->add_option("--tracker-sigma-deg", acq_sigma_deg, "Simulated tracker noise, degrees per axis")
@@ -917,8 +949,19 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
 
   if (acquire_cmd->parsed()) {
     (void)simulated;  // required: real devices are integrated through the library's hw interfaces
+    // [impl->req~acquire.face~1]
+    const std::size_t face_total = acquisition.face_points + acquisition.face_touches;
+    if ((face_total > kMaxBladePoints) || ((face_total > 0U) && (face_total < acquire::kMinFacePoints))) {
+      return output.UsageFailure("--face-points and --face-touches: " + std::to_string(face_total) +
+                                 " face points in all; 0, or " + std::to_string(acquire::kMinFacePoints) + " to " +
+                                 std::to_string(kMaxBladePoints) + " (fewer cannot span the blade plane)");
+    }
+    if (face_offset->count() > 0U) {
+      acquisition.face_offset_mm = face_offset_mm;
+    }
     sim::SimWorldOptions world;
     world.seed = acquire_seed;
+    world.face_marks = acquisition.face_points;
     world.tracker_sigma_mm = acq_sigma_mm;
     world.tracker_sigma_rad = ToRadians(acq_sigma_deg);
     acquisition.session_path = result_path;

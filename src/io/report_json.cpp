@@ -125,6 +125,31 @@ Json CovarianceJson(const JointCovariance& c, double variance_factor, double chi
   return u;
 }
 
+/// The blade plane of a joint estimate with points beyond p1–p3.
+// [impl->req~blade-plane.result~1]
+Json BladePlaneJson(const BladePlane& plane) {
+  Json out = Json::object();
+  out["normal"] = PointToJson(plane.normal);
+  out["distance_mm"] = plane.distance_mm;
+  out["face_offset_mm"] = plane.face_offset_mm;
+  out["face_offset_source"] = plane.face_offset_estimated ? "estimated" : "given";
+  out["face_offset_sd_mm"] = plane.face_offset_sd_mm;
+  Json extra = Json::object();
+  for (std::size_t k = 0U; k < plane.extra_teeth_p.size(); ++k) {
+    extra["p" + std::to_string(k + 4U)] = {{"flange_p", PointToJson(plane.extra_teeth_p[k])},
+                                           {"cov_mm2", MatrixToJson(plane.extra_teeth_covariance[k])},
+                                           {"r95_mm", Radius95(plane.extra_teeth_covariance[k])}};
+  }
+  out["extra_teeth"] = extra;
+  Json face = Json::array();
+  for (std::size_t m = 0U; m < plane.face_p.size(); ++m) {
+    face.push_back({{"flange_p", PointToJson(plane.face_p[m])},
+                    {"first_distance_mm", plane.face_first_distance_mm[m]}});
+  }
+  out["face_points"] = face;
+  return out;
+}
+
 Json UncertaintyJson(const JointResult& joint) {
   Json u = CovarianceJson(joint.covariance, joint.variance_factor, joint.chi2, static_cast<double>(joint.dof),
                           joint.chi2_p, joint.scaled);
@@ -252,6 +277,9 @@ Json CalibrationDocument(const CalibrationReport& report) {
     root["uncertainty_unavailable"] =
         "the stepwise estimate with a closed-form hand-eye (--no-refine) has no propagated uncertainty; "
         "refine the hand-eye or use --estimator joint";
+  }
+  if (report.joint && report.joint->blade_plane) {
+    root["blade_plane"] = BladePlaneJson(*report.joint->blade_plane);
   }
   PutOutliers(root, report.outliers);
   root["metric_definition"] =

@@ -29,17 +29,45 @@ const char* EstimatorName(Estimator estimator) noexcept {
   return (estimator == Estimator::kJoint) ? "joint" : "stepwise";
 }
 
+namespace {
+
+std::vector<JointToothSample> JointSamplesOf(const PointStations& recorded) {
+  std::vector<JointToothSample> out;
+  out.reserve(recorded.size());
+  for (const RecordedToothSample& r : recorded) {
+    JointToothSample s;
+    s.base_T_flange = r.base_T_flange;
+    s.tracker_T_probe = r.tracker_T_probe;
+    s.tracker_p_tip = r.tracker_p_tip.value_or(Vec3::Zero());
+    out.push_back(s);
+  }
+  return out;
+}
+
+}  // namespace
+
 JointSamples JointSamplesOf(const Session& session) {
   JointSamples out;
   for (std::size_t k = 0U; k < 3U; ++k) {
-    for (const RecordedToothSample& r : (*session.teeth)[k]) {
-      JointToothSample s;
-      s.base_T_flange = r.base_T_flange;
-      s.tracker_T_probe = r.tracker_T_probe;
-      s.tracker_p_tip = r.tracker_p_tip.value_or(Vec3::Zero());
-      out.teeth[k].push_back(s);
-    }
+    out.teeth[k] = JointSamplesOf((*session.teeth)[k]);
   }
+  for (const PointStations& point : session.extra_teeth) {
+    out.extra_teeth.push_back(JointSamplesOf(point));
+  }
+  if (session.blade_face) {
+    for (const PointStations& point : session.blade_face->points) {
+      out.face_points.push_back(JointSamplesOf(point));
+    }
+    out.data.face_offset_mm = session.blade_face->offset_mm;
+  }
+  for (const std::vector<JointToothSample>& point : out.extra_teeth) {
+    out.extra_views.emplace_back(point);
+  }
+  for (const std::vector<JointToothSample>& point : out.face_points) {
+    out.face_views.emplace_back(point);
+  }
+  out.data.extra_teeth = Span<const Span<const JointToothSample>>(out.extra_views);
+  out.data.face_points = Span<const Span<const JointToothSample>>(out.face_views);
   out.data.hand_eye = Span<const HandEyeStation>(*session.hand_eye);
   if (session.pivot) {
     out.data.pivot = Span<const Pose>(*session.pivot);
@@ -67,6 +95,16 @@ std::vector<ToothSample> ToothSamplesOf(const std::vector<RecordedToothSample>& 
   return samples;
 }
 
+/// The mean of a point's stations in the flange frame: F⁻¹ · X · (the tip in
+/// the tracker), the first estimate of a point beyond p1–p3.
+Vec3 MeanInFlange(const PointStations& stations, const Pose& base_T_tracker, const Vec3& probe_p_tip) {
+  Vec3 sum = Vec3::Zero();
+  for (const ToothSample& s : ToothSamplesOf(stations, probe_p_tip)) {
+    sum += s.base_T_flange.inverse() * (base_T_tracker * s.tracker_p_tip);
+  }
+  return sum / static_cast<double>(std::max<std::size_t>(stations.size(), 1U));
+}
+
 /// The joint estimate over the session, from the stepwise report's values; on
 /// success the report takes its values (the stepwise tooth diagnostics are
 /// recomputed about the joint points).
@@ -85,6 +123,14 @@ std::optional<InputError> RunJoint(const Session& session, const CalibrationOpti
   for (std::size_t k = 0U; k < 3U; ++k) {
     initial.flange_p[k] = report.teeth[k].result.flange_p;
   }
+  for (const PointStations& point : session.extra_teeth) {
+    initial.extra_teeth_p.push_back(MeanInFlange(point, initial.base_T_tracker, report.probe_tip));
+  }
+  if (session.blade_face) {
+    for (const PointStations& point : session.blade_face->points) {
+      initial.face_p.push_back(MeanInFlange(point, initial.base_T_tracker, report.probe_tip));
+    }
+  }
   JointOptions joint_options;
   joint_options.tracker_sigma_mm = options.refine_options.tracker_sigma_mm;
   joint_options.tracker_sigma_rad = options.refine_options.tracker_sigma_rad;
@@ -93,7 +139,10 @@ std::optional<InputError> RunJoint(const Session& session, const CalibrationOpti
   joint_options.robot_sigma_mm = options.robot_sigma_mm;
   const Result<JointResult> joint = EstimateJoint(data, initial, joint_options);
   if (!joint) {
-    return ToInputError(joint.error(), "$");
+    // The three teeth's own collinearity was refused by the steps before: a
+    // collinear set here is the blade face's.
+    const bool face = session.blade_face.has_value() && (joint.error().code == ErrorCode::kCollinearPoints);
+    return ToInputError(joint.error(), face ? "blade_face.points" : "$");
   }
   HandEyeResult& he = report.hand_eye.result;
   he.base_T_fixed = joint->base_T_tracker;
@@ -300,6 +349,13 @@ InputResult<CalibrationReport> CalibrateOnce(const Session& session, const Calib
   }
   if (!session.teeth) {
     return tl::make_unexpected(InputError{"teeth", "missing: tooth-point samples are required"});
+  }
+  // [impl->req~blade-plane.estimate~1]
+  if ((options.estimator == Estimator::kStepwise) && (!session.extra_teeth.empty() || session.blade_face)) {
+    return tl::make_unexpected(
+        InputError{session.blade_face ? "blade_face" : "teeth.p4",
+                   "points beyond p1-p3 are used by the joint estimate only: the stepwise estimate would ignore "
+                   "them (use --estimator joint, the default)"});
   }
   CalibrationReport report;
   InputResult<HandEyeReport> he = RunHandEyeOnce(session, options);

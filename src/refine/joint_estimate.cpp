@@ -8,6 +8,7 @@
 #include <ceres/autodiff_cost_function.h>
 #include <ceres/autodiff_manifold.h>
 #include <ceres/crs_matrix.h>
+#include <ceres/manifold.h>
 #include <ceres/ordered_groups.h>
 #include <ceres/problem.h>
 #include <ceres/rotation.h>
@@ -32,6 +33,7 @@ using V3 = Eigen::Matrix<T, 3, 1>;
 using RightQuaternionManifold = ceres::AutoDiffManifold<refine::RightQuaternionPlus, 4, 3>;
 using RobotPoseManifold = ceres::AutoDiffManifold<refine::RobotPosePlus, 7, 6>;
 using RobotProbeManifold = ceres::AutoDiffManifold<refine::RobotProbePlus, 11, 9>;
+using BladePlaneManifold = ceres::AutoDiffManifold<refine::BladePlanePlus, 4, 2>;
 
 /// The whitened residual of a measured pose (q_m, t_m) against a predicted one.
 template <typename T>
@@ -235,6 +237,89 @@ class ToothTipCostFree {
   double inv_sigma_mm_;
 };
 
+// With points beyond p1–p3 (joint.hpp, the blade plane) a point is not a block
+// of its own: it is R_b · (u, d, w) (a tooth) or R_b · (u, d + o, w) (a face
+// point), from the plane's rotation q_b, its levels (d, o) and the point's (u, w).
+// Each cost above then takes those three blocks in place of the point's.
+
+/// The point of blocks q_b, levels = (d, o), uw on the mid-plane or on the face.
+template <typename T>
+void PlanePoint(const T* q_b, const T* levels, const T* uw, bool on_face, T* p) {
+  const Eigen::Map<const Quat<T>> qb(q_b);
+  const T level = on_face ? levels[0] + levels[1] : levels[0];
+  const V3<T> out = qb * V3<T>(uw[0], level, uw[1]);
+  for (int i = 0; i < 3; ++i) {
+    p[i] = out[i];
+  }
+}
+
+/// ToothPoseCost on a plane point. Blocks q_j, q_x, t_x, q_b, levels, uw, t.
+class PlaneToothPoseCost {
+ public:
+  PlaneToothPoseCost(const ToothPoseCost& cost, bool on_face) : cost_(cost), on_face_(on_face) {}
+  template <typename T>
+  bool operator()(const T* q_j, const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw,
+                  const T* tip, T* r) const {
+    T p[3];
+    PlanePoint(q_b, levels, uw, on_face_, p);
+    return cost_(q_j, q_x, t_x, p, tip, r);
+  }
+
+ private:
+  ToothPoseCost cost_;
+  bool on_face_;
+};
+
+/// ToothTipCost on a plane point. Blocks q_x, t_x, q_b, levels, uw.
+class PlaneToothTipCost {
+ public:
+  PlaneToothTipCost(const ToothTipCost& cost, bool on_face) : cost_(cost), on_face_(on_face) {}
+  template <typename T>
+  bool operator()(const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw, T* r) const {
+    T p[3];
+    PlanePoint(q_b, levels, uw, on_face_, p);
+    return cost_(q_x, t_x, p, r);
+  }
+
+ private:
+  ToothTipCost cost_;
+  bool on_face_;
+};
+
+/// ToothPoseCostFree on a plane point. Blocks (f, q_j), q_x, t_x, q_b, levels, uw, t.
+class PlaneToothPoseCostFree {
+ public:
+  PlaneToothPoseCostFree(const ToothPoseCostFree& cost, bool on_face) : cost_(cost), on_face_(on_face) {}
+  template <typename T>
+  bool operator()(const T* f_q, const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw,
+                  const T* tip, T* r) const {
+    T p[3];
+    PlanePoint(q_b, levels, uw, on_face_, p);
+    return cost_(f_q, q_x, t_x, p, tip, r);
+  }
+
+ private:
+  ToothPoseCostFree cost_;
+  bool on_face_;
+};
+
+/// ToothTipCostFree on a plane point. Blocks q_x, t_x, q_b, levels, uw, f.
+class PlaneToothTipCostFree {
+ public:
+  PlaneToothTipCostFree(const ToothTipCostFree& cost, bool on_face) : cost_(cost), on_face_(on_face) {}
+  template <typename T>
+  bool operator()(const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw, const T* f,
+                  T* r) const {
+    T p[3];
+    PlanePoint(q_b, levels, uw, on_face_, p);
+    return cost_(q_x, t_x, p, f, r);
+  }
+
+ private:
+  ToothTipCostFree cost_;
+  bool on_face_;
+};
+
 /// The unknowns' storage (Ceres works on these arrays in place).
 struct Unknowns {
   std::array<double, 4> q_x{};
@@ -244,6 +329,9 @@ struct Unknowns {
   std::array<double, 3> tip{};
   std::array<double, 3> pivot{};
   std::array<std::array<double, 3>, 3> teeth{};
+  std::array<double, 4> q_b{};     ///< the blade plane's rotation (points beyond p1–p3)
+  std::array<double, 2> levels{};  ///< d and the face offset o
+  std::vector<std::array<double, 2>> uw;  ///< (u, w) of p1, p2, p3, the extra teeth, the face points
   std::vector<std::array<double, 4>> rotations;  ///< one per probe sample (robot exact or pivot)
   std::vector<std::array<double, 11>> flanges;   ///< with robot noise: one per robot pose (f, then q_j)
 };
@@ -274,12 +362,45 @@ struct Layout {
   static constexpr int kYTrans = 9;
   int tip{-1};    ///< -1 when the tip is not estimated
   int pivot{-1};  ///< -1 without pivot samples
-  std::array<int, 3> teeth{{0, 0, 0}};
+  std::array<int, 3> teeth{{0, 0, 0}};  ///< three-point estimate only
+  int plane{-1};   ///< the plane's rotation (2 columns), -1 without points beyond p1–p3
+  int levels{-1};  ///< d, then o when estimated
+  int points{-1};  ///< (u, w) of every point in turn: p1–p3, the extra teeth, the face points
+  std::size_t extra_teeth{0U};
   int size{12};
 };
 
+/// The weakest unknown among the blade plane's blocks (nullptr: not one of them).
+const char* UnobservablePlane(const Layout& layout, int column) noexcept {
+  if (layout.plane < 0) {
+    return nullptr;
+  }
+  const int face_start = layout.points + 2 * (3 + static_cast<int>(layout.extra_teeth));
+  const char* reason = nullptr;
+  if ((column >= layout.plane) && (column < layout.plane + 2)) {
+    reason = "joint estimate: the data do not determine the blade plane's normal (smallest eigenvalue of the "
+             "unit-diagonal information matrix)";
+  } else if ((column >= layout.levels) && (column < layout.points)) {
+    reason = "joint estimate: the data do not determine the blade plane's distance or the face offset "
+             "(smallest eigenvalue of the unit-diagonal information matrix)";
+  } else if ((column >= layout.points) && (column < face_start)) {
+    reason = "joint estimate: the data do not determine a tooth point's place in the blade plane (smallest "
+             "eigenvalue of the unit-diagonal information matrix)";
+  } else if (column >= face_start) {
+    reason = "joint estimate: the data do not determine a blade_face point's place in the plane (smallest "
+             "eigenvalue of the unit-diagonal information matrix)";
+  } else {
+    reason = nullptr;
+  }
+  return reason;
+}
+
 /// The weakest unknown, for the refusal's reason (a fixed text per block).
 const char* Unobservable(const Layout& layout, int column) noexcept {
+  const char* on_plane = UnobservablePlane(layout, column);
+  if (on_plane != nullptr) {
+    return on_plane;
+  }
   constexpr std::array<const char*, 9> kReasons = {
       "joint estimate: the data do not determine the rotation of base_T_tracker (smallest eigenvalue of the "
       "unit-diagonal information matrix)",
@@ -302,6 +423,7 @@ const char* Unobservable(const Layout& layout, int column) noexcept {
   // The first column of each block of three, in kReasons' order (-1: absent).
   const std::array<int, 9> starts = {Layout::kXRot, Layout::kXTrans, Layout::kYRot, Layout::kYTrans, layout.tip,
                                      layout.pivot, layout.teeth[0], layout.teeth[1], layout.teeth[2]};
+  // (with the plane, the teeth have no 3-column blocks and UnobservablePlane named them)
   const char* reason = kReasons[0];
   for (std::size_t i = 0U; i < starts.size(); ++i) {
     reason = ((starts[i] >= 0) && (column >= starts[i]) && (column < starts[i] + 3)) ? kReasons[i] : reason;
@@ -337,6 +459,232 @@ double Radius95(const Eigen::Matrix2d& covariance) noexcept {
 
 namespace {
 
+/// RMS distance of points from the line that fits them best, mm (0 for fewer than two).
+double LineSpread(const std::vector<Vec3>& points) {
+  if (points.size() < 2U) {
+    return 0.0;
+  }
+  Vec3 centroid = Vec3::Zero();
+  for (const Vec3& p : points) {
+    centroid += p;
+  }
+  centroid /= static_cast<double>(points.size());
+  Mat3 scatter = Mat3::Zero();
+  for (const Vec3& p : points) {
+    scatter += (p - centroid) * (p - centroid).transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Mat3> eig(scatter, Eigen::EigenvaluesOnly);
+  const double across = std::max(0.0, eig.eigenvalues()[0] + eig.eigenvalues()[1]);
+  return std::sqrt(across / static_cast<double>(points.size()));
+}
+
+/// First values of the blade plane: R_b (columns x, normal, z), d, o, and every
+/// point's (u, w) in the order of Unknowns::uw.
+struct PlaneStart {
+  Mat3 r_b{Mat3::Identity()};
+  double d{0.0};
+  double offset{0.0};
+  std::vector<std::array<double, 2>> uw;
+};
+
+/// The plane through the first estimates: its normal the scatter's weakest
+/// direction over all points (the three-point normal without face points), its
+/// sign and x axis the three-point frame's, d the teeth's mean level, o the face
+/// points' mean level above d (or the given offset).
+Result<PlaneStart> StartPlane(const JointData& data, const JointInitial& initial) {
+  if ((initial.extra_teeth_p.size() != data.extra_teeth.size()) ||
+      (initial.face_p.size() != data.face_points.size())) {
+    return make_unexpected(MakeError(ErrorCode::kInvalidArgument,
+                                     "joint estimate: one initial value per extra tooth and per face point"));
+  }
+  if (!data.face_points.empty()) {
+    // [impl->req~blade-plane.refusals~1]
+    const double spread = LineSpread(initial.face_p);
+    if (!(spread >= kMinFaceSpreadMm)) {
+      return make_unexpected(MakeError(ErrorCode::kCollinearPoints,
+                                       "blade_face points do not span the blade plane: RMS distance of the points "
+                                       "from the line that fits them best (mm)",
+                                       spread, kMinFaceSpreadMm));
+    }
+  }
+  const Result<Pose> three = SawFrameFromPoints(initial.flange_p[0], initial.flange_p[1], initial.flange_p[2]);
+  if (!three) {
+    return make_unexpected(three.error());
+  }
+  std::vector<Vec3> teeth(initial.flange_p.begin(), initial.flange_p.end());
+  teeth.insert(teeth.end(), initial.extra_teeth_p.begin(), initial.extra_teeth_p.end());
+  Vec3 normal = three->linear().col(1);
+  if (!data.face_points.empty()) {
+    std::vector<Vec3> all = teeth;
+    all.insert(all.end(), initial.face_p.begin(), initial.face_p.end());
+    Vec3 centroid = Vec3::Zero();
+    for (const Vec3& p : all) {
+      centroid += p;
+    }
+    centroid /= static_cast<double>(all.size());
+    Mat3 scatter = Mat3::Zero();
+    for (const Vec3& p : all) {
+      scatter += (p - centroid) * (p - centroid).transpose();
+    }
+    const Eigen::SelfAdjointEigenSolver<Mat3> eig(scatter);
+    normal = eig.eigenvectors().col(0);
+    normal = (normal.dot(three->linear().col(1)) < 0.0) ? Vec3(-normal) : normal;
+  }
+  const Vec3 edge = initial.flange_p[1] - initial.flange_p[2];
+  const Vec3 x = (edge - edge.dot(normal) * normal).normalized();
+  PlaneStart out;
+  out.r_b.col(0) = x;
+  out.r_b.col(1) = normal;
+  out.r_b.col(2) = x.cross(normal);
+  for (const Vec3& p : teeth) {
+    out.d += normal.dot(p) / static_cast<double>(teeth.size());
+  }
+  double face_level = 0.0;
+  for (const Vec3& p : initial.face_p) {
+    face_level += normal.dot(p) / static_cast<double>(initial.face_p.size());
+  }
+  out.offset = data.face_offset_mm ? *data.face_offset_mm : (data.face_points.empty() ? 0.0 : face_level - out.d);
+  teeth.insert(teeth.end(), initial.face_p.begin(), initial.face_p.end());
+  for (const Vec3& p : teeth) {
+    const Vec3 local = out.r_b.transpose() * p;
+    out.uw.push_back({local.x(), local.z()});
+  }
+  return out;
+}
+
+/// The plane's unknowns at the solution, or moved by a tangent step.
+struct PlaneValues {
+  Mat3 r_b{Mat3::Identity()};
+  double d{0.0};
+  std::vector<Vec3> uwl;  ///< (u, level, w) of every tooth (p1–p3, then the extra teeth)
+};
+
+/// The saw frame of plane values: origin p1, x along p2 − p3, y the normal with
+/// the sign for which p1 is on the +z side of the line p2–p3, z = x × y.
+Pose PlaneFrame(const PlaneValues& v) {
+  const Vec3 edge = v.uwl[1] - v.uwl[2];  // in R_b's coordinates, level 0
+  const Vec3 x = Vec3(edge.x(), 0.0, edge.z()).normalized();
+  Vec3 y = Vec3::UnitY();
+  Vec3 z = x.cross(y);
+  if ((v.uwl[0] - v.uwl[2]).dot(z) < 0.0) {
+    y = -y;
+    z = -z;
+  }
+  Pose frame = Pose::Identity();
+  frame.linear().col(0) = v.r_b * x;
+  frame.linear().col(1) = v.r_b * y;
+  frame.linear().col(2) = v.r_b * z;
+  frame.translation() = v.r_b * v.uwl[0];
+  return frame;
+}
+
+/// The outputs of plane values: flange_T_saw's error against `frame` (rotation
+/// of the saw frame, translation in the flange), then every tooth (flange frame).
+Eigen::VectorXd PlaneOutputs(const PlaneValues& v, const Pose& frame) {
+  const Pose moved = PlaneFrame(v);
+  Eigen::VectorXd out(6 + 3 * static_cast<Eigen::Index>(v.uwl.size()));
+  out.head<3>() = RotationLog(frame.linear().transpose() * moved.linear());
+  out.segment<3>(3) = moved.translation() - frame.translation();
+  for (std::size_t k = 0U; k < v.uwl.size(); ++k) {
+    out.segment<3>(6 + 3 * static_cast<Eigen::Index>(k)) = v.r_b * v.uwl[k];
+  }
+  return out;
+}
+
+/// Covariance of PlaneOutputs from the plane's and the teeth's columns of c, to
+/// first order (central differences on the tangent steps of joint.hpp).
+Eigen::MatrixXd PlaneOutputCovariance(const PlaneValues& at, const Pose& frame, const Eigen::MatrixXd& c,
+                                      const Layout& layout) {
+  constexpr double kStep = 1e-6;
+  std::vector<int> columns = {layout.plane, layout.plane + 1, layout.levels};
+  for (std::size_t k = 0U; k < at.uwl.size(); ++k) {
+    columns.push_back(layout.points + 2 * static_cast<int>(k));
+    columns.push_back(layout.points + 2 * static_cast<int>(k) + 1);
+  }
+  const Eigen::Index m = static_cast<Eigen::Index>(columns.size());
+  const Eigen::Index outputs = 6 + 3 * static_cast<Eigen::Index>(at.uwl.size());
+  Eigen::MatrixXd g(outputs, m);
+  for (Eigen::Index i = 0; i < m; ++i) {
+    std::array<Eigen::VectorXd, 2> moved;
+    for (std::size_t side = 0U; side < 2U; ++side) {
+      const double h = (side == 0U) ? kStep : -kStep;
+      PlaneValues v = at;
+      if (i < 2) {
+        const Vec3 turn = (i == 0) ? Vec3(h, 0.0, 0.0) : Vec3(0.0, 0.0, h);
+        v.r_b = at.r_b * RotationExp(turn);
+      } else if (i == 2) {
+        v.d += h;
+        for (Vec3& p : v.uwl) {
+          p.y() += h;
+        }
+      } else {
+        const std::size_t k = static_cast<std::size_t>((i - 3) / 2);
+        v.uwl[k][((i - 3) % 2 == 0) ? 0 : 2] += h;
+      }
+      moved[side] = PlaneOutputs(v, frame);
+    }
+    g.col(i) = (moved[0] - moved[1]) / (2.0 * kStep);
+  }
+  Eigen::MatrixXd sub(m, m);
+  for (Eigen::Index i = 0; i < m; ++i) {
+    for (Eigen::Index j = 0; j < m; ++j) {
+      sub(i, j) = c(columns[static_cast<std::size_t>(i)], columns[static_cast<std::size_t>(j)]);
+    }
+  }
+  return g * sub * g.transpose();
+}
+
+/// The blade plane's outputs at the solution: the frame and the teeth (with
+/// their covariances) into `out`, the plane itself returned. The three-point
+/// construction's refusals (coincident, collinear teeth) apply to p1–p3.
+Result<BladePlane> PlaneResult(const Unknowns& u, const JointData& data, const JointInitial& initial,
+                               const Layout& layout, const Eigen::MatrixXd& c, bool offset_estimated,
+                               JointResult& out) {
+  PlaneValues v;
+  v.r_b = Eigen::Quaterniond(u.q_b[3], u.q_b[0], u.q_b[1], u.q_b[2]).normalized().toRotationMatrix();
+  v.d = u.levels[0];
+  const std::size_t teeth = 3U + data.extra_teeth.size();
+  for (std::size_t k = 0U; k < teeth; ++k) {
+    v.uwl.emplace_back(u.uw[k][0], v.d, u.uw[k][1]);
+  }
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    out.flange_p[k] = v.r_b * v.uwl[k];
+  }
+  const Result<Pose> three = SawFrameFromPoints(out.flange_p[0], out.flange_p[1], out.flange_p[2]);
+  if (!three) {
+    Error e = three.error();
+    e.index = kNoIndex;
+    return make_unexpected(e);
+  }
+  out.flange_T_saw = PlaneFrame(v);
+  const Eigen::MatrixXd cov = PlaneOutputCovariance(v, out.flange_T_saw, c, layout);
+  out.covariance.flange_T_saw = cov.topLeftCorner<6, 6>();
+  out.covariance.teeth = cov.block<9, 9>(6, 6);
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    out.covariance.flange_p[k] = out.covariance.teeth.block<3, 3>(3 * static_cast<Eigen::Index>(k),
+                                                                  3 * static_cast<Eigen::Index>(k));
+  }
+  BladePlane plane;
+  plane.normal = v.r_b.col(1);
+  plane.distance_mm = v.d;
+  plane.face_offset_mm = u.levels[1];
+  plane.face_offset_estimated = offset_estimated;
+  plane.face_offset_sd_mm = offset_estimated ? std::sqrt(std::max(0.0, c(layout.levels + 1, layout.levels + 1)))
+                                                : 0.0;
+  for (std::size_t k = 3U; k < teeth; ++k) {
+    plane.extra_teeth_p.push_back(v.r_b * v.uwl[k]);
+    const Eigen::Index at = 6 + 3 * static_cast<Eigen::Index>(k);
+    plane.extra_teeth_covariance.push_back(cov.block<3, 3>(at, at));
+  }
+  const Vec3 face_normal = plane.normal;
+  for (std::size_t m = 0U; m < data.face_points.size(); ++m) {
+    const std::array<double, 2>& uw = u.uw[teeth + m];
+    plane.face_p.push_back(v.r_b * Vec3(uw[0], v.d + u.levels[1], uw[1]));
+    plane.face_first_distance_mm.push_back(face_normal.dot(initial.face_p[m]) - (v.d + u.levels[1]));
+  }
+  return plane;
+}
+
 /// The estimate (solve) or the information at the given values (no solve).
 Result<JointResult> Joint(const JointData& data, const JointInitial& initial, const JointOptions& options,
                           bool solve) {
@@ -352,8 +700,14 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
                            robot_noisy ? 1.0 / options.robot_sigma_mm : 0.0};
   const Sigmas sigma{1.0 / options.tracker_sigma_rad, 1.0 / options.tracker_sigma_mm};
   const double inv_tip = 1.0 / options.tip_sigma_mm;
+  // Every touched point in turn: p1–p3, the extra teeth, the face points.
+  std::vector<Span<const JointToothSample>> points(data.teeth.begin(), data.teeth.end());
+  points.insert(points.end(), data.extra_teeth.begin(), data.extra_teeth.end());
+  points.insert(points.end(), data.face_points.begin(), data.face_points.end());
+  const std::size_t first_face = 3U + data.extra_teeth.size();
+  const bool plane = points.size() > 3U;
   bool tip_used = !data.pivot.empty();
-  for (const Span<const JointToothSample>& tooth : data.teeth) {
+  for (const Span<const JointToothSample>& tooth : points) {
     for (const JointToothSample& s : tooth) {
       tip_used = tip_used || s.tracker_T_probe.has_value();
     }
@@ -368,15 +722,28 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   for (std::size_t k = 0U; k < 3U; ++k) {
     Store(initial.flange_p[k], u.teeth[k]);
   }
+  const bool offset_estimated = !data.face_points.empty() && !data.face_offset_mm.has_value();
+  if (plane) {
+    const Result<PlaneStart> start = StartPlane(data, initial);
+    if (!start) {
+      return make_unexpected(start.error());
+    }
+    Pose r_b = Pose::Identity();
+    r_b.linear() = start->r_b;
+    std::array<double, 3> unused{};
+    Store(r_b, u.q_b, unused);
+    u.levels = {start->d, start->offset};
+    u.uw = start->uw;  // not resized again: Ceres keeps pointers into it
+  }
   std::size_t probe_samples = data.pivot.size();
-  for (const Span<const JointToothSample>& tooth : data.teeth) {
+  for (const Span<const JointToothSample>& tooth : points) {
     for (const JointToothSample& s : tooth) {
       probe_samples += s.tracker_T_probe ? 1U : 0U;
     }
   }
   u.rotations.reserve(probe_samples);  // no reallocation: Ceres keeps pointers into it
   std::size_t robot_poses = data.hand_eye.size();
-  for (const Span<const JointToothSample>& tooth : data.teeth) {
+  for (const Span<const JointToothSample>& tooth : points) {
     robot_poses += tooth.size();
   }
   u.flanges.reserve(robot_noisy ? robot_poses : 0U);
@@ -408,11 +775,36 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
     layout.size += 3;
     main_blocks.push_back(u.pivot.data());
   }
-  for (std::size_t k = 0U; k < 3U; ++k) {
-    problem.AddParameterBlock(u.teeth[k].data(), 3);
-    layout.teeth[k] = layout.size;
-    layout.size += 3;
-    main_blocks.push_back(u.teeth[k].data());
+  if (plane) {
+    // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
+    problem.AddParameterBlock(u.q_b.data(), 4, new BladePlaneManifold());
+    layout.plane = layout.size;
+    layout.size += 2;
+    main_blocks.push_back(u.q_b.data());
+    if (offset_estimated) {
+      problem.AddParameterBlock(u.levels.data(), 2);
+    } else {
+      // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
+      problem.AddParameterBlock(u.levels.data(), 2, new ceres::SubsetManifold(2, {1}));
+    }
+    layout.levels = layout.size;
+    layout.size += offset_estimated ? 2 : 1;
+    main_blocks.push_back(u.levels.data());
+    layout.points = layout.size;
+    layout.extra_teeth = data.extra_teeth.size();
+    layout.teeth = {{-1, -1, -1}};
+    for (std::array<double, 2>& uw : u.uw) {
+      problem.AddParameterBlock(uw.data(), 2);
+      layout.size += 2;
+      main_blocks.push_back(uw.data());
+    }
+  } else {
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      problem.AddParameterBlock(u.teeth[k].data(), 3);
+      layout.teeth[k] = layout.size;
+      layout.size += 3;
+      main_blocks.push_back(u.teeth[k].data());
+    }
   }
 
   std::size_t residuals = 0U;
@@ -482,35 +874,63 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
                              q, u.pivot.data(), u.tip.data());
     residuals += 6U;
   }
-  for (std::size_t k = 0U; k < 3U; ++k) {
-    for (const JointToothSample& s : data.teeth[k]) {
-      if (robot_noisy && s.tracker_T_probe) {
+  for (std::size_t k = 0U; k < points.size(); ++k) {
+    const bool on_face = k >= first_face;
+    for (const JointToothSample& s : points[k]) {
+      residuals += s.tracker_T_probe ? 6U : 3U;
+      if (plane) {
+        double* const qb = u.q_b.data();
+        double* const lv = u.levels.data();
+        double* const uw = u.uw[k].data();
+        if (robot_noisy && s.tracker_T_probe) {
+          double* f = add_flange(s.base_T_flange, &*s.tracker_T_probe);
+          // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+          problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PlaneToothPoseCostFree, 6, 11, 4, 3, 4, 2, 2, 3>(
+                                       new PlaneToothPoseCostFree(ToothPoseCostFree(*s.tracker_T_probe, sigma), on_face)),
+                                   nullptr, f, u.q_x.data(), u.t_x.data(), qb, lv, uw, u.tip.data());
+        } else if (robot_noisy) {
+          double* f = add_flange(s.base_T_flange, nullptr);
+          // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+          problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PlaneToothTipCostFree, 3, 4, 3, 4, 2, 2, 7>(
+                                       new PlaneToothTipCostFree(ToothTipCostFree(s.tracker_p_tip, inv_tip), on_face)),
+                                   nullptr, u.q_x.data(), u.t_x.data(), qb, lv, uw, f);
+        } else if (s.tracker_T_probe) {
+          double* q = add_rotation(*s.tracker_T_probe);
+          // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+          problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PlaneToothPoseCost, 6, 4, 4, 3, 4, 2, 2, 3>(
+                                       new PlaneToothPoseCost(ToothPoseCost(s.base_T_flange, *s.tracker_T_probe, sigma),
+                                                              on_face)),
+                                   nullptr, q, u.q_x.data(), u.t_x.data(), qb, lv, uw, u.tip.data());
+        } else {
+          // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+          problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PlaneToothTipCost, 3, 4, 3, 4, 2, 2>(
+                                       new PlaneToothTipCost(ToothTipCost(s.base_T_flange, s.tracker_p_tip, inv_tip),
+                                                             on_face)),
+                                   nullptr, u.q_x.data(), u.t_x.data(), qb, lv, uw);
+        }
+      } else if (robot_noisy && s.tracker_T_probe) {
         double* f = add_flange(s.base_T_flange, &*s.tracker_T_probe);
         // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
         problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothPoseCostFree, 6, 11, 4, 3, 3, 3>(
                                      new ToothPoseCostFree(*s.tracker_T_probe, sigma)),
                                  nullptr, f, u.q_x.data(), u.t_x.data(), u.teeth[k].data(), u.tip.data());
-        residuals += 6U;
       } else if (robot_noisy) {
         double* f = add_flange(s.base_T_flange, nullptr);
         // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
         problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothTipCostFree, 3, 4, 3, 3, 7>(
                                      new ToothTipCostFree(s.tracker_p_tip, inv_tip)),
                                  nullptr, u.q_x.data(), u.t_x.data(), u.teeth[k].data(), f);
-        residuals += 3U;
       } else if (s.tracker_T_probe) {
         double* q = add_rotation(*s.tracker_T_probe);
         // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
         problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothPoseCost, 6, 4, 4, 3, 3, 3>(
                                      new ToothPoseCost(s.base_T_flange, *s.tracker_T_probe, sigma)),
                                  nullptr, q, u.q_x.data(), u.t_x.data(), u.teeth[k].data(), u.tip.data());
-        residuals += 6U;
       } else {
         // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
         problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ToothTipCost, 3, 4, 3, 3>(
                                      new ToothTipCost(s.base_T_flange, s.tracker_p_tip, inv_tip)),
                                  nullptr, u.q_x.data(), u.t_x.data(), u.teeth[k].data());
-        residuals += 3U;
       }
     }
   }
@@ -656,30 +1076,38 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   if (!data.pivot.empty()) {
     out.tracker_p_pivot = Load(u.pivot);
   }
-  Eigen::Matrix<double, 9, 9> c_pp;
-  for (std::size_t k = 0U; k < 3U; ++k) {
-    out.flange_p[k] = Load(u.teeth[k]);
-    out.covariance.flange_p[k] = Block<3>(c, layout.teeth[k], layout.teeth[k]);
-    for (std::size_t l = 0U; l < 3U; ++l) {
-      c_pp.block<3, 3>(static_cast<Eigen::Index>(3U * k), static_cast<Eigen::Index>(3U * l)) =
-          Block<3>(c, layout.teeth[k], layout.teeth[l]);
+  if (plane) {
+    const Result<BladePlane> blade = PlaneResult(u, data, initial, layout, c, offset_estimated, out);
+    if (!blade) {
+      return make_unexpected(blade.error());
     }
+    out.blade_plane = *blade;
+  } else {
+    Eigen::Matrix<double, 9, 9> c_pp;
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      out.flange_p[k] = Load(u.teeth[k]);
+      out.covariance.flange_p[k] = Block<3>(c, layout.teeth[k], layout.teeth[k]);
+      for (std::size_t l = 0U; l < 3U; ++l) {
+        c_pp.block<3, 3>(static_cast<Eigen::Index>(3U * k), static_cast<Eigen::Index>(3U * l)) =
+            Block<3>(c, layout.teeth[k], layout.teeth[l]);
+      }
+    }
+    const Result<Pose> frame = SawFrameFromPoints(out.flange_p[0], out.flange_p[1], out.flange_p[2]);
+    if (!frame) {
+      Error e = frame.error();
+      e.index = kNoIndex;
+      return make_unexpected(e);
+    }
+    out.flange_T_saw = *frame;
+    out.covariance.teeth = c_pp;
+    out.covariance.flange_T_saw = SawFrameCovariance(out.flange_p, *frame, c_pp);
   }
+  out.covariance.blade_normal = BladeNormalCovariance(out.covariance.flange_T_saw);
   out.covariance.base_T_tracker = Block<6>(c, Layout::kXRot, Layout::kXRot);
   out.covariance.flange_T_marker = Block<6>(c, Layout::kYRot, Layout::kYRot);
   if (tip_estimated) {
     out.covariance.probe_p_tip = Block<3>(c, layout.tip, layout.tip);
   }
-  const Result<Pose> frame = SawFrameFromPoints(out.flange_p[0], out.flange_p[1], out.flange_p[2]);
-  if (!frame) {
-    Error e = frame.error();
-    e.index = kNoIndex;
-    return make_unexpected(e);
-  }
-  out.flange_T_saw = *frame;
-  out.covariance.teeth = c_pp;
-  out.covariance.flange_T_saw = SawFrameCovariance(out.flange_p, *frame, c_pp);
-  out.covariance.blade_normal = BladeNormalCovariance(out.covariance.flange_T_saw);
   return out;
 }
 

@@ -73,6 +73,26 @@ struct RobotProbePlus {
   }
 };
 
+/// The blade plane's rotation R_b (x, y, z, w), its y axis the plane's normal,
+/// perturbed about its own x and z axes only: q ⊞ δ = q · Exp((δ0, 0, δ1)).
+/// A turn about the normal would only re-coordinate the points in the plane, so
+/// it is left out (ambient 4, tangent 2).
+struct BladePlanePlus {
+  template <typename T>
+  bool Plus(const T* x, const T* delta, T* x_plus_delta) const {
+    const T full[3] = {delta[0], static_cast<T>(0.0), delta[1]};
+    return RightQuaternionPlus().Plus(x, full, x_plus_delta);
+  }
+  template <typename T>
+  bool Minus(const T* y, const T* x, T* y_minus_x) const {
+    T full[3];
+    (void)RightQuaternionPlus().Minus(y, x, full);
+    y_minus_x[0] = full[0];
+    y_minus_x[1] = full[2];
+    return true;
+  }
+};
+
 }  // namespace refine
 }  // namespace sawcal
 

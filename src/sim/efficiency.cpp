@@ -89,6 +89,8 @@ JointInitial JointTruth(const WorldTruth& truth) {
   at.probe_p_tip = truth.probe_p_tip;
   at.tracker_p_pivot = truth.tracker_p_pivot;
   at.flange_p = truth.flange_p;
+  at.extra_teeth_p = truth.extra_teeth_p;
+  at.face_p = truth.face_p;
   return at;
 }
 

@@ -1,8 +1,11 @@
 #include "sawcal/sim/sim_world.hpp"
 
+#include <array>
 #include <cmath>
 #include <string>
 #include <utility>
+
+#include "sawcal/sim/session_generator.hpp"
 
 namespace sawcal::sim {
 namespace {
@@ -30,7 +33,15 @@ class SimOperator final : public hw::Operator {
     tilt_ = rng_.RandomTilt(ToRadians(20.0));
     approach_ = rng_.NormalVec(1.0).normalized() * 15.0;
     roll_ = rng_.Uniform(0.0, 2.0 * kPi);
+    if (prompt.instruction == hw::Instruction::kTouchFace) {
+      // Where a single touch lands on the face (saw frame x, z), drawn last
+      // so that the other prompts draw what they drew before faces existed.
+      const double x = rng_.Uniform(-12.0, 12.0);
+      const double z = rng_.Uniform(20.0, 45.0);
+      touch_xz_ = {x, z};
+    }
   }
+  const std::array<double, 2>& TouchXz() const { return touch_xz_; }
   const hw::Prompt& Current() const { return prompt_; }
   std::size_t NextFrame() { return frames_++; }
   const Mat3& Tilt() const { return tilt_; }
@@ -44,6 +55,7 @@ class SimOperator final : public hw::Operator {
   Mat3 tilt_{Mat3::Identity()};
   Vec3 approach_{Vec3::Zero()};
   double roll_{0.0};
+  std::array<double, 2> touch_xz_{{0.0, 0.0}};
 };
 
 class WorldTracker;
@@ -95,8 +107,8 @@ class WorldTracker final : public hw::Tracker {
       const Mat3 r = facing * RotationExp(axis * angle);
       return MakePose(r, dimple - r * tip);
     }
-    if (prompt.instruction == hw::Instruction::kTouchTooth) {
-      const Vec3 target = tracker_T_base * (base_T_flange * world_.truth.flange_p[prompt.tooth % 3U]);
+    if ((prompt.instruction == hw::Instruction::kTouchTooth) || (prompt.instruction == hw::Instruction::kTouchFace)) {
+      const Vec3 target = tracker_T_base * (base_T_flange * TouchedPoint(prompt));
       const Mat3 r = RotationWithZ(-target.normalized(), person.Roll()) * person.Tilt();
       double remaining = 0.0;
       if (frame < world_.wobble_frames) {
@@ -105,6 +117,20 @@ class WorldTracker final : public hw::Tracker {
       return MakePose(r, target + remaining * person.Approach() - r * tip);
     }
     return MakePose(Mat3::Identity(), Vec3(0.0, 0.0, 1.0e5));  // put away: far out of range
+  }
+
+  /// The point the operator touches, flange frame: tooth k, face mark m, or
+  /// (beyond the marks) where this single touch landed on the face.
+  Vec3 TouchedPoint(const hw::Prompt& prompt) const {
+    const WorldTruth& truth = world_.truth;
+    if (prompt.instruction == hw::Instruction::kTouchTooth) {
+      return truth.flange_p[prompt.tooth % 3U];
+    }
+    if (prompt.tooth < truth.face_p.size()) {
+      return truth.face_p[prompt.tooth];
+    }
+    const std::array<double, 2>& xz = world_.person->TouchXz();
+    return truth.flange_T_saw * Vec3(xz[0], truth.face_offset_mm, xz[1]);
   }
 
   SimulatedWorld::Parts& world_;
@@ -149,6 +175,18 @@ Result<std::unique_ptr<SimulatedWorld>> SimulatedWorld::Create(const SimWorldOpt
   }
   parts->home = home->base_T_flange;
   parts->wobble_frames = options.faults.wobble_frames;
+  // The blade face's marks, drawn after everything else (a world without them
+  // is the world it was before faces existed).
+  truth.face_offset_mm = options.face_offset_mm;
+  if (options.face_marks > 0U) {
+    const double phase = rng.Uniform(0.0, 2.0 * kPi);
+    for (std::size_t i = 0U; i < options.face_marks; ++i) {
+      const double dx = rng.Uniform(-2.0, 2.0);
+      const double dz = rng.Uniform(-2.0, 2.0);
+      truth.face_p.push_back(truth.flange_T_saw *
+                             FaceMarkInSaw(phase, i, options.face_marks, dx, dz, options.face_offset_mm));
+    }
+  }
 
   SimArmOptions arm;
   arm.seed = options.seed * 2U + 1U;

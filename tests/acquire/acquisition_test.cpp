@@ -148,7 +148,7 @@ struct Outcome {
 
 /// One acquisition against a fresh simulated world, resuming from the file if any.
 Outcome RunAcquisition(const sim::SimWorldOptions& world_options, const std::string& path,
-                       AcquisitionOptions options = AcquisitionOptions{}) {
+                       AcquisitionOptions options = AcquisitionOptions{}, std::size_t touch_stations = 4U) {
   Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(world_options);
   EXPECT_TRUE(world.has_value());
   sim::SimulatedWorld& w = **world;
@@ -161,7 +161,11 @@ Outcome RunAcquisition(const sim::SimWorldOptions& world_options, const std::str
     resume = *parsed;
   }
   Outcome out;
-  out.report = Acquire(w.Arm(), w.Tracker(), w.Person(), PlanStations(w.Home(), PlanOptions{}), options, resume);
+  PlanOptions plan;
+  plan.face_points = options.face_points;
+  plan.face_touches = options.face_touches;
+  plan.touch_stations = touch_stations;
+  out.report = Acquire(w.Arm(), w.Tracker(), w.Person(), PlanStations(w.Home(), plan), options, resume);
   out.truth = w.Truth();
   return out;
 }
@@ -172,6 +176,11 @@ std::size_t Count(const Session& s) {
   if (s.teeth) {
     for (const auto& t : *s.teeth) {
       n += t.size();
+    }
+  }
+  if (s.blade_face) {
+    for (const PointStations& p : s.blade_face->points) {
+      n += p.size();
     }
   }
   return n;
@@ -231,6 +240,67 @@ TEST(AcquisitionTest, GivenTheSimulatedWorld_WhenAcquiring_ThenDoneAndTheSession
   EXPECT_EQ(o.report.transitions.back().substr(o.report.transitions.back().size() - 4U), "done");
   for (const std::string& t : o.report.transitions) {
     EXPECT_EQ(t.find("(refused)"), std::string::npos) << t;
+  }
+}
+
+/// A face station's tip in the flange frame, through the world's true base_T_tracker.
+Vec3 InFlange(const RecordedToothSample& s, const sim::WorldTruth& truth) {
+  return s.base_T_flange.inverse() * (truth.base_T_tracker * *s.tracker_p_tip);
+}
+
+// [utest->req~acquire.face~1] [utest->req~sim.world~1] [utest->req~blade-plane.estimate~1]
+TEST(AcquisitionTest, GivenFaceMarksAndTouches_WhenAcquiring_ThenTheFaceIsRecordedAndTheSessionFixesTheBladePlane) {
+  Trace("req~acquire.face~1,req~sim.world~1,req~blade-plane.estimate~1");
+  const ScratchDir dir;
+  sim::SimWorldOptions world = WorldOptions(23U);
+  world.face_marks = 3U;
+  AcquisitionOptions options;
+  options.face_points = 3U;
+  options.face_touches = 4U;
+  const Outcome o = RunAcquisition(world, dir.Path("s.json"), options);
+  ASSERT_EQ(o.report.final_state, State::kDone) << o.report.error;
+  ASSERT_TRUE(o.report.session.blade_face.has_value());
+  const BladeFace& face = *o.report.session.blade_face;
+  EXPECT_FALSE(face.offset_mm.has_value());  // not given: estimated
+  ASSERT_EQ(face.points.size(), 7U);
+  ASSERT_EQ(o.truth.face_p.size(), 3U);
+  const Vec3 normal = o.truth.flange_T_saw.linear().col(1);
+  const double level = normal.dot(o.truth.flange_T_saw.translation()) + o.truth.face_offset_mm;
+  for (std::size_t m = 0U; m < face.points.size(); ++m) {
+    EXPECT_EQ(face.points[m].size(), (m < 3U) ? options.tooth_stations : 1U) << m;
+    for (const RecordedToothSample& s : face.points[m]) {
+      const Vec3 p = InFlange(s, o.truth);
+      EXPECT_LT(std::abs(normal.dot(p) - level), 1.0) << m;  // on the face
+      if (m < 3U) {
+        EXPECT_LT((p - o.truth.face_p[m]).norm(), 1.0) << m;  // on its mark
+      }
+    }
+  }
+  // The touches land in different places on the face.
+  EXPECT_GT((InFlange(face.points[3][0], o.truth) - InFlange(face.points[4][0], o.truth)).norm(), 0.5);
+  EXPECT_EQ(o.report.writes, Count(o.report.session));
+  EXPECT_TRUE(FileMatches(dir.Path("s.json"), o.report));
+  const InputResult<CalibrationReport> r = Calibrate(o.report.session, CalibrationOptions{});
+  ASSERT_TRUE(r.has_value()) << r.error().path << ": " << r.error().reason;
+  ASSERT_TRUE(r->joint && r->joint->blade_plane);
+  EXPECT_GT(r->joint->blade_plane->normal.dot(normal), std::cos(ToRadians(1.0)));
+  EXPECT_TRUE(r->joint->blade_plane->face_offset_estimated);
+
+  // A touch plan too short stops the run in the face phase with the count; a
+  // resume with the full plan records the rest and keeps what is on file.
+  const ScratchDir again;
+  const Outcome stopped = RunAcquisition(world, again.Path("s.json"), options, 0U);
+  EXPECT_EQ(stopped.report.final_state, State::kFailed);
+  EXPECT_EQ(stopped.report.error, "face touch 1 plan exhausted: 0 of 1 stations recorded");
+  ASSERT_TRUE(stopped.report.session.blade_face.has_value());
+  EXPECT_EQ(stopped.report.session.blade_face->points.size(), 3U);  // no empty point kept
+  EXPECT_TRUE(FileMatches(again.Path("s.json"), stopped.report));
+  const Outcome resumed = RunAcquisition(world, again.Path("s.json"), options);
+  ASSERT_EQ(resumed.report.final_state, State::kDone) << resumed.report.error;
+  EXPECT_EQ(resumed.report.session.blade_face->points.size(), 7U);
+  EXPECT_EQ(resumed.report.writes, 4U);  // only the four touches were recorded
+  for (std::size_t m = 0U; m < 3U; ++m) {
+    EXPECT_EQ(resumed.report.session.blade_face->points[m].size(), options.tooth_stations);
   }
 }
 

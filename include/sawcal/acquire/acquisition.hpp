@@ -31,6 +31,12 @@
 //      them that agrees with the arrival read (the arm did not move); the
 //      sample is the mean tip over those frames (tracker_p_tip). A station
 //      whose probe never comes to rest within tooth_max_frames is refused.
+//   4. Blade face (when asked for): the face_points fixed points, each like a
+//      tooth (tooth_stations stations, the operator touching the same mark),
+//      then the face_touches single touches, one station each, the operator
+//      touching the face anywhere; the same stillness, pairing, atomic-write
+//      and resume rules; the points go to the session's blade_face (offset_mm
+//      when face_offset_mm is given, else left to be estimated).
 // Every refused sample is logged with its station and reason. After each
 // accepted sample the whole session is written to session_path atomically
 // (temporary file, then rename), so a crash or a pulled cable loses at most the
@@ -80,8 +86,8 @@ enum class Event : std::uint8_t {
   kStationSkipped,    ///< too many refusals at this station: next station
   kHandEyeComplete,   ///< enough hand–eye stations (also: resume past them)
   kPivotComplete,     ///< the pivot criteria are met (also: resume past it)
-  kToothComplete,     ///< enough stations for this tooth; another tooth follows
-  kAllTeethComplete,  ///< the third tooth is complete
+  kToothComplete,     ///< enough stations for this point; another tooth or face point follows
+  kAllTeethComplete,  ///< the last point (the third tooth, or the last face point) is complete
   kFault,             ///< a device is lost or a plan is exhausted
   kAbort,             ///< the user stops
 };
@@ -104,6 +110,10 @@ class StateMachine {
   State state_{State::kIdle};
 };
 
+/// Fewest blade face points (fixed and single touches together) an
+/// acquisition records when it records any: fewer cannot span the plane.
+constexpr std::size_t kMinFacePoints = 3U;
+
 struct PlanOptions {
   std::size_t hand_eye_stations{45U};  ///< planned (more than needed: some are refused)
   double hand_eye_max_angle_rad{0.6};  ///< ≈ 34°, about axes spread over the sphere
@@ -111,11 +121,16 @@ struct PlanOptions {
   std::size_t tooth_stations{24U};  ///< planned per tooth
   double tooth_max_angle_rad{0.45};  ///< ≈ 26°
   double tooth_max_offset_mm{60.0};
+  std::size_t face_points{0U};   ///< fixed face points, tooth_stations planned each
+  std::size_t face_touches{0U};  ///< single touches of the face, touch_stations planned each
+  std::size_t touch_stations{4U};
 };
 
 struct StationPlan {
   std::vector<Pose> hand_eye;
   std::array<std::vector<Pose>, 3> teeth;
+  /// The fixed face points', then the single touches' (one list per point).
+  std::vector<std::vector<Pose>> face;
 };
 
 /// Stations around `home` (flange frame offsets): rotation axes on a Fibonacci
@@ -130,6 +145,12 @@ struct AcquisitionOptions {
   std::string probe_tool{"probe"};
   std::size_t hand_eye_stations{30U};
   std::size_t tooth_stations{15U};
+  /// Fixed points on the blade's face, tooth_stations stations each (0: none).
+  std::size_t face_points{0U};
+  /// Single touches of the blade's face, one station each (0: none).
+  std::size_t face_touches{0U};
+  /// The touched face's offset from the mid-plane, written to the session (else estimated).
+  std::optional<double> face_offset_mm;
   std::size_t attempts_per_station{30U};
   std::chrono::microseconds tracker_latency{0};
   std::chrono::microseconds max_pair_skew{std::chrono::milliseconds(20)};

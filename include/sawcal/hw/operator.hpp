@@ -18,6 +18,9 @@ enum class Instruction : std::uint8_t {
   kPutProbeAway,  ///< the probe is not needed (hand–eye stations, arm moving)
   kPivot,         ///< seat the probe tip in the pivot dimple and tilt it around
   kTouchTooth,    ///< hold the probe tip still on tooth `tooth` (0 = p1)
+  /// hold the probe tip still on the blade's face: point `tooth` of the face
+  /// (0 = the first; a fixed mark, or anywhere on the face for a single touch)
+  kTouchFace,
 };
 
 struct Prompt {

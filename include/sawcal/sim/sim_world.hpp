@@ -17,7 +17,8 @@
 //     by 12–20° about an axis turning 0.1 rad per frame); touch tooth k (the tip
 //     approaches the tooth over wobble_frames frames from 15 mm away, then rests
 //     on it: tracker_T_base · FK(q) · flange_p[k], the probe facing the tracker
-//     tilted up to 20°).
+//     tilted up to 20°); touch the blade face's point m (the same approach, on
+//     mark m, or for a single touch anywhere on the face: face_marks below).
 // Time: each tracker frame advances the shared clock by the tracker period, each
 // move by the arm's move time; a frame is stamped on arrival, latency after it
 // was measured; a flange read is stamped with the clock's time.
@@ -53,6 +54,12 @@ struct SimWorldOptions {
   double home_cone_deg{20.0};        ///< the marker faces the tracker this well at home
   std::size_t home_attempts{2000U};  ///< home candidates drawn before giving up
   FaultScript faults;
+  /// Marks on the blade's face (truth.face_p, drawn as session_generator.hpp's
+  /// fixed face points): a kTouchFace prompt for point m < face_marks touches
+  /// mark m; beyond the marks, a single touch lands anywhere on the face (x in
+  /// [−12, 12], z in [20, 45] mm in the saw frame, drawn at the prompt).
+  std::size_t face_marks{0U};
+  double face_offset_mm{0.6};  ///< the touched face's offset from the mid-plane (truth.face_offset_mm)
 };
 
 class SimulatedWorld {

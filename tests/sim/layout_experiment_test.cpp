@@ -1,0 +1,49 @@
+// Tests of the `layout` experiment (layout_experiment.hpp): a few seeded sessions
+// per layout, so that every build runs it; the blade-normal target over hundreds
+// of sessions is the Release-only BladePlaneTargetTest.
+#include <algorithm>
+#include <string>
+#include <vector>
+
+#include "sawcal/geometry.hpp"
+#include "sawcal/sim/layout_experiment.hpp"
+#include "support/test_support.hpp"
+
+namespace sawcal {
+namespace {
+
+using test::Trace;
+
+// [utest->req~sim.layout~1]
+TEST(LayoutExperimentTest, GivenFewSessions_WhenRunningTheLayouts_ThenFacePointsBringTheNormalsBoundDown) {
+  Trace("req~sim.layout~1");
+  sim::LayoutOptions options;
+  options.sessions = 2U;
+  options.sigmas = {0.1};
+  const std::vector<sim::LayoutRow> rows = sim::RunLayout(options);
+  ASSERT_EQ(rows.size(), 8U);
+  for (const sim::LayoutRow& r : rows) {
+    EXPECT_EQ(r.sessions, 2U) << r.layout;
+    EXPECT_EQ(r.failures, 0U) << r.layout;
+    EXPECT_GT(r.normal_bound_deg, 0.0) << r.layout;
+    EXPECT_GT(r.tcp_bound_mm, 0.0) << r.layout;
+    EXPECT_EQ(r.stations, 50U + 40U + (3U + r.extra_teeth) * 15U + r.face_points * r.face_stations) << r.layout;
+  }
+  EXPECT_EQ(rows[0].layout, "3 teeth");
+  EXPECT_EQ(rows[2].layout, "3 teeth + 3 face");
+  // Three teeth a few mm apart: about a degree; the face lengthens the lever.
+  EXPECT_GT(rows[0].normal_bound_deg, 0.5);
+  EXPECT_LT(rows[1].normal_bound_deg, rows[0].normal_bound_deg);  // five teeth: a little better
+  EXPECT_LT(rows[2].normal_bound_deg, 0.35);
+  EXPECT_LT(rows[4].normal_bound_deg, rows[2].normal_bound_deg);  // twelve face points better than three
+  EXPECT_LT(rows[7].normal_bound_deg, rows[5].normal_bound_deg);  // forty touches better than ten
+  const std::string csv = sim::LayoutCsv(rows);
+  EXPECT_EQ(csv.rfind("layout,sigma,extra_teeth,face_points,face_stations,stations,", 0U), 0U);
+  EXPECT_EQ(static_cast<std::size_t>(std::count(csv.begin(), csv.end(), '\n')), 9U);
+  EXPECT_NE(sim::LayoutTable(rows).find("| 3 teeth + 40 touches | 0.10 |"), std::string::npos);
+  const std::string png = sim::LayoutPlot(rows);
+  EXPECT_EQ(png.substr(1U, 3U), "PNG");
+}
+
+}  // namespace
+}  // namespace sawcal
