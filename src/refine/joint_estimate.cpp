@@ -372,25 +372,22 @@ struct Layout {
 
 /// The weakest unknown among the blade plane's blocks (nullptr: not one of them).
 const char* UnobservablePlane(const Layout& layout, int column) noexcept {
-  if (layout.plane < 0) {
-    return nullptr;
-  }
+  constexpr std::array<const char*, 4> kReasons = {
+      "joint estimate: the data do not determine the blade plane's normal (smallest eigenvalue of the "
+      "unit-diagonal information matrix)",
+      "joint estimate: the data do not determine the blade plane's distance or the face offset (smallest "
+      "eigenvalue of the unit-diagonal information matrix)",
+      "joint estimate: the data do not determine a tooth point's place in the blade plane (smallest eigenvalue of "
+      "the unit-diagonal information matrix)",
+      "joint estimate: the data do not determine a blade_face point's place in the plane (smallest eigenvalue of "
+      "the unit-diagonal information matrix)"};
+  // The first column of each group, in kReasons' order, and the end of the last.
   const int face_start = layout.points + 2 * (3 + static_cast<int>(layout.extra_teeth));
+  const std::array<int, 5> starts = {layout.plane, layout.levels, layout.points, face_start, layout.size};
   const char* reason = nullptr;
-  if ((column >= layout.plane) && (column < layout.plane + 2)) {
-    reason = "joint estimate: the data do not determine the blade plane's normal (smallest eigenvalue of the "
-             "unit-diagonal information matrix)";
-  } else if ((column >= layout.levels) && (column < layout.points)) {
-    reason = "joint estimate: the data do not determine the blade plane's distance or the face offset "
-             "(smallest eigenvalue of the unit-diagonal information matrix)";
-  } else if ((column >= layout.points) && (column < face_start)) {
-    reason = "joint estimate: the data do not determine a tooth point's place in the blade plane (smallest "
-             "eigenvalue of the unit-diagonal information matrix)";
-  } else if (column >= face_start) {
-    reason = "joint estimate: the data do not determine a blade_face point's place in the plane (smallest "
-             "eigenvalue of the unit-diagonal information matrix)";
-  } else {
-    reason = nullptr;
+  for (std::size_t i = 0U; i < kReasons.size(); ++i) {
+    const bool inside = (layout.plane >= 0) && (column >= starts[i]) && (column < starts[i + 1U]);
+    reason = inside ? kReasons[i] : reason;
   }
   return reason;
 }
@@ -651,11 +648,11 @@ Result<BladePlane> PlaneResult(const Unknowns& u, const JointData& data, const J
     out.flange_p[k] = v.r_b * v.uwl[k];
   }
   const Result<Pose> three = SawFrameFromPoints(out.flange_p[0], out.flange_p[1], out.flange_p[2]);
-  if (!three) {
+  if (!three) {  // LCOV_EXCL_START only if the fit moved p1 onto the line p2-p3 after StartPlane accepted it; kept for safety
     Error e = three.error();
     e.index = kNoIndex;
     return make_unexpected(e);
-  }
+  }  // LCOV_EXCL_STOP
   out.flange_T_saw = PlaneFrame(v);
   const Eigen::MatrixXd cov = PlaneOutputCovariance(v, out.flange_T_saw, c, layout);
   out.covariance.flange_T_saw = cov.topLeftCorner<6, 6>();

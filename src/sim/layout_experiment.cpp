@@ -76,10 +76,10 @@ LayoutRow RunOne(const Layout& layout, double sigma, const LayoutOptions& option
     const JointSamples samples = JointSamplesOf(session.session);
     const Result<JointResult> bound = JointBoundAt(samples.data, JointTruth(session.truth), model);
     const InputResult<CalibrationReport> r = Calibrate(session.session, calibration);
-    if (!bound || !r || !r->joint) {
+    if (!bound || !r || !r->joint) {  // LCOV_EXCL_START the generator's layouts are all observable and spread; counted for safety
       ++row.failures;
       continue;
-    }
+    }  // LCOV_EXCL_STOP
     ++row.sessions;
     const Vec3 log = RotationLog(session.truth.flange_T_saw.linear().transpose() * r->flange_T_saw.linear());
     const Eigen::Vector2d tilt(log.x(), log.z());
@@ -101,7 +101,7 @@ LayoutRow RunOne(const Layout& layout, double sigma, const LayoutOptions& option
 }  // namespace
 
 std::vector<LayoutRow> RunLayout(const LayoutOptions& options) {
-  // [impl->req~sim.layout~1]
+  // [impl->req~sim.layout~1] [impl->req~blade-plane.target~1]
   std::vector<LayoutRow> rows;
   for (const double sigma : options.sigmas) {
     for (const Layout& layout : kLayouts) {

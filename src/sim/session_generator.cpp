@@ -126,8 +126,8 @@ Pose Perturb(const Pose& pose, double sigma_rad, double sigma_mm, Random& rng) {
 }
 
 Vec3 FaceMarkInSaw(double phase, std::size_t i, std::size_t count, double dx, double dz, double offset_mm) {
-  constexpr double kTwoPi = 6.283185307179586;
-  const double angle = phase + (kTwoPi * static_cast<double>(i)) / static_cast<double>(std::max<std::size_t>(count, 1U));
+  const double step = kTwoPi / static_cast<double>(std::max<std::size_t>(count, 1U));
+  const double angle = phase + (step * static_cast<double>(i));
   return Vec3((10.0 * std::cos(angle)) + dx, offset_mm, (32.5 + (10.0 * std::sin(angle))) + dz);
 }
 
@@ -234,7 +234,6 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
     // Fixed points (several stations) are marks the user places spread out: on
     // a ring of radius 10 mm about (0, 32.5) at equal angles from a random
     // phase, each moved up to 2 mm along x and z. Single touches land anywhere.
-    constexpr double kTwoPi = 6.283185307179586;  // the ring's phase
     const bool fixed = options.face_stations > 1U;
     const double phase = fixed ? rng.Uniform(0.0, kTwoPi) : 0.0;
     for (std::size_t i = 0U; i < options.face_points; ++i) {

@@ -302,6 +302,14 @@ TEST(AcquisitionTest, GivenFaceMarksAndTouches_WhenAcquiring_ThenTheFaceIsRecord
   for (std::size_t m = 0U; m < 3U; ++m) {
     EXPECT_EQ(resumed.report.session.blade_face->points[m].size(), options.tooth_stations);
   }
+  // Stopped at the first face point: no blade_face at all in the session.
+  AcquisitionOptions touches_only;
+  touches_only.face_touches = 3U;
+  const ScratchDir third;
+  const Outcome none = RunAcquisition(WorldOptions(23U), third.Path("s.json"), touches_only, 0U);
+  EXPECT_EQ(none.report.final_state, State::kFailed);
+  EXPECT_FALSE(none.report.session.blade_face.has_value());
+  EXPECT_TRUE(FileMatches(third.Path("s.json"), none.report));
 }
 
 struct FaultCase {

@@ -580,7 +580,7 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
   EXPECT_NE(blocked.err.find("cannot create directory"), std::string::npos) << blocked.err;
   EXPECT_EQ(dir.Files().size(), 1U);
   // A result path taken by a folder: the write fails, exit 3.
-  for (const char* name : {"table1", "blade", "efficiency"}) {
+  for (const char* name : {"table1", "blade", "efficiency", "layout"}) {
     const std::string out = dir.Path(std::string("taken-") + name);
     std::filesystem::create_directories(out + "/" + name + ".csv");
     const CliRun taken = RunLenient({"simulate", "--experiment", name, "--trials", "1", "--out", out,

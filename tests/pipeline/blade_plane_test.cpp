@@ -4,6 +4,9 @@
 #include <cmath>
 #include <vector>
 
+#include <ceres/autodiff_manifold.h>
+
+#include "refine/right_quaternion.hpp"
 #include "sawcal/calibration.hpp"
 #include "sawcal/joint.hpp"
 #include "sawcal/saw_frame.hpp"
@@ -229,11 +232,57 @@ TEST(BladePlaneTest, GivenFacePointsThatDoNotSpanThePlane_WhenCalibrating_ThenRe
   EXPECT_TRUE(direct.error().has_figure);
   EXPECT_LT(direct.error().figure, 0.1);
   EXPECT_EQ(direct.error().threshold, kMinFaceSpreadMm);
+  // Teeth the three-point frame refuses (p1 on the line p2-p3) are refused before the plane is set up.
+  JointInitial on_line = sim::JointTruth(g.truth);
+  on_line.flange_p[0] = 0.5 * (on_line.flange_p[1] + on_line.flange_p[2]);
+  const Result<JointResult> collinear_teeth = EstimateJoint(samples.data, on_line, JointOptions{});
+  ASSERT_FALSE(collinear_teeth.has_value());
+  EXPECT_EQ(collinear_teeth.error().code, ErrorCode::kCollinearPoints);
+  // A single face point has no spread.
+  sim::GeneratedSession one = Generate(11U, 0.0, Layout{0U, 3U, 5U, true, false});
+  one.session.blade_face->points.resize(1U);
+  const InputResult<CalibrationReport> single = Joint(one.session);
+  ASSERT_FALSE(single.has_value());
+  EXPECT_EQ(single.error().path, "blade_face.points");
+  EXPECT_NE(single.error().reason.find("found 0,"), std::string::npos) << single.error().reason;
   // One initial value per point, or refused.
   at.face_p.pop_back();
   const Result<JointResult> short_initial = EstimateJoint(samples.data, at, JointOptions{});
   ASSERT_FALSE(short_initial.has_value());
   EXPECT_EQ(short_initial.error().code, ErrorCode::kInvalidArgument);
+}
+
+// [utest->req~blade-plane.estimate~1] [utest->req~blade-plane.refusals~1]
+TEST(BladePlaneTest, GivenAnUndeterminedPointOrTheManifold_WhenEstimating_ThenTheRefusalNamesItAndMinusUndoesPlus) {
+  Trace("req~blade-plane.estimate~1,req~blade-plane.refusals~1");
+  // A point without samples has no information on its place in the plane.
+  const sim::GeneratedSession g = Generate(13U, 0.0, Layout{1U, 3U, 5U, true, false});
+  for (const bool face : {false, true}) {
+    JointSamples samples = JointSamplesOf(g.session);
+    std::vector<Span<const JointToothSample>>& views = face ? samples.face_views : samples.extra_views;
+    views.back() = Span<const JointToothSample>();
+    samples.data.extra_teeth = Span<const Span<const JointToothSample>>(samples.extra_views);
+    samples.data.face_points = Span<const Span<const JointToothSample>>(samples.face_views);
+    const Result<JointResult> sut = JointBoundAt(samples.data, sim::JointTruth(g.truth), JointOptions{});
+    ASSERT_FALSE(sut.has_value()) << face;
+    EXPECT_EQ(sut.error().code, ErrorCode::kUnobservable);
+    const std::string reason = sut.error().reason;
+    EXPECT_NE(reason.find(face ? "blade_face point's place" : "tooth point's place"), std::string::npos) << reason;
+  }
+  // The plane's manifold: a turn about the rotation's own x and z axes, and back.
+  const ceres::AutoDiffManifold<refine::BladePlanePlus, 4, 2> manifold;
+  const Eigen::Quaterniond q(RotationExp(Vec3(0.4, -0.3, 1.1)));
+  const std::array<double, 4> x = {q.x(), q.y(), q.z(), q.w()};
+  const std::array<double, 2> delta = {0.02, -0.05};
+  std::array<double, 4> moved{};
+  ASSERT_TRUE(manifold.Plus(x.data(), delta.data(), moved.data()));
+  const Mat3 expected = q.toRotationMatrix() * RotationExp(Vec3(0.02, 0.0, -0.05));
+  const Eigen::Quaterniond got(moved[3], moved[0], moved[1], moved[2]);
+  EXPECT_LT((got.toRotationMatrix() - expected).norm(), 1e-12);
+  std::array<double, 2> back{};
+  ASSERT_TRUE(manifold.Minus(moved.data(), x.data(), back.data()));
+  EXPECT_NEAR(back[0], delta[0], 1e-12);
+  EXPECT_NEAR(back[1], delta[1], 1e-12);
 }
 
 // [utest->req~blade-plane.refusals~1]

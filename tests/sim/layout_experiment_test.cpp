@@ -43,6 +43,13 @@ TEST(LayoutExperimentTest, GivenFewSessions_WhenRunningTheLayouts_ThenFacePoints
   EXPECT_NE(sim::LayoutTable(rows).find("| 3 teeth + 40 touches | 0.10 |"), std::string::npos);
   const std::string png = sim::LayoutPlot(rows);
   EXPECT_EQ(png.substr(1U, 3U), "PNG");
+  // A chosen layout only, by name.
+  options.sessions = 1U;
+  options.layouts = {"5 teeth"};
+  const std::vector<sim::LayoutRow> one = sim::RunLayout(options);
+  ASSERT_EQ(one.size(), 1U);
+  EXPECT_EQ(one[0].layout, "5 teeth");
+  EXPECT_EQ(one[0].extra_teeth, 2U);
 }
 
 }  // namespace
