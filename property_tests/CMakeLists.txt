@@ -2,7 +2,25 @@
 add_executable(sawcal_property_tests core_properties_test.cpp)
 target_link_libraries(sawcal_property_tests PRIVATE sawcal_test_support rapidcheck GTest::gtest_main
   sawcal_warnings sawcal_instrumentation)
-add_test(NAME sawcal_property_tests
-  COMMAND sawcal_property_tests --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_property_tests.xml)
+# Two ctest entries of the one binary, each with its own JUnit file: the closed-form
+# properties, and the two that run the joint estimate (Ceres, numerical covariance).
 # Fixed seed: CI replays the same cases every run (override RC_PARAMS locally to explore).
+# Every property runs 200 cases in the GCC and Clang trees. The coverage and sanitizer
+# trees (-O0 instrumentation, up to 300 times slower) run the joint-estimate properties
+# on the first 25 cases of the same seeded sequence; their coverage comes from the
+# same code paths, their 200-case evidence from the GCC tree.
+set(sawcal_joint_properties "EstimatorProperty.*:BladePlaneProperty.*")
+if(SAWCAL_COVERAGE OR SAWCAL_SANITIZE)
+  set(sawcal_joint_property_cases 25)
+else()
+  set(sawcal_joint_property_cases 200)
+endif()
+add_test(NAME sawcal_property_tests
+  COMMAND sawcal_property_tests --gtest_filter=-${sawcal_joint_properties}
+          --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_property_tests.xml)
 set_tests_properties(sawcal_property_tests PROPERTIES ENVIRONMENT "RC_PARAMS=seed=20261212 max_success=200")
+add_test(NAME sawcal_property_tests_joint
+  COMMAND sawcal_property_tests --gtest_filter=${sawcal_joint_properties}
+          --gtest_output=xml:${PROJECT_BINARY_DIR}/test-results/sawcal_property_tests_joint.xml)
+set_tests_properties(sawcal_property_tests_joint PROPERTIES
+  ENVIRONMENT "RC_PARAMS=seed=20261212 max_success=${sawcal_joint_property_cases}")

@@ -81,9 +81,13 @@ sawcal_layer_tests(sawcal_cli_tests 3 LIBS sawcal_test_cli sawcal_sim nlohmann_j
   cli/result_io_test.cpp cli/acquire_cli_test.cpp cli/blade_plane_cli_test.cpp package/package_test.cpp)
 
 # Statistical claims (coverage of the joint estimate's 95 % regions, the outlier rejection's share found, over
-# hundreds of seeded sessions): optimised builds only. The coverage and
+# hundreds of seeded sessions): optimised builds only, and once per CI run (the
+# GCC tree; the Clang preset sets SAWCAL_STATISTICAL_TESTS off, since the claims
+# are of the numbers, not of the compiler's diagnostics). The coverage and
 # sanitizer trees run the small seeded cases of the same code in the unit tests.
-if(NOT SAWCAL_COVERAGE AND NOT SAWCAL_SANITIZE AND NOT SAWCAL_FUZZ AND CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")
+option(SAWCAL_STATISTICAL_TESTS "Build and run the Release-only statistical tests (optimised builds)" ON)
+if(SAWCAL_STATISTICAL_TESTS AND NOT SAWCAL_COVERAGE AND NOT SAWCAL_SANITIZE AND NOT SAWCAL_FUZZ
+   AND CMAKE_BUILD_TYPE MATCHES "^(Release|RelWithDebInfo)$")
   add_executable(sawcal_statistical_tests statistical/joint_coverage_test.cpp statistical/outlier_rejection_test.cpp
     statistical/blade_plane_target_test.cpp)
   target_link_libraries(sawcal_statistical_tests PRIVATE sawcal_test_support GTest::gtest_main

@@ -198,7 +198,7 @@ echo
 echo "== summary"
 for s in "${summary[@]}"; do echo "- $s"; done
 echo "- requirements traced: $reqs, all covered by passing tests (traceability/matrix.md; this run's report with its figures: build/trace-report/report.html)"
-echo "- property tests: $(grep -c '<testcase' build/gcc/test-results/sawcal_property_tests.xml) properties x 200 cases (RC_PARAMS seed=20261212)"
+echo "- property tests: $(cat build/gcc/test-results/sawcal_property_tests*.xml | grep -c '<testcase') properties x 200 cases in the GCC tree (RC_PARAMS seed=20261212; the coverage and sanitizer trees run the two joint-estimate properties on 25)"
 echo "- deviations: $deviations"
 echo "- verification summary: traceability/summary.md"
 echo "- stage times:"

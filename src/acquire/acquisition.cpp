@@ -354,8 +354,11 @@ class Run {
     }
     const std::size_t face_total = options_.face_points + options_.face_touches;
     for (std::size_t k = 0U; k < 3U; ++k) {
-      const Point point{hw::Instruction::kTouchTooth, k, "tooth p" + std::to_string(k + 1U), options_.tooth_stations,
-                        (k == 2U) && (face_total == 0U)};
+      // The phase built in a statement of its own: gcov counted the first line of a braced
+      // initialiser building it as never executed (CI of 8aac5d2), though every run passes it.
+      std::string phase = "tooth p" + std::to_string(k + 1U);
+      const bool last = (k == 2U) && (face_total == 0U);
+      const Point point{hw::Instruction::kTouchTooth, k, std::move(phase), options_.tooth_stations, last};
       if (!Touch(point, plan.teeth[k], (*report_.session.teeth)[k])) {
         return;
       }

@@ -564,8 +564,10 @@ Pose PlaneFrame(const PlaneValues& v) {
   Vec3 y = Vec3::UnitY();
   Vec3 z = x.cross(y);
   if ((v.uwl[0] - v.uwl[2]).dot(z) < 0.0) {
+    // LCOV_EXCL_START StartPlane orients R_b so that p1 is on the +z side; only a fit that moved p1 across the line p2-p3 reaches here (which PlaneResult's SawFrameFromPoints check, excluded too, would meet first)
     y = -y;
     z = -z;
+    // LCOV_EXCL_STOP
   }
   Pose frame = Pose::Identity();
   frame.linear().col(0) = v.r_b * x;
@@ -1076,7 +1078,7 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   if (plane) {
     const Result<BladePlane> blade = PlaneResult(u, data, initial, layout, c, offset_estimated, out);
     if (!blade) {
-      return make_unexpected(blade.error());
+      return make_unexpected(blade.error());  // LCOV_EXCL_LINE PlaneResult fails only on its excluded SawFrameFromPoints refusal
     }
     out.blade_plane = *blade;
   } else {

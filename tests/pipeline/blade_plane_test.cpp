@@ -283,6 +283,12 @@ TEST(BladePlaneTest, GivenAnUndeterminedPointOrTheManifold_WhenEstimating_ThenTh
   ASSERT_TRUE(manifold.Minus(moved.data(), x.data(), back.data()));
   EXPECT_NEAR(back[0], delta[0], 1e-12);
   EXPECT_NEAR(back[1], delta[1], 1e-12);
+  // Minus's Jacobian at x undoes Plus's: (∂ Minus / ∂ y)(∂ Plus / ∂ δ) = I₂.
+  Eigen::Matrix<double, 4, 2, Eigen::RowMajor> plus_jacobian;
+  Eigen::Matrix<double, 2, 4, Eigen::RowMajor> minus_jacobian;
+  ASSERT_TRUE(manifold.PlusJacobian(x.data(), plus_jacobian.data()));
+  ASSERT_TRUE(manifold.MinusJacobian(x.data(), minus_jacobian.data()));
+  EXPECT_LT(((minus_jacobian * plus_jacobian) - Eigen::Matrix2d::Identity()).norm(), 1e-12);
 }
 
 // [utest->req~blade-plane.refusals~1]
