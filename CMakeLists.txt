@@ -53,9 +53,9 @@ target_compile_options(sawcal_warnings INTERFACE
 add_library(sawcal_instrumentation INTERFACE)
 if(SAWCAL_COVERAGE)
   # Atomic counters: the experiments run their trials on several threads, and
-  # unsynchronised increments lost there made gcov derive negative or zero counts
-  # for lines that ran (CI of 8aac5d2: "negative counts found", a line of the
-  # acquisition reported unexecuted), so a figure could change from run to run.
+  # increments lost there left counts gcov could not reconcile (CI of 8aac5d2:
+  # lcov's "negative counts found"; gone with atomic updates), so a figure could
+  # change from run to run.
   target_compile_options(sawcal_instrumentation INTERFACE --coverage -fprofile-update=atomic -O0 -fno-inline)
   target_link_options(sawcal_instrumentation INTERFACE --coverage)
 endif()

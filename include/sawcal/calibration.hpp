@@ -59,10 +59,16 @@ enum class SampleSection : std::uint8_t {
   kToothP1,
   kToothP2,
   kToothP3,
+  kBladeFace,  ///< the blade face's points, a whole point at a time (joint estimate only)
 };
-constexpr std::size_t kSampleSectionCount = 5U;
+constexpr std::size_t kSampleSectionCount = 6U;
 
-/// "hand_eye", "pivot", "teeth.p1", "teeth.p2", "teeth.p3": the section's JSON path.
+/// The fewest blade face points a face keeps: a face of this many loses none
+/// (one point off the plane of the others cannot be told from the plane then).
+constexpr std::size_t kMinScreenedFacePoints = 3U;
+
+/// "hand_eye", "pivot", "teeth.p1", "teeth.p2", "teeth.p3", "blade_face.points":
+/// the section's JSON path.
 [[nodiscard]] const char* SectionPath(SampleSection section) noexcept;
 
 /// One rejected sample: its section, its index in the session given, and its
@@ -92,14 +98,19 @@ struct Rejection {
 /// that a gross station does not drag the start. The stations and the tooth
 /// points are not tested about a hand–eye that is not refined (closed-form
 /// residuals do not follow the noise model, and a closed-form base_R_tracker's
-/// error would read as tooth outliers). A section stops losing samples once more than max_fraction of them
+/// error would read as tooth outliers). A blade face point (joint estimate with
+/// a blade plane) is tested as a whole: its position fitted freely from its own
+/// stations about the estimated hand–eye and probe tip, T = (its distance from
+/// the fitted face)² / (its variance along the normal), 1 dof; the point was in
+/// the fit, so T is conservative. A face keeps at least kMinScreenedFacePoints.
+/// A section stops losing samples once more than max_fraction of them
 /// are gone or when one more would leave fewer than its step needs; one call
 /// rejects at most 50 samples (each rejection re-estimates). A removal
 /// whose re-estimate is refused is undone and ends the rejection.
 struct OutlierScreening {
   OutlierOptions options;
-  std::array<bool, kSampleSectionCount> tested{{false, false, false, false, false}};
-  std::array<std::size_t, kSampleSectionCount> samples{{0U, 0U, 0U, 0U, 0U}};  ///< per section, as given
+  std::array<bool, kSampleSectionCount> tested{{false, false, false, false, false, false}};
+  std::array<std::size_t, kSampleSectionCount> samples{{0U, 0U, 0U, 0U, 0U, 0U}};  ///< per section, as given
   std::vector<Rejection> rejected;  ///< in the order rejected
   [[nodiscard]] std::size_t RejectedIn(SampleSection section) const noexcept;
   /// The largest share of a tested section's samples rejected; empty when the

@@ -127,7 +127,9 @@ Json CovarianceJson(const JointCovariance& c, double variance_factor, double chi
 
 /// The blade plane of a joint estimate with points beyond p1–p3.
 // [impl->req~blade-plane.result~1]
-Json BladePlaneJson(const BladePlane& plane) {
+/// Each face point's "index": its place in the session's blade_face.points (a
+/// rejected point is absent here and listed under "rejected").
+Json BladePlaneJson(const BladePlane& plane, const OutlierScreening& screening) {
   Json out = Json::object();
   out["normal"] = PointToJson(plane.normal);
   out["distance_mm"] = plane.distance_mm;
@@ -141,9 +143,20 @@ Json BladePlaneJson(const BladePlane& plane) {
                                            {"r95_mm", Radius95(plane.extra_teeth_covariance[k])}};
   }
   out["extra_teeth"] = extra;
+  std::vector<std::size_t> kept;
+  const std::size_t given = plane.face_p.size() + screening.RejectedIn(SampleSection::kBladeFace);
+  for (std::size_t i = 0U; i < given; ++i) {
+    const bool rejected = std::any_of(screening.rejected.begin(), screening.rejected.end(), [i](const Rejection& r) {
+      return (r.section == SampleSection::kBladeFace) && (r.index == i);
+    });
+    if (!rejected) {
+      kept.push_back(i);
+    }
+  }
   Json face = Json::array();
   for (std::size_t m = 0U; m < plane.face_p.size(); ++m) {
-    face.push_back({{"flange_p", PointToJson(plane.face_p[m])},
+    face.push_back({{"index", kept[m]},
+                    {"flange_p", PointToJson(plane.face_p[m])},
                     {"first_distance_mm", plane.face_first_distance_mm[m]}});
   }
   out["face_points"] = face;
@@ -279,7 +292,7 @@ Json CalibrationDocument(const CalibrationReport& report) {
         "refine the hand-eye or use --estimator joint";
   }
   if (report.joint && report.joint->blade_plane) {
-    root["blade_plane"] = BladePlaneJson(*report.joint->blade_plane);
+    root["blade_plane"] = BladePlaneJson(*report.joint->blade_plane, report.outliers);
   }
   PutOutliers(root, report.outliers);
   root["metric_definition"] =

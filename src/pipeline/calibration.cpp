@@ -440,6 +440,8 @@ std::size_t SectionSize(const Session& session, SampleSection section) noexcept 
       return session.hand_eye ? session.hand_eye->size() : 0U;
     case SampleSection::kPivot:
       return session.pivot ? session.pivot->size() : 0U;
+    case SampleSection::kBladeFace:
+      return session.blade_face ? session.blade_face->points.size() : 0U;
     default:
       return session.teeth ? (*session.teeth)[static_cast<std::size_t>(section) - 2U].size() : 0U;
   }
@@ -452,6 +454,8 @@ std::size_t SectionMinimum(SampleSection section) noexcept {
       return kMinHandEyeStations;
     case SampleSection::kPivot:
       return kMinPivotSamples;
+    case SampleSection::kBladeFace:
+      return kMinScreenedFacePoints;
     default:
       return kMinToothStations;
   }
@@ -469,6 +473,9 @@ void RemoveSample(Working& w, SampleSection section, std::size_t index) {
       break;
     case SampleSection::kPivot:
       EraseAt(*w.session.pivot, index);
+      break;
+    case SampleSection::kBladeFace:
+      EraseAt(w.session.blade_face->points, index);
       break;
     default:
       EraseAt((*w.session.teeth)[static_cast<std::size_t>(section) - 2U], index);
@@ -523,13 +530,16 @@ double RobustScale(const std::vector<SampleTest>& tests) {
   return std::min(kMaxScale, std::max(1.0, u[at]));
 }
 
+/// `scale`: the section's variance factor; 0 (the default): its RobustScale.
 void AddTests(SampleSection section, const Result<void>& done, const std::vector<SampleTest>& tests,
-              OutlierScreening& screening, std::vector<Rejection>& out) {
+              OutlierScreening& screening, std::vector<Rejection>& out, double scale = 0.0) {
   if (!done) {
     return;  // LCOV_EXCL_LINE the section's step accepted these samples, so its fit is testable
   }
   screening.tested[static_cast<std::size_t>(section)] = true;
-  const double scale = RobustScale(tests);
+  if (scale == 0.0) {
+    scale = RobustScale(tests);
+  }
   for (std::size_t i = 0U; i < tests.size(); ++i) {
     Rejection r{section, i, tests[i], scale};
     r.test.p = (r.test.dof > 0.0) ? ChiSquareUpperTail(r.test.statistic / scale, r.test.dof) : 1.0;
@@ -585,6 +595,99 @@ void ToothTests(const Session& session, std::size_t k, const CalibrationReport& 
   AddTests(static_cast<SampleSection>(2U + k), PointFitTests(rotation, y, covariance, tests), tests, screening, out);
 }
 
+/// A point's position fitted from its own stations alone, in the flange frame
+/// about the estimated hand–eye and probe tip: x = (Σ Rᵢᵀ Cᵢ⁻¹ Rᵢ)⁻¹ Σ Rᵢᵀ Cᵢ⁻¹ xᵢ,
+/// xᵢ = Fᵢ⁻¹ X qᵢ, Cᵢ = base_R_tracker C_q base_R_trackerᵀ (as ToothTests'), and
+/// its covariance (Σ Rᵢᵀ Cᵢ⁻¹ Rᵢ)⁻¹.
+struct FreePoint {
+  Vec3 x{Vec3::Zero()};
+  Mat3 covariance{Mat3::Zero()};
+  double level{0.0};  ///< 0: a tooth (mid-plane); 1: a face point (at the face offset)
+};
+
+FreePoint FreePointOf(const PointStations& stations, const CalibrationReport& report,
+                      const CalibrationOptions& options, double level) {
+  const Pose& x = report.hand_eye.result.base_T_fixed;
+  Mat3 information = Mat3::Zero();
+  Vec3 weighted = Vec3::Zero();
+  for (const RecordedToothSample& r : stations) {
+    const Vec3 q = r.tracker_T_probe ? static_cast<Vec3>(*r.tracker_T_probe * report.probe_tip) : *r.tracker_p_tip;
+    const Mat3 c_q = r.tracker_T_probe ? TipCovariance(*r.tracker_T_probe, report.probe_tip, NoiseOf(options))
+                                       : Mat3((options.tip_sigma_mm * options.tip_sigma_mm) * Mat3::Identity());
+    const Mat3 rotation = r.base_T_flange.linear();
+    const Mat3 weight = rotation.transpose() * (x.linear() * c_q * x.linear().transpose()).inverse() * rotation;
+    information += weight;
+    weighted += weight * (r.base_T_flange.inverse() * (x * q));
+  }
+  FreePoint p;
+  p.covariance = information.inverse();
+  p.x = p.covariance * weighted;
+  p.level = level;
+  return p;
+}
+
+/// Each blade face point's test (OutlierScreening), by deletion: the plane
+/// (tilt a, b about the estimate's normal n, mid-plane distance d, and the face
+/// offset o when estimated) fitted by weighted least squares to every other
+/// point's free position (teeth on the mid-plane, face points at d + o),
+/// linearised at the estimate: n·x + a e₁·x + b e₂·x − d − level·o = 0. Then
+/// r = the point's distance from that plane, T = r² / (nᵀ C_x n + gᵀ Σ g), 1 dof:
+/// a point off the face is measured against a plane it did not pull. The scale
+/// is the joint estimate's variance factor (within 1 and kMaxScale), not the
+/// section's quartile: a bad point tilts the plane the others are tested on.
+// [impl->req~blade-plane.outliers~1]
+void FaceTests(const Session& session, const CalibrationReport& report, const CalibrationOptions& options,
+               OutlierScreening& screening, std::vector<Rejection>& out) {
+  const BladePlane& plane = *report.joint->blade_plane;
+  std::vector<FreePoint> points;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    points.push_back(FreePointOf((*session.teeth)[k], report, options, 0.0));
+  }
+  for (const PointStations& tooth : session.extra_teeth) {
+    points.push_back(FreePointOf(tooth, report, options, 0.0));
+  }
+  const std::size_t first_face = points.size();
+  for (const PointStations& face : session.blade_face->points) {
+    points.push_back(FreePointOf(face, report, options, 1.0));
+  }
+  const Vec3 n = plane.normal;
+  const Vec3 e1 = n.unitOrthogonal();
+  const Vec3 e2 = n.cross(e1);
+  const Eigen::Index unknowns = plane.face_offset_estimated ? 4 : 3;
+  const auto row = [&](const FreePoint& p, Eigen::RowVector4d& g, double& value) {
+    g << e1.dot(p.x), e2.dot(p.x), -1.0, -p.level;
+    value = -(n.dot(p.x) - (plane.face_offset_estimated ? 0.0 : p.level * plane.face_offset_mm));
+  };
+  std::vector<SampleTest> tests(points.size() - first_face);
+  for (std::size_t m = first_face; m < points.size(); ++m) {
+    Eigen::Matrix4d normal_matrix = Eigen::Matrix4d::Zero();
+    Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
+    for (std::size_t j = 0U; j < points.size(); ++j) {
+      if (j == m) {
+        continue;
+      }
+      Eigen::RowVector4d g;
+      double value = 0.0;
+      row(points[j], g, value);
+      const double w = 1.0 / n.dot(points[j].covariance * n);
+      normal_matrix += w * g.transpose() * g;
+      rhs += w * g.transpose() * value;
+    }
+    const Eigen::MatrixXd a = normal_matrix.topLeftCorner(unknowns, unknowns);
+    const Eigen::MatrixXd sigma = a.inverse();
+    const Eigen::VectorXd theta = sigma * rhs.head(unknowns);
+    Eigen::RowVector4d g;
+    double value = 0.0;
+    row(points[m], g, value);
+    const double r = g.head(unknowns).dot(theta) - value;
+    const double variance = n.dot(points[m].covariance * n) + g.head(unknowns) * sigma * g.head(unknowns).transpose();
+    tests[m - first_face].statistic = r * r / variance;
+    tests[m - first_face].dof = 1.0;
+  }
+  const double scale = std::min(kMaxScale, std::max(1.0, report.joint->variance_factor));
+  AddTests(SampleSection::kBladeFace, Result<void>{}, tests, screening, out, scale);
+}
+
 void TestsOf(const Session& session, const PivotReport& report, const CalibrationOptions& options,
              OutlierScreening& screening, std::vector<Rejection>& out) {
   PivotTests(session, report.result, options, screening, out);
@@ -607,6 +710,9 @@ void TestsOf(const Session& session, const CalibrationReport& report, const Cali
   // would read as outliers: the teeth are tested about a least-squares hand–eye only.
   for (std::size_t k = 0U; he.refined && (k < 3U); ++k) {
     ToothTests(session, k, report, options, screening, out);
+  }
+  if (report.joint && report.joint->blade_plane && session.blade_face) {
+    FaceTests(session, report, options, screening, out);
   }
 }
 
@@ -720,7 +826,8 @@ void HandEyeResidualsOver(const std::vector<HandEyeStation>& stations, HandEyeRe
 }  // namespace
 
 const char* SectionPath(SampleSection section) noexcept {
-  static const char* const kPaths[kSampleSectionCount] = {"hand_eye", "pivot", "teeth.p1", "teeth.p2", "teeth.p3"};
+  static const char* const kPaths[kSampleSectionCount] = {"hand_eye", "pivot", "teeth.p1", "teeth.p2", "teeth.p3",
+                                                                 "blade_face.points"};
   return kPaths[static_cast<std::size_t>(section)];
 }
 

@@ -1,6 +1,8 @@
 // Tests of the blade plane in the command line's result (req~blade-plane.result~1):
 // a session with extra teeth and blade face points calibrated by `sawcal calibrate`.
 #include <cmath>
+#include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <string>
 
@@ -10,6 +12,7 @@
 #include "sawcal/io.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "support/cli_run.hpp"
+#include "support/planted_face.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {
@@ -23,18 +26,24 @@ using test::Trace;
 
 Vec3 PointOf(const json& v) { return Vec3(v[0].get<double>(), v[1].get<double>(), v[2].get<double>()); }
 
+/// A seeded session at 0.1 mm / 0.1° with face points of `stations` stations each.
+sim::GeneratorOptions NoisyFace(std::uint64_t seed, std::size_t face_points, std::size_t stations) {
+  sim::GeneratorOptions o;
+  o.seed = seed;
+  o.noise.tracker_sigma_mm = 0.1;
+  o.noise.tracker_sigma_rad = ToRadians(0.1);
+  o.face_points = face_points;
+  o.face_stations = stations;
+  return o;
+}
+
 // [utest->req~blade-plane.result~1] [utest->req~blade-plane.estimate~1]
 TEST(BladePlaneCliTest, GivenASessionWithExtraTeethAndAFace_WhenCalibrating_ThenTheResultHoldsTheBladePlane) {
   Trace("req~blade-plane.result~1,req~blade-plane.estimate~1");
   const ScratchDir dir;
   for (const bool offset_given : {true, false}) {
-    sim::GeneratorOptions o;
-    o.seed = 21U;
-    o.noise.tracker_sigma_mm = 0.1;
-    o.noise.tracker_sigma_rad = ToRadians(0.1);
+    sim::GeneratorOptions o = NoisyFace(21U, 3U, 10U);
     o.extra_teeth = 2U;
-    o.face_points = 3U;
-    o.face_stations = 10U;
     o.write_face_offset = offset_given;
     const sim::GeneratedSession g = sim::GenerateSession(o);
     const std::string session = dir.Write("session.json", SerializeSession(g.session));
@@ -97,6 +106,43 @@ TEST(BladePlaneCliTest, GivenACollinearFaceOrTheStepwiseEstimator_WhenCalibratin
   EXPECT_EQ(collinear.exit_code, kExitInvalidInput);
   EXPECT_NE(collinear.err.find("blade_face.points"), std::string::npos) << collinear.err;
   EXPECT_FALSE(std::filesystem::exists(dir.Path("r.json")));
+}
+
+// [utest->req~blade-plane.outliers~1] [utest->req~blade-plane.result~1]
+TEST(BladePlaneCliTest, GivenAFacePointOffTheFace_WhenCalibrating_ThenTheResultNamesItAndKeepsTheOthersByIndex) {
+  Trace("req~blade-plane.outliers~1,req~blade-plane.result~1");
+  const ScratchDir dir;
+  const sim::GeneratedSession g = sim::GenerateSession(NoisyFace(23U, 6U, 8U));
+  const std::string session = dir.Write("session.json", SerializeSession(test::WithFacePointOff(g, 4U, 1.0)));
+  // One point of six is more than the built-in acceptance's 10 % of a section:
+  // the result is written, not accepted, and says why.
+  const CliRun run = test::RunSawcal({"calibrate", session, "-o", dir.Path("r.json")});
+  ASSERT_EQ(run.exit_code, kExitNotAccepted) << run.err;
+  EXPECT_NE(run.err.find("blade_face.points[4]"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("rejected_fraction"), std::string::npos) << run.err;
+  const json r = json::parse(test::ReadFile(dir.Path("r.json")));
+  ASSERT_EQ(r["rejected"].size(), 1U) << r["rejected"].dump();
+  EXPECT_EQ(r["rejected"][0]["path"], "blade_face.points[4]");
+  EXPECT_EQ(r["rejected"][0]["dof"].get<double>(), 1.0);
+  const json& section = r["outlier_rejection"]["sections"]["blade_face.points"];
+  EXPECT_EQ(section["samples"], 6);
+  EXPECT_EQ(section["tested"], true);
+  EXPECT_EQ(section["rejected"], 1);
+  const json& face = r["blade_plane"]["face_points"];
+  ASSERT_EQ(face.size(), 5U);
+  const std::size_t expected[] = {0U, 1U, 2U, 3U, 5U};
+  for (std::size_t m = 0U; m < 5U; ++m) {
+    EXPECT_EQ(face[m]["index"].get<std::size_t>(), expected[m]) << m;
+    EXPECT_LT((PointOf(face[m]["flange_p"]) - g.truth.face_p[expected[m]]).norm(), 1.0) << m;
+  }
+  EXPECT_EQ(r["accepted"], false);
+  for (const json& c : r["acceptance"]["checks"]) {
+    if (c["name"] == "rejected_fraction") {
+      EXPECT_EQ(c["passed"], false) << c.dump();
+      EXPECT_EQ(c["limit"], 0.1);
+      EXPECT_NEAR(c["value"].get<double>(), 1.0 / 6.0, 1e-12);
+    }
+  }
 }
 
 // [utest->req~acquire.face~1]

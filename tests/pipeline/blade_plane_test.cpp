@@ -1,6 +1,7 @@
 // Tests of the blade plane from more than three points (joint.hpp, "The blade
 // plane"): extra teeth and points on the blade's face as unknowns of the joint
 // estimate, the saw frame and its covariance from them, and their refusals.
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -12,12 +13,14 @@
 #include "sawcal/saw_frame.hpp"
 #include "sawcal/sim/efficiency.hpp"
 #include "sawcal/sim/session_generator.hpp"
+#include "support/planted_face.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {
 namespace {
 
 using test::PointsNear;
+using test::WithFacePointOff;
 using test::PosesNear;
 using test::Trace;
 
@@ -303,6 +306,67 @@ TEST(BladePlaneTest, GivenPointsBeyondP3_WhenCalibratingStepwise_ThenRefusedRath
     EXPECT_EQ(sut.error().path, (layout.face_points > 0U) ? "blade_face" : "teeth.p4");
     EXPECT_NE(sut.error().reason.find("joint estimate only"), std::string::npos);
   }
+}
+
+// [utest->req~blade-plane.outliers~1]
+TEST(BladePlaneOutlierTest, GivenSoundSessionsWithAFace_WhenCalibrating_ThenTheFaceIsTestedAndNoPointRejected) {
+  Trace("req~blade-plane.outliers~1");
+  for (const std::uint64_t seed : {31U, 32U}) {
+    const sim::GeneratedSession g = Generate(seed, 0.1, Layout{0U, 6U, 10U, true, seed == 32U});
+    const InputResult<CalibrationReport> sut = Joint(g.session);
+    ASSERT_TRUE(sut.has_value()) << sut.error().path << ": " << sut.error().reason;
+    const OutlierScreening& o = sut->outliers;
+    const std::size_t face = static_cast<std::size_t>(SampleSection::kBladeFace);
+    EXPECT_TRUE(o.tested[face]) << seed;
+    EXPECT_EQ(o.samples[face], 6U);
+    EXPECT_EQ(o.RejectedIn(SampleSection::kBladeFace), 0U) << seed;
+    ASSERT_TRUE(sut->joint && sut->joint->blade_plane);
+    EXPECT_EQ(sut->joint->blade_plane->face_p.size(), 6U);
+    EXPECT_STREQ(SectionPath(SampleSection::kBladeFace), "blade_face.points");
+  }
+}
+
+// [utest->req~blade-plane.outliers~1]
+TEST(BladePlaneOutlierTest, GivenAFacePointTouchedAMillimetreOffTheFace_WhenCalibrating_ThenItIsRejectedByName) {
+  Trace("req~blade-plane.outliers~1");
+  const sim::GeneratedSession g = Generate(33U, 0.1, Layout{0U, 6U, 10U, true, false});
+  const Session bad = WithFacePointOff(g, 2U, 1.0);
+  const InputResult<CalibrationReport> sut = Joint(bad);
+  ASSERT_TRUE(sut.has_value()) << sut.error().path << ": " << sut.error().reason;
+  const OutlierScreening& o = sut->outliers;
+  ASSERT_EQ(o.RejectedIn(SampleSection::kBladeFace), 1U);
+  const auto r = std::find_if(o.rejected.begin(), o.rejected.end(),
+                              [](const Rejection& x) { return x.section == SampleSection::kBladeFace; });
+  ASSERT_NE(r, o.rejected.end());
+  EXPECT_EQ(r->Path(), "blade_face.points[2]");
+  EXPECT_DOUBLE_EQ(r->test.dof, 1.0);
+  EXPECT_LT(r->test.p, o.options.alpha / static_cast<double>(r->tested));
+  ASSERT_TRUE(sut->joint && sut->joint->blade_plane);
+  EXPECT_EQ(sut->joint->blade_plane->face_p.size(), 5U);
+  // Without the rejection the bad point tilts the normal; with it the normal is
+  // as good as from the sound session's six points (within its 95 % cone).
+  CalibrationOptions kept;
+  kept.estimator = Estimator::kJoint;
+  kept.outliers.enabled = false;
+  const InputResult<CalibrationReport> pulled = Calibrate(bad, kept);
+  ASSERT_TRUE(pulled.has_value());
+  const double tilt_rejected = Tilt(g.truth.flange_T_saw, sut->flange_T_saw).norm();
+  const double tilt_kept = Tilt(g.truth.flange_T_saw, pulled->flange_T_saw).norm();
+  EXPECT_LT(tilt_rejected, 0.5 * tilt_kept) << tilt_rejected << " " << tilt_kept;
+  const Eigen::Matrix2d c = sut->joint->covariance.blade_normal;
+  const Eigen::Vector2d t = Tilt(g.truth.flange_T_saw, sut->flange_T_saw);
+  EXPECT_LT(t.dot(c.inverse() * t), 5.99);  // χ²₂ 95 %
+}
+
+// [utest->req~blade-plane.outliers~1]
+TEST(BladePlaneOutlierTest, GivenAFaceOfThreePointsOneOff_WhenCalibrating_ThenThePointIsKeptAsTheFaceNeedsIt) {
+  Trace("req~blade-plane.outliers~1");
+  const sim::GeneratedSession g = Generate(34U, 0.1, Layout{0U, 3U, 10U, true, false});
+  const InputResult<CalibrationReport> sut = Joint(WithFacePointOff(g, 1U, 1.0));
+  ASSERT_TRUE(sut.has_value()) << sut.error().path << ": " << sut.error().reason;
+  EXPECT_TRUE(sut->outliers.tested[static_cast<std::size_t>(SampleSection::kBladeFace)]);
+  EXPECT_EQ(sut->outliers.RejectedIn(SampleSection::kBladeFace), 0U);
+  EXPECT_EQ(sut->joint->blade_plane->face_p.size(), 3U);
 }
 
 }  // namespace
