@@ -99,10 +99,12 @@ struct Rejection {
 /// points are not tested about a hand–eye that is not refined (closed-form
 /// residuals do not follow the noise model, and a closed-form base_R_tracker's
 /// error would read as tooth outliers). A blade face point (joint estimate with
-/// a blade plane) is tested as a whole: its position fitted freely from its own
-/// stations about the estimated hand–eye and probe tip, T = (its distance from
-/// the fitted face)² / (its variance along the normal), 1 dof; the point was in
-/// the fit, so T is conservative. A face keeps at least kMinScreenedFacePoints.
+/// a blade plane) is tested as a whole, by deletion: its position fitted freely
+/// from its own stations about the estimated hand–eye and probe tip, against the
+/// plane refitted to every other point; T = (its distance from that plane)² /
+/// (the variance of that distance), 1 dof, scaled by the joint estimate's
+/// variance factor (1 to 9) rather than the section's quartile. A face keeps at
+/// least kMinScreenedFacePoints.
 /// A section stops losing samples once more than max_fraction of them
 /// are gone or when one more would leave fewer than its step needs; one call
 /// rejects at most 50 samples (each rejection re-estimates). A removal

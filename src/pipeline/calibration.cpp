@@ -576,6 +576,21 @@ void PivotTests(const Session& session, const PivotResult& result, const Calibra
   AddTests(SampleSection::kPivot, PointFitTests(rotation, y, covariance, tests), tests, screening, out);
 }
 
+/// A recorded station's probe tip in the tracker and its covariance:
+/// tracker_T_probe · probe_p_tip with TipCovariance, or the tracker_p_tip given
+/// with the isotropic tip σ.
+struct TrackerTip {
+  Vec3 q{Vec3::Zero()};
+  Mat3 covariance{Mat3::Zero()};
+};
+
+TrackerTip TrackerTipOf(const RecordedToothSample& r, const Vec3& probe_p_tip, const CalibrationOptions& options) {
+  if (r.tracker_T_probe) {
+    return TrackerTip{*r.tracker_T_probe * probe_p_tip, TipCovariance(*r.tracker_T_probe, probe_p_tip, NoiseOf(options))};
+  }
+  return TrackerTip{*r.tracker_p_tip, (options.tip_sigma_mm * options.tip_sigma_mm) * Mat3::Identity()};
+}
+
 void ToothTests(const Session& session, std::size_t k, const CalibrationReport& report,
                 const CalibrationOptions& options, OutlierScreening& screening, std::vector<Rejection>& out) {
   const std::vector<RecordedToothSample>& recorded = (*session.teeth)[k];
@@ -584,12 +599,10 @@ void ToothTests(const Session& session, std::size_t k, const CalibrationReport& 
   std::vector<Vec3> y;
   std::vector<Mat3> covariance;
   for (const RecordedToothSample& r : recorded) {
-    const Vec3 q = r.tracker_T_probe ? static_cast<Vec3>(*r.tracker_T_probe * report.probe_tip) : *r.tracker_p_tip;
-    const Mat3 c_q = r.tracker_T_probe ? TipCovariance(*r.tracker_T_probe, report.probe_tip, NoiseOf(options))
-                                       : Mat3((options.tip_sigma_mm * options.tip_sigma_mm) * Mat3::Identity());
+    const TrackerTip tip = TrackerTipOf(r, report.probe_tip, options);
     rotation.push_back(r.base_T_flange.linear());
-    y.push_back(r_bt * q - r.base_T_flange.translation());
-    covariance.push_back(r_bt * c_q * r_bt.transpose());
+    y.push_back(r_bt * tip.q - r.base_T_flange.translation());
+    covariance.push_back(r_bt * tip.covariance * r_bt.transpose());
   }
   std::vector<SampleTest> tests(recorded.size());
   AddTests(static_cast<SampleSection>(2U + k), PointFitTests(rotation, y, covariance, tests), tests, screening, out);
@@ -611,13 +624,12 @@ FreePoint FreePointOf(const PointStations& stations, const CalibrationReport& re
   Mat3 information = Mat3::Zero();
   Vec3 weighted = Vec3::Zero();
   for (const RecordedToothSample& r : stations) {
-    const Vec3 q = r.tracker_T_probe ? static_cast<Vec3>(*r.tracker_T_probe * report.probe_tip) : *r.tracker_p_tip;
-    const Mat3 c_q = r.tracker_T_probe ? TipCovariance(*r.tracker_T_probe, report.probe_tip, NoiseOf(options))
-                                       : Mat3((options.tip_sigma_mm * options.tip_sigma_mm) * Mat3::Identity());
+    const TrackerTip tip = TrackerTipOf(r, report.probe_tip, options);
     const Mat3 rotation = r.base_T_flange.linear();
-    const Mat3 weight = rotation.transpose() * (x.linear() * c_q * x.linear().transpose()).inverse() * rotation;
+    const Mat3 weight =
+        rotation.transpose() * (x.linear() * tip.covariance * x.linear().transpose()).inverse() * rotation;
     information += weight;
-    weighted += weight * (r.base_T_flange.inverse() * (x * q));
+    weighted += weight * (r.base_T_flange.inverse() * (x * tip.q));
   }
   FreePoint p;
   p.covariance = information.inverse();
