@@ -5,12 +5,12 @@ target_link_libraries(sawcal_property_tests PRIVATE sawcal_test_support rapidche
 # Two ctest entries of the one binary, each with its own JUnit file: the closed-form
 # properties, and the two that run the joint estimate (Ceres, numerical covariance).
 # Fixed seed: CI replays the same cases every run (override RC_PARAMS locally to explore).
-# Every property runs 200 cases in the GCC and Clang trees. The coverage and sanitizer
-# trees (-O0 instrumentation, up to 300 times slower) run the joint-estimate properties
-# on the first 25 cases of the same seeded sequence; their coverage comes from the
-# same code paths, their 200-case evidence from the GCC tree.
+# Every property runs 200 cases in the GCC and coverage trees (and a developer's Clang
+# tree). The sanitizer tree (ASan+UBSan, several times slower) runs the joint-estimate
+# properties on the first 25 cases of the same seeded sequence; their 200-case
+# evidence comes from the GCC tree.
 set(sawcal_joint_properties "EstimatorProperty.*:BladePlaneProperty.*")
-if(SAWCAL_COVERAGE OR SAWCAL_SANITIZE)
+if(SAWCAL_SANITIZE)
   set(sawcal_joint_property_cases 25)
 else()
   set(sawcal_joint_property_cases 200)

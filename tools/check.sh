@@ -5,11 +5,14 @@
 # traceability matrix from the test results, and print a summary with the time
 # of each stage. Exits non-zero on the first failing gate.
 #
-# Four build trees, each built once and reused: build/gcc (GCC 12, also the
-# benchmarks), build/clang (Clang 14, also compile_commands.json for clang-tidy),
-# build/coverage (GCC --coverage) and build/sanitize (Clang ASan+UBSan, also the
-# libFuzzer targets). ctest runs on every core (the unit tests are a binary per
-# layer, the larger ones split into shards).
+# Three build trees, each built once and reused: build/gcc (GCC 12, also the
+# benchmarks), build/coverage (GCC --coverage) and build/sanitize (Clang 14 with
+# ASan+UBSan at -O1, also the libFuzzer targets): the sanitizer tree is the Clang
+# build, its ctest the Clang run of the suite. build/clang is only configured,
+# for the compile_commands.json clang-tidy reads (a developer may still build and
+# test it: `cmake --build --preset clang && ctest --preset clang`). ctest runs on
+# every core (the unit tests are a binary per layer, the larger ones split into
+# shards).
 #
 # The committed traceability/matrix.* holds only what the code and the tests
 # determine (requirement -> test -> verdict); CI fails if a clean run changes it.
@@ -30,10 +33,20 @@ stage_start=0
 
 begin() {  # stage title
   stage_start=$(date +%s)
-  echo "== $1"
+  echo "== $1 (at $((stage_start - start)) s)"
 }
 end() {  # stage title
   stage_times+=("$1: $(($(date +%s) - stage_start)) s")
+  echo "== $1: done in $(($(date +%s) - stage_start)) s"
+}
+# A build's output goes to build/<tree>-build.log, its last lines to the terminal
+# only if it fails: a log cut to its tail then still shows every stage's time.
+quiet_build() {  # tree
+  if ! cmake --build "build/$1" -j"$jobs" > "build/$1-build.log" 2>&1; then
+    tail -60 "build/$1-build.log" >&2
+    echo "check: the $1 build failed (whole log: build/$1-build.log)" >&2
+    exit 1
+  fi
 }
 
 begin "self-contained"
@@ -78,7 +91,7 @@ build_and_test() {  # preset
   begin "build and test: $preset"
   rm -rf "build/$preset/test-results"
   cmake --preset "$preset" >/dev/null
-  cmake --build "build/$preset" -j"$jobs"
+  quiet_build "$preset"
   ctest --test-dir "build/$preset" --output-on-failure -j"$jobs"
   end "build and test: $preset"
 }
@@ -117,10 +130,6 @@ if [ "${CI:-}" = "true" ]; then
 fi
 quick=${SAWCAL_QUICK:-0}
 [ "${CI:-}" = "true" ] && quick=0
-if [ "$quick" != "1" ]; then
-  build_and_test clang
-  summary+=("clang 14: build (-Werror) and ctest passed")
-fi
 
 begin "coverage"
 bash tools/coverage.sh
@@ -131,7 +140,7 @@ end "coverage"
 fuzzed="not run (quick mode)"
 if [ "$quick" != "1" ]; then
   build_and_test sanitize
-  summary+=("ASan+UBSan: every ctest passed with no finding")
+  summary+=("clang 14 with ASan+UBSan (-O1): build (-Werror) and every ctest passed with no finding")
 
   begin "fuzzing"
   bash tools/fuzz.sh
@@ -145,6 +154,7 @@ if [ "$quick" != "1" ]; then
   end "benchmarks (a smoke run of the GCC tree's sawcal_bench; figures: see the README)"
 
   begin "static analysis"
+  cmake --preset clang >/dev/null  # configure only: the compilation database clang-tidy reads
   bash tools/static-analysis.sh
   summary+=("static analysis: clang-tidy 0 findings, cppcheck 0 findings")
   end "static analysis"
@@ -198,7 +208,7 @@ echo
 echo "== summary"
 for s in "${summary[@]}"; do echo "- $s"; done
 echo "- requirements traced: $reqs, all covered by passing tests (traceability/matrix.md; this run's report with its figures: build/trace-report/report.html)"
-echo "- property tests: $(cat build/gcc/test-results/sawcal_property_tests*.xml | grep -c '<testcase') properties x 200 cases in the GCC tree (RC_PARAMS seed=20261212; the coverage and sanitizer trees run the two joint-estimate properties on 25)"
+echo "- property tests: $(cat build/gcc/test-results/sawcal_property_tests*.xml | grep -c '<testcase') properties x 200 cases in the GCC tree (RC_PARAMS seed=20261212; the coverage tree runs them all on 200 as well, the sanitizer tree the two joint-estimate properties on 25)"
 echo "- deviations: $deviations"
 echo "- verification summary: traceability/summary.md"
 echo "- stage times:"

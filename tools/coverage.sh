@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
-# Coverage build (GCC --coverage, -O0), the whole test suite, lcov/genhtml report
+# Coverage build (GCC --coverage -O1, see CMakeLists.txt), the whole test suite, lcov/genhtml report
 # of src/ and include/ only, and the gates of tools/coverage_gate.py.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
 out=build/coverage-report
 cmake --preset coverage >/dev/null
-cmake --build build/coverage -j"$(nproc)"
+if ! cmake --build build/coverage -j"$(nproc)" > build/coverage-build.log 2>&1; then
+  tail -60 build/coverage-build.log >&2
+  echo "coverage: the build failed (whole log: build/coverage-build.log)" >&2
+  exit 1
+fi
 find build/coverage -name '*.gcda' -delete
 ctest --test-dir build/coverage --output-on-failure -j"$(nproc)"
 rm -rf "$out" && mkdir -p "$out"

@@ -14,7 +14,11 @@ Counting rules (also stated in requirements/coding-standard.md):
     rest, only arms on source lines that hold a decision (if, for, while,
     switch, case, catch, ?:, &&, ||) count. Other lines' arms are
     compiler-generated (temporaries, inlined library code).
-  * Functions: every instrumented function.
+  * Functions: every instrumented function. A function is covered if it was
+    called, or if a line of its own body ran: the coverage build is optimised
+    (-O1), and a function the optimiser inlined at every call keeps an
+    out-of-line copy nobody calls while gcov counts its inlined code on its
+    lines, under its name.
 Gates: functions and lines 100 %, branches at least 95 % (overridable).
 Writes a JSON summary; exits 1 when a gate fails or a marker lacks a reason.
 Standard library only."""
@@ -61,10 +65,13 @@ def read_gcov(build_dir, root):
                     path = os.path.normpath(os.path.join(doc.get("current_working_directory", ""), record["file"]))
                     if not path.startswith(own):
                         continue
-                    entry = files.setdefault(path, {"lines": {}, "branches": {}, "functions": {}})
+                    entry = files.setdefault(path, {"lines": {}, "branches": {}, "functions": {}, "bodies": {}})
                     for line in record.get("lines", []):
                         n = line["line_number"]
                         entry["lines"][n] = entry["lines"].get(n, 0) + line["count"]
+                        owner = line.get("function_name")
+                        if owner:
+                            entry["bodies"][owner] = entry["bodies"].get(owner, 0) + line["count"]
                         arms = entry["branches"].setdefault((n, gcda), [])
                         for i, b in enumerate(line.get("branches", [])):
                             if i < len(arms):
@@ -74,7 +81,8 @@ def read_gcov(build_dir, root):
                     for fn in record.get("functions", []):
                         name = fn.get("demangled_name", fn["name"])
                         key = (name, fn.get("start_line", 0))
-                        entry["functions"][key] = entry["functions"].get(key, 0) + fn["execution_count"]
+                        calls, mangled = entry["functions"].get(key, (0, fn["name"]))
+                        entry["functions"][key] = (calls + fn["execution_count"], mangled)
     return files
 
 
@@ -153,11 +161,11 @@ def analyse(files):
                     br_hit += 1
                 else:
                     uncovered.append(f"{path}:{n}: branch never taken: {text(n).strip()}")
-        for (name, line), count in sorted(data["functions"].items()):
+        for (name, line), (count, mangled) in sorted(data["functions"].items()):
             if line in excl:
                 continue
             fn_total += 1
-            if count > 0:
+            if count > 0 or data.get("bodies", {}).get(mangled, 0) > 0:
                 fn_hit += 1
             else:
                 uncovered.append(f"{path}:{line}: function never called: {name}")

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # clang-tidy (.clang-tidy) and cppcheck over the shipped sources; zero findings allowed.
-# Needs build/clang/compile_commands.json (the clang preset).
+# Needs build/clang/compile_commands.json (`cmake --preset clang` configures it; no build needed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 files=$(ls src/*/*.cpp tools/sawcal/*.cpp)

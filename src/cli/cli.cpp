@@ -369,6 +369,14 @@ InputResult<Vec3> ParsePointArgument(const std::string& text, const std::string&
   return p;
 }
 
+/// What one experiment of `sawcal simulate` made: its table (for stdout), its
+/// CSV and, for those that plot, its PNG.
+struct ExperimentOutput {
+  std::string table;
+  std::string csv;
+  std::optional<std::string> png;
+};
+
 /// `sawcal simulate`: each experiment's table on stdout, NAME.csv and NAME.png in `dir`.
 int RunSimulation(const std::string& name, const sim::ExperimentOptions& options, Estimator estimator,
                   const std::string& dir, const Output& output, std::ostream& out) {
@@ -378,90 +386,71 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
   if (ec) {
     return output.IoFailure("cannot create directory '" + dir + "': " + ec.message());
   }
+  // The experiments in the order `all` runs them, each by its name.
+  std::vector<std::pair<std::string, std::function<ExperimentOutput()>>> experiments;
+  experiments.reserve(sim::kAllExperiments.size() + 4U);  // and efficiency, layout, blade, outliers
   for (const sim::Experiment e : sim::kAllExperiments) {
-    const std::string e_name = sim::ExperimentName(e);
-    if ((name != "all") && (name != e_name)) {
-      continue;
-    }
-    sim::ExperimentOptions o = options;
-    const std::size_t largest =
-        (e == sim::Experiment::kFig6b) ? o.world.tooth_stations : o.world.hand_eye_stations;
-    o.station_sweep.erase(std::remove_if(o.station_sweep.begin(), o.station_sweep.end(),
-                                         [largest](std::size_t n) { return n > largest; }),
-                          o.station_sweep.end());
-    if (o.station_sweep.empty() || (o.station_sweep.back() != largest)) {
-      o.station_sweep.push_back(largest);
-    }
-    const sim::ExperimentResult result = sim::RunExperiment(e, o);
-    out << sim::ExperimentTable(result) << "\n";
-    const std::string base = (std::filesystem::path(dir) / e_name).string();
-    for (const auto& [path, text] : {std::pair<std::string, std::string>{base + ".csv", sim::ExperimentCsv(result)},
-                                     std::pair<std::string, std::string>{base + ".png", sim::ExperimentPlot(result)}}) {
-      const std::optional<std::string> failure = WriteFileAtomically(path, text);
-      if (failure) {
-        return output.IoFailure(*failure);
+    experiments.emplace_back(sim::ExperimentName(e), [&options, e]() {
+      sim::ExperimentOptions o = options;
+      const std::size_t largest =
+          (e == sim::Experiment::kFig6b) ? o.world.tooth_stations : o.world.hand_eye_stations;
+      o.station_sweep.erase(std::remove_if(o.station_sweep.begin(), o.station_sweep.end(),
+                                           [largest](std::size_t n) { return n > largest; }),
+                            o.station_sweep.end());
+      if (o.station_sweep.empty() || (o.station_sweep.back() != largest)) {
+        o.station_sweep.push_back(largest);
       }
-    }
+      const sim::ExperimentResult result = sim::RunExperiment(e, o);
+      return ExperimentOutput{sim::ExperimentTable(result), sim::ExperimentCsv(result), sim::ExperimentPlot(result)};
+    });
   }
-  if ((name == "all") || (name == "efficiency")) {
+  experiments.emplace_back("efficiency", [&options]() {
     // [impl->req~sim.efficiency~1]
     sim::EfficiencyOptions efficiency;
     efficiency.sessions = options.trials;
     efficiency.seed = options.seed;
     const std::vector<sim::EfficiencyRow> rows = sim::RunEfficiency(efficiency);
-    out << sim::EfficiencyTable(rows) << "\n";
-    const std::string base = (std::filesystem::path(dir) / "efficiency").string();
-    for (const auto& [path, text] :
-         {std::pair<std::string, std::string>{base + ".csv", sim::EfficiencyCsv(rows)},
-          std::pair<std::string, std::string>{base + ".png", sim::EfficiencyPlot(rows)}}) {
-      const std::optional<std::string> failure = WriteFileAtomically(path, text);
-      if (failure) {
-        return output.IoFailure(*failure);
-      }
-    }
-  }
-  if ((name == "all") || (name == "layout")) {
+    return ExperimentOutput{sim::EfficiencyTable(rows), sim::EfficiencyCsv(rows), sim::EfficiencyPlot(rows)};
+  });
+  experiments.emplace_back("layout", [&options]() {
     // [impl->req~sim.layout~1]
     sim::LayoutOptions layout;
     layout.sessions = options.trials;
     layout.seed = options.seed;
     const std::vector<sim::LayoutRow> rows = sim::RunLayout(layout);
-    out << sim::LayoutTable(rows) << "\n";
-    const std::string base = (std::filesystem::path(dir) / "layout").string();
-    for (const auto& [path, text] : {std::pair<std::string, std::string>{base + ".csv", sim::LayoutCsv(rows)},
-                                     std::pair<std::string, std::string>{base + ".png", sim::LayoutPlot(rows)}}) {
-      const std::optional<std::string> failure = WriteFileAtomically(path, text);
-      if (failure) {
-        return output.IoFailure(*failure);
-      }
-    }
-  }
-  if ((name == "all") || (name == "blade")) {
+    return ExperimentOutput{sim::LayoutTable(rows), sim::LayoutCsv(rows), sim::LayoutPlot(rows)};
+  });
+  experiments.emplace_back("blade", [&options]() {
     // Cheap draws: 100 per Monte Carlo trial.
     const std::vector<sim::BladeRow> rows =
         sim::RunBladeSensitivity({1.0, 2.0, 5.0, 10.0, 20.0}, {0.05, 0.1, 0.25}, options.trials * 100U, options.seed);
-    out << sim::BladeTable(rows) << "\n";
-    const std::string base = (std::filesystem::path(dir) / "blade").string();
-    for (const auto& [path, text] : {std::pair<std::string, std::string>{base + ".csv", sim::BladeCsv(rows)},
-                                     std::pair<std::string, std::string>{base + ".png", sim::BladePlot(rows)}}) {
-      const std::optional<std::string> failure = WriteFileAtomically(path, text);
-      if (failure) {
-        return output.IoFailure(*failure);
-      }
-    }
-  }
-  if ((name == "all") || (name == "outliers")) {
+    return ExperimentOutput{sim::BladeTable(rows), sim::BladeCsv(rows), sim::BladePlot(rows)};
+  });
+  experiments.emplace_back("outliers", [&options, estimator]() {
     // [impl->req~outlier.experiment~1]
     sim::OutlierExperimentOptions outliers;
     outliers.sessions = options.trials;
     outliers.seed = options.seed;
     outliers.estimator = estimator;
     const std::vector<sim::OutlierRow> rows = sim::RunOutlierExperiment(outliers);
-    out << sim::OutlierTable(rows) << "\n";
-    const std::optional<std::string> failure =
-        WriteFileAtomically((std::filesystem::path(dir) / "outliers.csv").string(), sim::OutlierCsv(rows));
-    if (failure) {
-      return output.IoFailure(*failure);
+    return ExperimentOutput{sim::OutlierTable(rows), sim::OutlierCsv(rows), std::nullopt};
+  });
+  for (const auto& [e_name, run] : experiments) {
+    if ((name != "all") && (name != e_name)) {
+      continue;
+    }
+    const ExperimentOutput made = run();
+    out << made.table << "\n";
+    const std::string base = (std::filesystem::path(dir) / e_name).string();
+    std::vector<std::pair<std::string, const std::string*>> files = {{base + ".csv", &made.csv}};
+    if (made.png) {
+      files.emplace_back(base + ".png", &*made.png);
+    }
+    for (const auto& [path, text] : files) {
+      const std::optional<std::string> failure = WriteFileAtomically(path, *text);
+      if (failure) {
+        return output.IoFailure(*failure);
+      }
     }
   }
   return kExitOk;

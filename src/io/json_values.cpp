@@ -80,11 +80,14 @@ class StrictJsonScan final : public nlohmann::json_sax<Json> {
   bool end_array() override { return Close(); }
   bool parse_error(std::size_t /*position*/, const std::string& /*last_token*/,
                    const nlohmann::detail::exception& /*ex*/) override {
-    return false;  // the DOM parse reports it, with its own message
+    syntax_error_ = true;  // the DOM parse reports it, with its own message
+    return false;
   }
 
   /// Why the document is refused, if the scan found a reason.
   [[nodiscard]] const std::optional<InputError>& Refusal() const { return refusal_; }
+  /// The scan stopped at a syntax error (then it has no refusal of its own).
+  [[nodiscard]] bool SyntaxError() const { return syntax_error_; }
 
  private:
   struct Frame {
@@ -143,6 +146,7 @@ class StrictJsonScan final : public nlohmann::json_sax<Json> {
 
   std::vector<Frame> frames_;
   std::optional<InputError> refusal_;
+  bool syntax_error_{false};
   std::size_t values_{0U};
 };
 
@@ -342,7 +346,7 @@ InputResult<Json> ParseDocument(const std::string& text) {
   try {
     StrictJsonScan scan;
     (void)Json::sax_parse(text, &scan);
-    if (scan.Refusal()) {
+    if (!scan.SyntaxError() && scan.Refusal()) {  // a syntax error: the DOM parse below names it
       return tl::make_unexpected(*scan.Refusal());
     }
     return Json::parse(text);

@@ -181,6 +181,9 @@ class RobotPriorCost {
   Measured f_;
   Sigmas sigma_;
 };
+/// The prior on a robot pose block: 7 values, or 11 with the probe's tip pose.
+using RobotPosePrior = ceres::AutoDiffCostFunction<RobotPriorCost, 6, 7>;
+using RobotProbePrior = ceres::AutoDiffCostFunction<RobotPriorCost, 6, 11>;
 
 /// Hand–eye station with F unknown. Blocks q_x, t_x, q_y, t_y, f.
 class StationCostFree {
@@ -826,16 +829,12 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
       // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds and cost functions.
       problem.AddParameterBlock(f.data(), 11, new RobotProbeManifold());
       // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RobotPriorCost, 6, 11>(
-                                   new RobotPriorCost(recorded, robot_sigma)),
-                               nullptr, f.data());
+      problem.AddResidualBlock(new RobotProbePrior(new RobotPriorCost(recorded, robot_sigma)), nullptr, f.data());
     } else {
       // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its manifolds.
       problem.AddParameterBlock(f.data(), 7, new RobotPoseManifold());
       // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<RobotPriorCost, 6, 7>(
-                                   new RobotPriorCost(recorded, robot_sigma)),
-                               nullptr, f.data());
+      problem.AddResidualBlock(new RobotPosePrior(new RobotPriorCost(recorded, robot_sigma)), nullptr, f.data());
     }
     residuals += 6U;
     nuisance.push_back(f.data());

@@ -170,8 +170,8 @@ std::vector<HandEyeStation> MeasureHandEye(const Trial& trial, std::size_t count
     const TrialStation& s = trial.hand_eye[i];
     HandEyeStation m;
     m.base_T_flange = noise.robot ? ApplyNoise(s.base_T_flange, s.robot_noise, noise, true) : s.base_T_flange;
-    m.tracker_T_marker = noise.hand_eye_tracker ? ApplyNoise(s.tracker_T_measured, s.tracker_noise, noise, false)
-                                                : s.tracker_T_measured;
+    const Pose& measured = s.tracker_T_measured;
+    m.tracker_T_marker = noise.hand_eye_tracker ? ApplyNoise(measured, s.tracker_noise, noise, false) : measured;
     out.push_back(m);
   }
   return out;

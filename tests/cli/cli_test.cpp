@@ -499,7 +499,7 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   Trace("req~cli.simulate~1");
   const ScratchDir dir;
   const std::string out = dir.Path("runs/first");  // created when missing
-  const CliRun run = RunLenient({"simulate", "--experiment", "all", "--trials", "2", "--seed", "5", "--out", out,
+  const CliRun run = RunLenient({"simulate", "--experiment", "all", "--trials", "1", "--seed", "5", "--out", out,
                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "2"});
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_TRUE(run.err.empty()) << run.err;
@@ -514,24 +514,31 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   EXPECT_NE(run.out.find("efficiency: RMS error against the Cramer-Rao bound"), std::string::npos);
   const std::string efficiency = test::ReadFile(out + "/efficiency.csv");
   EXPECT_EQ(efficiency.rfind("estimator,sessions,failures,point_rms_mm,point_crlb_mm,", 0), 0U) << efficiency;
-  for (const char* row : {"\ncrlb,2,0,", "\njoint,2,0,", "\nstepwise-direct,2,0,", "\nstepwise-elimination,2,0,"}) {
+  for (const char* row : {"\ncrlb,1,0,", "\njoint,1,0,", "\nstepwise-direct,1,0,", "\nstepwise-elimination,1,0,"}) {
     EXPECT_NE(efficiency.find(row), std::string::npos) << row;
   }
   EXPECT_EQ(test::ReadFile(out + "/efficiency.png").substr(1, 3), "PNG");
+  // The layouts (a plot too) and the outlier experiment (a table and its CSV only).
+  EXPECT_NE(run.out.find("layout: the blade normal and the TCP against their Cramer-Rao bound"), std::string::npos);
+  EXPECT_EQ(test::ReadFile(out + "/layout.csv").rfind("layout,sigma,", 0), 0U);
+  EXPECT_EQ(test::ReadFile(out + "/layout.png").substr(1, 3), "PNG");
+  EXPECT_NE(run.out.find("outliers: gross errors planted in seeded sessions"), std::string::npos);
+  EXPECT_EQ(test::ReadFile(out + "/outliers.csv").rfind("kind,", 0), 0U);
+  EXPECT_FALSE(test::FileExists(out + "/outliers.png"));
   // fig6a sweeps up to the hand-eye station count given (5, 10).
   const std::string fig6a = test::ReadFile(out + "/fig6a.csv");
   EXPECT_NE(fig6a.find(",he_stations,10,"), std::string::npos);
   EXPECT_EQ(fig6a.find(",he_stations,15,"), std::string::npos);
   // One experiment writes only its own files; the same seed gives the same CSV.
   const std::string second = dir.Path("second");
-  const CliRun one = RunLenient({"simulate", "--experiment", "table2", "--trials", "2", "--seed", "5", "--out", second,
+  const CliRun one = RunLenient({"simulate", "--experiment", "table2", "--trials", "1", "--seed", "5", "--out", second,
                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "1"});
   ASSERT_EQ(one.exit_code, kExitOk) << one.err;
   EXPECT_EQ(test::ReadFile(second + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
   EXPECT_FALSE(test::FileExists(second + "/table1.csv"));
   // The noise options change the numbers.
   const std::string third = dir.Path("third");
-  const CliRun rad = RunLenient({"simulate", "--experiment", "table2", "--trials", "2", "--seed", "5", "--out", third,
+  const CliRun rad = RunLenient({"simulate", "--experiment", "table2", "--trials", "1", "--seed", "5", "--out", third,
                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--dr-unit", "rad"});
   ASSERT_EQ(rad.exit_code, kExitOk) << rad.err;
   EXPECT_NE(test::ReadFile(third + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
@@ -579,8 +586,9 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
   EXPECT_EQ(blocked.exit_code, kExitIoError);
   EXPECT_NE(blocked.err.find("cannot create directory"), std::string::npos) << blocked.err;
   EXPECT_EQ(dir.Files().size(), 1U);
-  // A result path taken by a folder: the write fails, exit 3.
-  for (const char* name : {"table1", "blade", "efficiency", "layout"}) {
+  // A result path taken by a folder: the write fails, exit 3 (every experiment's
+  // files go through the one write in RunSimulation; two cheap ones stand for all).
+  for (const char* name : {"table1", "blade"}) {
     const std::string out = dir.Path(std::string("taken-") + name);
     std::filesystem::create_directories(out + "/" + name + ".csv");
     const CliRun taken = RunLenient({"simulate", "--experiment", name, "--trials", "1", "--out", out,

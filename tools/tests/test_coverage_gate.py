@@ -22,8 +22,8 @@ int h() { return 0; }  // LCOV_EXCL_LINE never called: kept for the ABI
 """
 
 
-def record(line_counts, branches, functions):
-    return {"lines": dict(line_counts), "branches": branches, "functions": functions}
+def record(line_counts, branches, functions, bodies=None):
+    return {"lines": dict(line_counts), "branches": branches, "functions": functions, "bodies": bodies or {}}
 
 
 class CoverageGates(unittest.TestCase):
@@ -34,15 +34,15 @@ class CoverageGates(unittest.TestCase):
         with open(self.path, "w", encoding="utf-8") as f:
             f.write(SOURCE)
 
-    def figures(self, lines, branches, functions):
-        figs, uncovered = gate.analyse({self.path: record(lines, branches, functions)})
+    def figures(self, lines, branches, functions, bodies=None):
+        figs, uncovered = gate.analyse({self.path: record(lines, branches, functions, bodies)})
         return figs, uncovered
 
     def full(self):
         lines = {1: 5, 2: 5, 3: 3, 4: 0, 5: 2, 7: 0}
         branches = {(2, "u"): [{"count": 3, "throw": False}, {"count": 2, "throw": False}],
                     (5, "u"): [{"count": 2, "throw": False}, {"count": 0, "throw": True}]}
-        functions = {("f(int)", 1): 5, ("h()", 7): 0}
+        functions = {("f(int)", 1): (5, "_Z1fi"), ("h()", 7): (0, "_Z1hv")}
         return lines, branches, functions
 
     def test_complete_coverage_passes_all_gates(self):
@@ -68,8 +68,16 @@ class CoverageGates(unittest.TestCase):
 
     def test_uncalled_function_fails_function_gate(self):
         lines, branches, functions = self.full()
-        functions[("f(int)", 1)] = 0
-        figs, _ = self.figures(lines, branches, functions)
+        functions[("f(int)", 1)] = (0, "_Z1fi")
+        figs, _ = self.figures(lines, branches, functions, {"_Z1fi": 0})
+        self.assertEqual(figs["functions"]["percent"], 0.0)
+
+    def test_function_inlined_at_every_call_counts_by_its_own_lines(self):
+        lines, branches, functions = self.full()
+        functions[("f(int)", 1)] = (0, "_Z1fi")  # its out-of-line copy is never called
+        figs, _ = self.figures(lines, branches, functions, {"_Z1fi": 7})  # its inlined body ran
+        self.assertEqual(figs["functions"]["percent"], 100.0)
+        figs, _ = self.figures(lines, branches, functions, {"_Z1hv": 7})  # another function's lines do not count
         self.assertEqual(figs["functions"]["percent"], 0.0)
 
     def test_marker_without_reason_is_a_failure(self):
