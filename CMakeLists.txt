@@ -56,10 +56,11 @@ if(SAWCAL_COVERAGE)
   # increments lost there left counts gcov could not reconcile (CI of 8aac5d2:
   # lcov's "negative counts found"; gone with atomic updates), so a figure could
   # change from run to run.
-  # -O1, and Eigen's and Ceres's headers not instrumented: the suite then runs
-  # about 40 times faster than at -O0 with every header counted (CI time, issue
-  # 7's successors), and what is counted is unchanged: src/ and include/ only
-  # (requirements/coding-standard.md, "Coverage counting").
+  # -O1, and Eigen's and Ceres's headers not instrumented: the coverage tree's
+  # ctest took 1262 s at -O0 with every header instrumented and takes 32 s so
+  # (2 cores; CI of 50ebeb2 hit its 90-minute limit). The report still covers
+  # src/ and include/ only; what -O1 changes in the counting is stated in
+  # requirements/coding-standard.md, "Coverage counting".
   target_compile_options(sawcal_instrumentation INTERFACE --coverage -fprofile-update=atomic -O1
                          "-fprofile-exclude-files=^/usr/include/(eigen3|ceres)/")
   target_link_options(sawcal_instrumentation INTERFACE --coverage)

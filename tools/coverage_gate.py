@@ -15,10 +15,13 @@ Counting rules (also stated in requirements/coding-standard.md):
     switch, case, catch, ?:, &&, ||) count. Other lines' arms are
     compiler-generated (temporaries, inlined library code).
   * Functions: every instrumented function. A function is covered if it was
-    called, or if a line of its own body ran: the coverage build is optimised
-    (-O1), and a function the optimiser inlined at every call keeps an
-    out-of-line copy nobody calls while gcov counts its inlined code on its
-    lines, under its name.
+    called, or, unless it is a lambda, if a line of its own body ran: the
+    coverage build is optimised (-O1), and a function the optimiser inlined at
+    every call keeps an out-of-line copy nobody calls while gcov counts its
+    inlined code on its lines, under its name (at the time of writing, the 11
+    one-line SAX callbacks of src/io/json_values.cpp). Lambdas are left out of
+    that rule because gcov gives a lambda the count of its first line, which
+    holds the enclosing statement too: a one-line lambda never run would pass.
 Gates: functions and lines 100 %, branches at least 95 % (overridable).
 Writes a JSON summary; exits 1 when a gate fails or a marker lacks a reason.
 Standard library only."""
@@ -45,8 +48,9 @@ def read_gcov(build_dir, root):
     """Runs gcov --json-format on every .gcda under build_dir and merges the
     records of the project's own sources (src/, include/): per line the
     execution count and the branches (count, throw flag); per function its
-    execution count. A header's lines are merged over the translation units
-    that include it."""
+    execution count and mangled name; per mangled name the counts of the lines
+    gcov attributes to that function's body. A header's lines are merged over
+    the translation units that include it."""
     files = {}
     own = (os.path.join(root, "src") + os.sep, os.path.join(root, "include") + os.sep)
     gcdas = []
@@ -165,7 +169,8 @@ def analyse(files):
             if line in excl:
                 continue
             fn_total += 1
-            if count > 0 or data.get("bodies", {}).get(mangled, 0) > 0:
+            inlined_and_ran = "{lambda" not in name and data.get("bodies", {}).get(mangled, 0) > 0
+            if count > 0 or inlined_and_ran:
                 fn_hit += 1
             else:
                 uncovered.append(f"{path}:{line}: function never called: {name}")

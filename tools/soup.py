@@ -95,7 +95,7 @@ LINKED = [
 TOOLS = [
     {"name": "GCC", "packages": ["g++", "g++-12"],
      "purpose": "Compiler of the product and of the coverage build (--coverage).",
-     "verified": "Two compilers build the same sources with -Werror and run the same tests."},
+     "verified": "Two compilers build the same sources with -Werror and run the suite: GCC at RelWithDebInfo and for coverage, Clang with the sanitizers."},
     {"name": "Clang and its runtime", "packages": ["clang-14", "libclang-rt-14-dev"],
      "purpose": "Second compiler; AddressSanitizer, UndefinedBehaviorSanitizer and libFuzzer.",
      "verified": "The sanitizer and fuzz stages report findings as failures."},

@@ -80,6 +80,13 @@ class CoverageGates(unittest.TestCase):
         figs, _ = self.figures(lines, branches, functions, {"_Z1hv": 7})  # another function's lines do not count
         self.assertEqual(figs["functions"]["percent"], 0.0)
 
+    def test_lambda_never_called_fails_even_if_its_line_ran(self):
+        lines, branches, functions = self.full()
+        functions[("f(int)::{lambda(int)#1}::operator()(int) const", 1)] = (0, "_ZZ1fiENKUliE_clEi")
+        figs, uncovered = self.figures(lines, branches, functions, {"_Z1fi": 5, "_ZZ1fiENKUliE_clEi": 5})
+        self.assertEqual(figs["functions"]["hit"], 1)
+        self.assertTrue(any("function never called: f(int)::{lambda" in u for u in uncovered))
+
     def test_marker_without_reason_is_a_failure(self):
         with open(os.path.join(self.root, "src", "b.cpp"), "w", encoding="utf-8") as f:
             f.write("int k() { return 1; }  // LCOV_EXCL_LINE\n")
