@@ -158,9 +158,10 @@ sawcal_tool_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.c
 target_include_directories(sawcal_sim PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(sawcal_sim PUBLIC sawcal_core sawcal_hw PRIVATE nlohmann_json::nlohmann_json)
 
-# The paper's simulation experiments (Monte Carlo on worker threads) and their PNG plots.
+# The paper's simulation experiments (Monte Carlo on worker threads): tables and CSV
+# (tools/plot_experiments.py draws the figures).
 find_package(Threads REQUIRED)
-sawcal_tool_library(sawcal_experiment src/sim/experiment.cpp src/sim/plot.cpp src/sim/efficiency.cpp src/sim/layout_experiment.cpp
+sawcal_tool_library(sawcal_experiment src/sim/experiment.cpp src/sim/efficiency.cpp src/sim/layout_experiment.cpp
                src/sim/outlier_experiment.cpp)
 target_link_libraries(sawcal_experiment PUBLIC sawcal_sim sawcal_refine sawcal_pipeline PRIVATE Threads::Threads)
 

@@ -73,12 +73,13 @@ sawcal_layer_tests(sawcal_io_tests 1 LIBS sawcal_io sawcal_sim nlohmann_json::nl
   io/session_test.cpp io/acceptance_io_test.cpp)
 sawcal_layer_tests(sawcal_sim_tests 2 LIBS sawcal_sim sawcal_experiment nlohmann_json::nlohmann_json SOURCES
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
-  sim/experiment_test.cpp sim/plot_test.cpp sim/fault_script_test.cpp sim/layout_experiment_test.cpp)
+  sim/experiment_test.cpp sim/fault_script_test.cpp sim/layout_experiment_test.cpp)
 sawcal_layer_tests(sawcal_acquire_tests 1 LIBS sawcal_acquire sawcal_sim SOURCES
   acquire/acquisition_test.cpp)
 sawcal_layer_tests(sawcal_cli_tests 3 LIBS sawcal_test_cli sawcal_sim nlohmann_json::nlohmann_json SOURCES
   cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp
-  cli/result_io_test.cpp cli/acquire_cli_test.cpp cli/blade_plane_cli_test.cpp package/package_test.cpp)
+  cli/plot_experiments_test.cpp cli/result_io_test.cpp cli/acquire_cli_test.cpp cli/blade_plane_cli_test.cpp
+  package/package_test.cpp)
 
 # Statistical claims (coverage of the joint estimate's 95 % regions, the outlier rejection's share found, over
 # hundreds of seeded sessions): optimised builds only, and once per CI run (the
@@ -120,9 +121,10 @@ add_test(NAME example_calibrates
   COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DPYTHON=${Python3_EXECUTABLE}
           -DSOURCE=${PROJECT_SOURCE_DIR} -DOUT=${PROJECT_BINARY_DIR}/example-check
           -P ${PROJECT_SOURCE_DIR}/tests/example_calibrates.cmake)
-# Every experiment from the command line; the plots read back by Python's zlib.
+# Every experiment from the command line, then drawn by tools/plot_experiments.py; each
+# PNG read back by Pillow and each SVG by Python's XML parser.
 add_test(NAME simulate_smoke
-  COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DPYTHON=${Python3_EXECUTABLE}
+  COMMAND ${CMAKE_COMMAND} -DSAWCAL=$<TARGET_FILE:sawcal> -DPYTHON=${SAWCAL_DEBIAN_PYTHON}
           -DSOURCE=${PROJECT_SOURCE_DIR} -DOUT=${PROJECT_BINARY_DIR}/simulate-smoke
           -P ${PROJECT_SOURCE_DIR}/tests/simulate_smoke.cmake)
 # The traceability tool's own gates (each can fail).

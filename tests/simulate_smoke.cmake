@@ -1,18 +1,27 @@
-# ctest script: every experiment runs from the command line, and each plot is a
-# PNG that Python's zlib (independent of our encoder) reads back.
+# ctest script: every experiment runs from the command line, tools/plot_experiments.py
+# draws each one, and each figure is read back by readers independent of it: the PNG
+# by Pillow (decoded in full), the SVG by Python's XML parser.
 file(REMOVE_RECURSE ${OUT})
 execute_process(COMMAND ${SAWCAL} simulate --experiment all --trials 2 --hand-eye-stations 12 --tooth-stations 8 --out ${OUT}
                 RESULT_VARIABLE rc OUTPUT_QUIET)
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "sawcal simulate --experiment all failed: ${rc}")
 endif()
-foreach(name table1 table2 fig6a fig6b fig7 blade efficiency layout)
-  if(NOT EXISTS ${OUT}/${name}.csv)
-    message(FATAL_ERROR "missing ${name}.csv")
-  endif()
-  list(APPEND pngs ${OUT}/${name}.png)
+execute_process(COMMAND ${SOURCE}/tools/plot_experiments.py ${OUT} RESULT_VARIABLE rc OUTPUT_QUIET)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "tools/plot_experiments.py failed: ${rc}")
+endif()
+set(figures "")
+foreach(name table1 table2 fig6a fig6b fig7 blade efficiency layout outliers)
+  foreach(suffix csv run.json png svg)
+    if(NOT EXISTS ${OUT}/${name}.${suffix})
+      message(FATAL_ERROR "missing ${name}.${suffix}")
+    endif()
+  endforeach()
+  list(APPEND figures ${OUT}/${name})
 endforeach()
-execute_process(COMMAND ${PYTHON} ${SOURCE}/tools/check_png.py ${pngs} RESULT_VARIABLE ok)
+set(check "import sys, xml.etree.ElementTree as ET\nfrom PIL import Image\nfor base in sys.argv[1:]:\n    im = Image.open(base + '.png')\n    im.load()\n    assert im.size[0] >= 400 and im.size[1] >= 300, base\n    assert ET.parse(base + '.svg').getroot().tag.endswith('svg'), base\n")
+execute_process(COMMAND ${PYTHON} -c "${check}" ${figures} RESULT_VARIABLE ok)
 if(NOT ok EQUAL 0)
-  message(FATAL_ERROR "a plot is not a valid PNG")
+  message(FATAL_ERROR "a figure does not read back")
 endif()

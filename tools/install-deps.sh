@@ -4,8 +4,9 @@
 #
 #   bash tools/install-deps.sh run   what building and running sawcal needs: the
 #                                    compiler, CMake, the libraries it links, and
-#                                    python3-matplotlib for tools/sawcal-report
-#                                    (the main job, tools/run-example.sh)
+#                                    python3-matplotlib for tools/sawcal-report and
+#                                    tools/plot_experiments.py (the main job,
+#                                    tools/run-example.sh)
 #   bash tools/install-deps.sh       (or "all") the above and every tool the checks
 #                                    use: test frameworks, Clang and its sanitizer
 #                                    runtime, lcov, clang-tidy, cppcheck, Chromium

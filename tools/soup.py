@@ -115,8 +115,9 @@ TOOLS = [
      "verified": "Zero findings gated; the deviations are recorded in requirements/coding-standard.md."},
     {"name": "Python and its modules", "packages": ["python3", "python3-matplotlib", "python3-jsonschema"],
      "purpose": "The evidence tools (trace, coverage gate, schema validation, this list) and "
-                "tools/sawcal-report (matplotlib, installed with the product).",
-     "verified": "Each tool's self-test (tools/tests), the report's tests."},
+                "tools/sawcal-report (matplotlib, installed with the product); tools/plot_experiments.py "
+                "(the simulation's figures, matplotlib; a project tool, not installed).",
+     "verified": "Each tool's self-test (tools/tests), the report's and the figures' tests."},
     {"name": "Chromium", "packages": ["chromium"], "purpose": "Renders the report page in its test.",
      "verified": "Test-only."},
     {"name": "Graphviz", "packages": ["graphviz"], "purpose": "Renders docs/architecture.svg from the CMake graph.",

@@ -61,19 +61,35 @@ constexpr double kMaxCoordinateMm = 1.0e4;
 /// smallest singular direction chosen so that det = +1).
 [[nodiscard]] Mat3 ProjectToRotation(const Mat3& m) noexcept;
 
+/// π, written once for the project.
+inline constexpr double kPi = 3.14159265358979323846;
+
 /// Converts radians to degrees (for reports only).
-[[nodiscard]] constexpr double ToDegrees(double radians) noexcept {
-  return radians * (180.0 / 3.14159265358979323846);
-}
+[[nodiscard]] constexpr double ToDegrees(double radians) noexcept { return radians * (180.0 / kPi); }
 /// Converts degrees to radians.
-[[nodiscard]] constexpr double ToRadians(double degrees) noexcept {
-  return degrees * (3.14159265358979323846 / 180.0);
+[[nodiscard]] constexpr double ToRadians(double degrees) noexcept { return degrees * (kPi / 180.0); }
+
+/// The pose with rotation `r` and translation `t`, parts the caller has
+/// validated or built as a rotation (no check here).
+[[nodiscard]] inline Pose MakePose(const Mat3& r, const Vec3& t) noexcept {
+  Pose p = Pose::Identity();
+  p.linear() = r;
+  p.translation() = t;
+  return p;
 }
+
+/// The tracker noise the project assumes when it is not told: per axis 0.1 mm
+/// in translation and 0.1° in rotation, an NDI Polaris-class tracker (the
+/// default weights of the refinement and the joint estimate, and the simulated
+/// tracker's default).
+inline constexpr double kDefaultTrackerSigmaMm = 0.1;
+inline constexpr double kDefaultTrackerSigmaDeg = 0.1;
+inline constexpr double kDefaultTrackerSigmaRad = ToRadians(kDefaultTrackerSigmaDeg);
 
 /// Smallest rotation spread (rad) that counts as motion. Used by pivot,
 /// hand–eye and tooth-point observability checks: the smallest eigenvalue of
 /// the step's rotation-spread matrix must reach kMinRotationSpreadRad².
-constexpr double kMinRotationSpreadRad = 1.0 * (3.14159265358979323846 / 180.0);
+constexpr double kMinRotationSpreadRad = ToRadians(1.0);
 
 }  // namespace sawcal
 

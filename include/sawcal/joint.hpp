@@ -87,8 +87,8 @@ constexpr double kMinFaceSpreadMm = 1.0;
 constexpr double kDefaultTipSigmaMm = 0.25;
 
 struct JointOptions {
-  double tracker_sigma_rad{ToRadians(0.1)};  ///< per-axis rotation σ of a tracker pose
-  double tracker_sigma_mm{0.1};              ///< per-axis translation σ of a tracker pose
+  double tracker_sigma_rad{kDefaultTrackerSigmaRad};  ///< per-axis rotation σ of a tracker pose
+  double tracker_sigma_mm{kDefaultTrackerSigmaMm};    ///< per-axis translation σ of a tracker pose
   double tip_sigma_mm{kDefaultTipSigmaMm};   ///< per-axis σ of a tracker_p_tip sample
   /// Per-axis σ of a recorded robot pose base_T_flange (the same on-manifold
   /// model: F_recorded = F · [Exp(ω) ε; 0 1]); both zero (the default): the

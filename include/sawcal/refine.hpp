@@ -29,8 +29,8 @@
 namespace sawcal {
 
 struct RefineOptions {
-  double tracker_sigma_rad{ToRadians(0.1)};  ///< per-axis rotation σ of a tracker pose
-  double tracker_sigma_mm{0.1};              ///< per-axis translation σ of a tracker pose
+  double tracker_sigma_rad{kDefaultTrackerSigmaRad};  ///< per-axis rotation σ of a tracker pose
+  double tracker_sigma_mm{kDefaultTrackerSigmaMm};    ///< per-axis translation σ of a tracker pose
   bool robust{false};                        ///< Huber loss instead of plain least squares
   double huber_scale{3.0};                   ///< Huber threshold, in σ
   int max_iterations{100};

@@ -370,27 +370,31 @@ InputResult<Vec3> ParsePointArgument(const std::string& text, const std::string&
 }
 
 /// What one experiment of `sawcal simulate` made: its table (for stdout), its
-/// CSV and, for those that plot, its PNG.
+/// CSV, and what NAME.run.json says of it (the Monte Carlo count of a row, the
+/// noise model in words).
 struct ExperimentOutput {
   std::string table;
   std::string csv;
-  std::optional<std::string> png;
+  std::size_t trials{0U};
+  std::string noise;
 };
 
-/// `sawcal simulate`: each experiment's table on stdout, NAME.csv and NAME.png in `dir`.
+/// `sawcal simulate`: each experiment's table on stdout, NAME.csv and NAME.run.json in `dir`
+/// (tools/plot_experiments.py draws the figures).
 int RunSimulation(const std::string& name, const sim::ExperimentOptions& options, Estimator estimator,
                   const std::string& dir, const Output& output, std::ostream& out) {
-  // [impl->req~cli.simulate~1]
+  // [impl->req~cli.simulate~2]
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);
   if (ec) {
     return output.IoFailure("cannot create directory '" + dir + "': " + ec.message());
   }
+  const std::size_t trials = options.trials;
   // The experiments in the order `all` runs them, each by its name.
   std::vector<std::pair<std::string, std::function<ExperimentOutput()>>> experiments;
   experiments.reserve(sim::kAllExperiments.size() + 4U);  // and efficiency, layout, blade, outliers
   for (const sim::Experiment e : sim::kAllExperiments) {
-    experiments.emplace_back(sim::ExperimentName(e), [&options, e]() {
+    experiments.emplace_back(sim::ExperimentName(e), [&options, e, trials]() {
       sim::ExperimentOptions o = options;
       const std::size_t largest =
           (e == sim::Experiment::kFig6b) ? o.world.tooth_stations : o.world.hand_eye_stations;
@@ -401,39 +405,48 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
         o.station_sweep.push_back(largest);
       }
       const sim::ExperimentResult result = sim::RunExperiment(e, o);
-      return ExperimentOutput{sim::ExperimentTable(result), sim::ExperimentCsv(result), sim::ExperimentPlot(result)};
+      return ExperimentOutput{sim::ExperimentTable(result), sim::ExperimentCsv(result), trials,
+                              sim::NoiseDescription(o.noise, e == sim::Experiment::kFig7)};
     });
   }
-  experiments.emplace_back("efficiency", [&options]() {
-    // [impl->req~sim.efficiency~1]
+  std::ostringstream words;
+  words << "on-manifold, tracker " << kDefaultTrackerSigmaMm << " mm / " << kDefaultTrackerSigmaDeg
+        << " deg per axis, exact robot";
+  const std::string default_tracker = words.str();
+  experiments.emplace_back("efficiency", [&options, trials, default_tracker]() {
+    // [impl->req~sim.efficiency~2]
     sim::EfficiencyOptions efficiency;
-    efficiency.sessions = options.trials;
+    efficiency.sessions = trials;
     efficiency.seed = options.seed;
     const std::vector<sim::EfficiencyRow> rows = sim::RunEfficiency(efficiency);
-    return ExperimentOutput{sim::EfficiencyTable(rows), sim::EfficiencyCsv(rows), sim::EfficiencyPlot(rows)};
+    return ExperimentOutput{sim::EfficiencyTable(rows), sim::EfficiencyCsv(rows), trials,
+                            default_tracker};
   });
-  experiments.emplace_back("layout", [&options]() {
-    // [impl->req~sim.layout~1]
+  experiments.emplace_back("layout", [&options, trials]() {
+    // [impl->req~sim.layout~2]
     sim::LayoutOptions layout;
-    layout.sessions = options.trials;
+    layout.sessions = trials;
     layout.seed = options.seed;
     const std::vector<sim::LayoutRow> rows = sim::RunLayout(layout);
-    return ExperimentOutput{sim::LayoutTable(rows), sim::LayoutCsv(rows), sim::LayoutPlot(rows)};
+    return ExperimentOutput{sim::LayoutTable(rows), sim::LayoutCsv(rows), trials,
+                            "on-manifold, tracker sigma mm / sigma deg (the sigma column) per axis, exact robot"};
   });
-  experiments.emplace_back("blade", [&options]() {
+  experiments.emplace_back("blade", [&options, trials]() {
     // Cheap draws: 100 per Monte Carlo trial.
     const std::vector<sim::BladeRow> rows =
-        sim::RunBladeSensitivity({1.0, 2.0, 5.0, 10.0, 20.0}, {0.05, 0.1, 0.25}, options.trials * 100U, options.seed);
-    return ExperimentOutput{sim::BladeTable(rows), sim::BladeCsv(rows), sim::BladePlot(rows)};
+        sim::RunBladeSensitivity({1.0, 2.0, 5.0, 10.0, 20.0}, {0.05, 0.1, 0.25}, trials * 100U, options.seed);
+    return ExperimentOutput{sim::BladeTable(rows), sim::BladeCsv(rows), trials * 100U,
+                            "isotropic tooth-point noise, point_sigma_mm per axis"};
   });
-  experiments.emplace_back("outliers", [&options, estimator]() {
+  experiments.emplace_back("outliers", [&options, estimator, trials, default_tracker]() {
     // [impl->req~outlier.experiment~1]
     sim::OutlierExperimentOptions outliers;
-    outliers.sessions = options.trials;
+    outliers.sessions = trials;
     outliers.seed = options.seed;
     outliers.estimator = estimator;
     const std::vector<sim::OutlierRow> rows = sim::RunOutlierExperiment(outliers);
-    return ExperimentOutput{sim::OutlierTable(rows), sim::OutlierCsv(rows), std::nullopt};
+    return ExperimentOutput{sim::OutlierTable(rows), sim::OutlierCsv(rows), trials,
+                            default_tracker + ", planted gross errors"};
   });
   for (const auto& [e_name, run] : experiments) {
     if ((name != "all") && (name != e_name)) {
@@ -442,15 +455,13 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
     const ExperimentOutput made = run();
     out << made.table << "\n";
     const std::string base = (std::filesystem::path(dir) / e_name).string();
-    std::vector<std::pair<std::string, const std::string*>> files = {{base + ".csv", &made.csv}};
-    if (made.png) {
-      files.emplace_back(base + ".png", &*made.png);
+    std::optional<std::string> failure = WriteFileAtomically(base + ".csv", made.csv);
+    if (!failure) {
+      failure = WriteFileAtomically(base + ".run.json",
+                                    sim::RunDescriptionJson(e_name, made.trials, options.seed, made.noise));
     }
-    for (const auto& [path, text] : files) {
-      const std::optional<std::string> failure = WriteFileAtomically(path, *text);
-      if (failure) {
-        return output.IoFailure(*failure);
-      }
+    if (failure) {
+      return output.IoFailure(*failure);
     }
   }
   return kExitOk;
@@ -585,10 +596,14 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   bool robust = false;
   double sigma_mm = RefineOptions{}.tracker_sigma_mm;
   double sigma_deg = ToDegrees(RefineOptions{}.tracker_sigma_rad);
+  std::vector<std::string> solver_names;  // the solvers' own names, in kAllHandEyeSolvers' order
+  for (const HandEyeSolver s : kAllHandEyeSolvers) {
+    solver_names.emplace_back(HandEyeSolverName(s));
+  }
   // Hand–eye options shared by `calibrate` and `hand-eye`.
   const auto add_hand_eye_options = [&](CLI::App* sub) {
     sub->add_option("--solver", solver, "Closed-form hand-eye solver")
-        ->check(CLI::IsMember({"tsai", "park", "horaud", "daniilidis", "andreff", "shah"}))
+        ->check(CLI::IsMember(solver_names))
         ->capture_default_str();
     sub->add_flag("--no-refine", no_refine, "Skip the nonlinear refinement over all stations");
     sub->add_option("--tracker-sigma-mm", sigma_mm, "Refinement noise model: tracker translation sigma, mm")
@@ -702,11 +717,11 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   std::string dr_unit = "deg";
   std::string noise_kind = "paper";
   sim::ExperimentOptions experiment;
-  double exp_tracker_sigma_deg = 0.1;
+  double exp_tracker_sigma_deg = kDefaultTrackerSigmaDeg;
   double exp_robot_sigma_deg = 0.0;
   bool robot_noise = false;
-  experiment.noise.manifold.tracker_sigma_mm = 0.1;
-  CLI::App* sim_cmd = app.add_subcommand("simulate", "Run the paper's simulation experiments: tables, CSV and PNG plots");
+  experiment.noise.manifold.tracker_sigma_mm = kDefaultTrackerSigmaMm;
+  CLI::App* sim_cmd = app.add_subcommand("simulate", "Run the paper's simulation experiments: tables and CSV (tools/plot_experiments.py draws them)");
   sim_cmd->add_option("--experiment", experiment_name, "Experiment to run")
       ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "outliers", "layout", "all"}))
       ->required();
@@ -716,7 +731,7 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
       ->check(CLI::IsMember({"joint", "stepwise"}))
       ->capture_default_str();
   sim_cmd->add_option("--seed", experiment.seed, "Random seed")->check(kSeed)->capture_default_str();
-  sim_cmd->add_option("--out", out_dir, "Directory for NAME.csv and NAME.png (created if missing)")
+  sim_cmd->add_option("--out", out_dir, "Directory for NAME.csv and NAME.run.json (created if missing)")
       ->capture_default_str();
   sim_cmd->add_option("--threads", experiment.threads, "Worker threads (0: one per core)")
       ->check(CLI::Range(0, 256))->capture_default_str();
@@ -759,8 +774,8 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   std::string acquire_truth;
   std::uint64_t acquire_seed = 1U;
   acquire::AcquisitionOptions acquisition;
-  double acq_sigma_mm = 0.1;
-  double acq_sigma_deg = 0.1;
+  double acq_sigma_mm = kDefaultTrackerSigmaMm;
+  double acq_sigma_deg = kDefaultTrackerSigmaDeg;
   double face_offset_mm = 0.0;
   bool quiet = false;
   CLI::App* acquire_cmd = app.add_subcommand("acquire", "Record a session with the guided workflow (simulated devices)");

@@ -24,14 +24,13 @@ Pose DhTransform(const DhLink& link, double q) noexcept {
 
 ArmModel AuboI5() {
   // standard_DH_equivalent rows (d, a, α, θ offset) of aubo_i5_kinematics.json, m → mm.
-  constexpr double kHalfPi = 1.57079632679489661923;
-  constexpr double kPiValue = 3.14159265358979323846;
+  constexpr double kHalfPi = kPi / 2.0;
   const double limit = ToRadians(175.0);
   ArmModel arm;
   arm.name = "AUBO-i5";
-  arm.links = {{{122.0, 0.0, -kHalfPi, kPiValue, -limit, limit},
-                {121.5, 408.0, kPiValue, -kHalfPi, -limit, limit},
-                {0.0, 376.0, kPiValue, 0.0, -limit, limit},
+  arm.links = {{{122.0, 0.0, -kHalfPi, kPi, -limit, limit},
+                {121.5, 408.0, kPi, -kHalfPi, -limit, limit},
+                {0.0, 376.0, kPi, 0.0, -limit, limit},
                 {0.0, 0.0, -kHalfPi, -kHalfPi, -limit, limit},
                 {102.5, 0.0, kHalfPi, 0.0, -limit, limit},
                 {94.0, 0.0, 0.0, 0.0, -limit, limit}}};

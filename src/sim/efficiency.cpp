@@ -6,7 +6,6 @@
 
 #include "sawcal/calibration.hpp"
 #include "sawcal/joint.hpp"
-#include "sawcal/sim/plot.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/statistics.hpp"
 
@@ -95,7 +94,7 @@ JointInitial JointTruth(const WorldTruth& truth) {
 }
 
 std::vector<EfficiencyRow> RunEfficiency(const EfficiencyOptions& options) {
-  // [impl->req~sim.efficiency~1]
+  // [impl->req~sim.efficiency~2]
   struct Candidate {
     const char* name;
     CalibrationOptions calibration;
@@ -114,8 +113,8 @@ std::vector<EfficiencyRow> RunEfficiency(const EfficiencyOptions& options) {
     g.hand_eye_stations = 50U;
     g.pivot_samples = 40U;
     g.tooth_stations = 15U;
-    g.noise.tracker_sigma_mm = 0.1 * options.data_scale;
-    g.noise.tracker_sigma_rad = ToRadians(0.1) * options.data_scale;
+    g.noise.tracker_sigma_mm = kDefaultTrackerSigmaMm * options.data_scale;
+    g.noise.tracker_sigma_rad = kDefaultTrackerSigmaRad * options.data_scale;
     const GeneratedSession session = GenerateSession(g);
     const JointSamples samples = JointSamplesOf(session.session);
     const Result<JointResult> bound = JointBoundAt(samples.data, JointTruth(session.truth), JointOptions{});
@@ -174,35 +173,6 @@ std::string EfficiencyTable(const std::vector<EfficiencyRow>& rows) {
          " |\n";
   }
   return t;
-}
-
-std::string EfficiencyPlot(const std::vector<EfficiencyRow>& rows) {
-  plot::Figure fig;
-  fig.title = "efficiency: RMS error of each estimator beside the Cramer-Rao bound";
-  const std::array<plot::Rgb, 2> colours = {{{31U, 119U, 180U}, {127U, 127U, 127U}}};
-  for (std::size_t p = 0U; p < 2U; ++p) {
-    plot::Panel panel;
-    panel.title = (p == 0U) ? "tooth points" : "blade normal";
-    panel.x_label = "estimator";
-    panel.y_label = (p == 0U) ? "RMS 3-D error mm" : "RMS tilt deg";
-    panel.log_y = false;
-    plot::Series estimate;
-    estimate.label = "estimate";
-    estimate.color = colours[0];
-    plot::Series bound;
-    bound.label = "CRLB";
-    bound.color = colours[1];
-    for (const EfficiencyRow& r : rows) {
-      if (r.estimator != "crlb") {
-        panel.categories.push_back(r.estimator);
-        estimate.y.push_back((p == 0U) ? r.point_rms_mm : r.normal_rms_deg);
-        bound.y.push_back((p == 0U) ? r.point_bound_mm : r.normal_bound_deg);
-      }
-    }
-    panel.series = {estimate, bound};
-    fig.panels.push_back(panel);
-  }
-  return plot::EncodePng(plot::Render(fig));
 }
 
 }  // namespace sawcal::sim

@@ -1,6 +1,7 @@
 #include "sawcal/sim/experiment.hpp"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -9,20 +10,11 @@
 #include "sawcal/joint.hpp"
 #include "sawcal/refine.hpp"
 #include "sawcal/saw_frame.hpp"
-#include "sawcal/sim/plot.hpp"
 
 namespace sawcal::sim {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kReferenceGain = 0.05;
-
-Pose MakePose(const Mat3& r, const Vec3& t) {
-  Pose p = Pose::Identity();
-  p.linear() = r;
-  p.translation() = t;
-  return p;
-}
 
 std::uint64_t SplitMix(std::uint64_t x) {
   std::uint64_t z = x + 0x9E3779B97F4A7C15ULL;
@@ -87,8 +79,8 @@ std::array<double, 2> TrackerSigma(const ExperimentNoise& noise) noexcept {
     return {gain * noise.rotation_unit_rad, gain * noise.translation_sigma_mm};
   }
   const double scale = gain / kReferenceGain;
-  const double rad = noise.manifold.tracker_sigma_rad > 0.0 ? noise.manifold.tracker_sigma_rad : ToRadians(0.1);
-  const double mm = noise.manifold.tracker_sigma_mm > 0.0 ? noise.manifold.tracker_sigma_mm : 0.1;
+  const double rad = noise.manifold.tracker_sigma_rad > 0.0 ? noise.manifold.tracker_sigma_rad : kDefaultTrackerSigmaRad;
+  const double mm = noise.manifold.tracker_sigma_mm > 0.0 ? noise.manifold.tracker_sigma_mm : kDefaultTrackerSigmaMm;
   return {scale * rad, scale * mm};
 }
 
@@ -564,6 +556,43 @@ std::string Padded(const std::string& s, std::size_t width) {
 
 }  // namespace
 
+std::string NoiseDescription(const ExperimentNoise& noise, bool gain_swept) {
+  const std::string gain = gain_swept ? std::string("d swept") : ("d = " + Number(noise.gain));
+  std::string out;
+  if (noise.kind == NoiseKind::kPaper) {
+    out = "paper model, " + gain + ", dr unit " + Number(ToDegrees(noise.rotation_unit_rad)) + " deg, sigma_t " +
+          Number(noise.translation_sigma_mm) + " mm";
+  } else {
+    const NoiseModel& m = noise.manifold;
+    out = "on-manifold, " + gain + ", at d = 0.05 tracker " + Number(m.tracker_sigma_mm) + " mm / " +
+          Number(ToDegrees(m.tracker_sigma_rad)) + " deg, robot " + Number(m.robot_sigma_mm) + " mm / " +
+          Number(ToDegrees(m.robot_sigma_rad)) + " deg per axis";
+  }
+  out += noise.robot ? ", on tracker and robot poses" : ", on tracker poses only";
+  return out + ", probe noise x " + Number(noise.tooth_scale);
+}
+
+std::string RunDescriptionJson(const std::string& experiment, std::size_t trials, std::uint64_t seed,
+                               const std::string& noise) {
+  const auto quoted = [](const std::string& text) {
+    std::string q = "\"";
+    for (const char c : text) {
+      const auto u = static_cast<unsigned char>(c);
+      if ((c == '"') || (c == '\\') || (u < 0x20U)) {
+        std::array<char, 8> esc{};
+        (void)std::snprintf(esc.data(), esc.size(), "\\u%04x", static_cast<unsigned>(u));
+        q += esc.data();
+      } else {
+        q += c;
+      }
+    }
+    return q + "\"";
+  };
+  return "{\n  \"schema\": \"sawcal.simulate-run.v1\",\n  \"experiment\": " + quoted(experiment) +
+         ",\n  \"trials\": " + std::to_string(trials) + ",\n  \"seed\": " + std::to_string(seed) +
+         ",\n  \"noise\": " + quoted(noise) + "\n}\n";
+}
+
 std::string ExperimentCsv(const ExperimentResult& result) {
   std::string out =
       "experiment,solver,refined,tspp,variable,value,trials,failures,eq17_mean_mm,eq17_sd_mm,"
@@ -670,133 +699,6 @@ std::string ExperimentTable(const ExperimentResult& result) {
   return out;
 }
 
-namespace {
-
-constexpr std::array<plot::Rgb, 6> kSolverColours = {{
-    {31U, 119U, 180U}, {255U, 127U, 14U}, {44U, 160U, 44U}, {214U, 39U, 40U}, {148U, 103U, 189U}, {140U, 86U, 75U}}};
-
-const Row* FindRow(const ExperimentResult& result, const Configuration& c, double value) {
-  for (const Row& r : result.rows) {
-    if ((r.config.solver == c.solver) && (r.config.joint == c.joint) && (r.config.refined == c.refined) &&
-        (r.hand_eye_only || (r.config.tspp == c.tspp)) && (r.value == value)) {
-      return &r;
-    }
-  }
-  return nullptr;
-}
-
-void Push(plot::Series& s, const Statistic& st) {
-  s.y.push_back(st.mean);
-  s.lo.push_back(st.mean - st.sd);
-  s.hi.push_back(st.mean + st.sd);
-}
-
-}  // namespace
-
-std::string ExperimentPlot(const ExperimentResult& result) {
-  plot::Figure fig;
-  const std::string name = ExperimentName(result.experiment);
-  std::vector<std::string> solvers;
-  for (const HandEyeSolver s : kAllHandEyeSolvers) {
-    solvers.emplace_back(HandEyeSolverName(s));
-  }
-  const double value = result.rows.empty() ? 0.0 : result.rows.front().value;
-  if (result.experiment == Experiment::kTable1) {
-    fig.title = "table1: hand-eye error of base_T_tracker (mean, bar = +-1 sd)";
-    for (const bool rotation : {true, false}) {
-      plot::Panel panel;
-      panel.title = rotation ? "rotation error" : "translation error";
-      panel.y_label = rotation ? "deg" : "mm";
-      panel.x_label = "solver";
-      panel.categories = solvers;
-      for (const bool refined : {false, true}) {
-        plot::Series s;
-        s.label = refined ? "refined" : "closed form";
-        s.color = refined ? kSolverColours[2] : kSolverColours[0];
-        for (const HandEyeSolver solver : kAllHandEyeSolvers) {
-          const Row* r = FindRow(result, Configuration{solver, refined, ToothMethod::kDirect, false}, value);
-          Push(s, (r == nullptr) ? Statistic{std::nan(""), std::nan("")}
-                                 : (rotation ? r->hand_eye_rotation_deg : r->hand_eye_translation_mm));
-        }
-        panel.series.push_back(s);
-      }
-      fig.panels.push_back(panel);
-    }
-    return EncodePng(plot::Render(fig));
-  }
-  if (result.experiment == Experiment::kTable2) {
-    fig.title = "table2: tooth points and blade normal (mean, bar = +-1 sd)";
-    for (int metric = 0; metric < 3; ++metric) {
-      plot::Panel panel;
-      panel.title = (metric == 0) ? "true tooth-point error" : ((metric == 1) ? "eq. 17 metric" : "blade normal error");
-      panel.y_label = (metric == 2) ? "deg" : "mm";
-      panel.x_label = "solver";
-      panel.categories = solvers;
-      std::size_t colour = 0U;
-      for (const bool refined : {false, true}) {
-        for (const ToothMethod tspp : {ToothMethod::kDirect, ToothMethod::kElimination}) {
-          plot::Series s;
-          s.label = std::string(ToothMethodName(tspp)) + (refined ? ", refined" : "");
-          s.color = kSolverColours[colour];
-          ++colour;
-          for (const HandEyeSolver solver : kAllHandEyeSolvers) {
-            const Row* r = FindRow(result, Configuration{solver, refined, tspp, false}, value);
-            const Statistic none{std::nan(""), std::nan("")};
-            Push(s, (r == nullptr) ? none
-                                   : ((metric == 0) ? r->tooth_error_mm
-                                                    : ((metric == 1) ? r->eq17_mm : r->normal_error_deg)));
-          }
-          panel.series.push_back(s);
-        }
-      }
-      fig.panels.push_back(panel);
-    }
-    fig.columns = 3;
-    fig.panel_width = 480;
-    return EncodePng(plot::Render(fig));
-  }
-  std::string x_label = "hand-eye stations (tooth stations fixed)";
-  if (result.experiment == Experiment::kFig6b) {
-    x_label = "stations per tooth point (hand-eye stations fixed)";
-  } else if (result.experiment == Experiment::kFig7) {
-    x_label = "noise gain d";
-  } else {
-    // fig6a
-  }
-  fig.title = name + ": true tooth-point error (mean, band = +-1 sd)";
-  std::vector<double> values;
-  for (const Row& r : result.rows) {
-    if (std::find(values.begin(), values.end(), r.value) == values.end()) {
-      values.push_back(r.value);
-    }
-  }
-  for (const bool refined : {false, true}) {
-    for (const ToothMethod tspp : {ToothMethod::kDirect, ToothMethod::kElimination}) {
-      plot::Panel panel;
-      panel.title = std::string(ToothMethodName(tspp)) + (refined ? ", refined hand-eye" : ", closed-form hand-eye");
-      panel.x_label = x_label;
-      panel.y_label = "tooth-point error mm";
-      // Against the gain the error is linear from an exact zero: a linear axis, as in the paper.
-      panel.log_y = (result.experiment != Experiment::kFig7);
-      for (std::size_t si = 0U; si < solvers.size(); ++si) {
-        plot::Series s;
-        s.label = solvers[si];
-        s.color = kSolverColours[si];
-        for (const double v : values) {
-          const Row* r = FindRow(result, Configuration{kAllHandEyeSolvers[si], refined, tspp, false}, v);
-          if (r != nullptr) {
-            s.x.push_back(v);
-            Push(s, r->tooth_error_mm);
-          }
-        }
-        panel.series.push_back(s);
-      }
-      fig.panels.push_back(panel);
-    }
-  }
-  return EncodePng(plot::Render(fig));
-}
-
 std::vector<BladeRow> RunBladeSensitivity(const std::vector<double>& scales, const std::vector<double>& sigmas_mm,
                                           std::size_t trials, std::uint64_t seed) {
   // [impl->req~sim.blade-sensitivity~1]
@@ -869,45 +771,6 @@ std::string BladeTable(const std::vector<BladeRow>& rows) {
            Fixed(r.predicted_rms_deg, 12, 3) + "\n";
   }
   return out;
-}
-
-std::string BladePlot(const std::vector<BladeRow>& rows) {
-  plot::Figure fig;
-  fig.title = "blade: normal error vs triangle size";
-  fig.columns = 1;
-  fig.panel_width = 900;
-  fig.panel_height = 460;
-  plot::Panel panel;
-  panel.title = "p1 = 0, p2 = (a, 0, -h), p3 = (-b, 0, -h), a = b = 3.5 s, h = 3 s; mean, band +-1 sd; dashed: predicted rms";
-  panel.x_label = "triangle scale s (s = 1: the 4-10 mm teeth of a real blade)";
-  panel.y_label = "blade normal error deg";
-  std::vector<double> sigmas;
-  for (const BladeRow& r : rows) {
-    if (std::find(sigmas.begin(), sigmas.end(), r.point_sigma_mm) == sigmas.end()) {
-      sigmas.push_back(r.point_sigma_mm);
-    }
-  }
-  for (std::size_t i = 0U; i < sigmas.size(); ++i) {
-    plot::Series measured;
-    plot::Series predicted;
-    measured.label = "sigma " + Number(sigmas[i]) + " mm";
-    measured.color = kSolverColours[i % kSolverColours.size()];
-    predicted.label = "predicted";
-    predicted.color = measured.color;
-    predicted.dashed = true;
-    for (const BladeRow& r : rows) {
-      if (r.point_sigma_mm == sigmas[i]) {
-        measured.x.push_back(r.scale);
-        Push(measured, r.normal_error_deg);
-        predicted.x.push_back(r.scale);
-        predicted.y.push_back(r.predicted_rms_deg);
-      }
-    }
-    panel.series.push_back(measured);
-    panel.series.push_back(predicted);
-  }
-  fig.panels.push_back(panel);
-  return EncodePng(plot::Render(fig));
 }
 
 }  // namespace sawcal::sim

@@ -8,7 +8,6 @@
 #include "sawcal/calibration.hpp"
 #include "sawcal/joint.hpp"
 #include "sawcal/sim/efficiency.hpp"
-#include "sawcal/sim/plot.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/statistics.hpp"
 
@@ -101,7 +100,7 @@ LayoutRow RunOne(const Layout& layout, double sigma, const LayoutOptions& option
 }  // namespace
 
 std::vector<LayoutRow> RunLayout(const LayoutOptions& options) {
-  // [impl->req~sim.layout~1] [impl->req~blade-plane.target~1]
+  // [impl->req~sim.layout~2] [impl->req~blade-plane.target~1]
   std::vector<LayoutRow> rows;
   for (const double sigma : options.sigmas) {
     for (const Layout& layout : kLayouts) {
@@ -143,39 +142,6 @@ std::string LayoutTable(const std::vector<LayoutRow>& rows) {
          Format(3, r.normal_inside_95) + " |\n";
   }
   return t;
-}
-
-std::string LayoutPlot(const std::vector<LayoutRow>& rows) {
-  plot::Figure fig;
-  fig.title = "layout: RMS blade-normal tilt per layout of touched points and tracker sigma (mm, deg)";
-  const std::array<plot::Rgb, 3> colours = {{{31U, 119U, 180U}, {255U, 127U, 14U}, {44U, 160U, 44U}}};
-  plot::Panel panel;
-  panel.title = "blade normal";
-  panel.x_label = "layout";
-  panel.y_label = "RMS tilt deg";
-  panel.log_y = true;
-  std::vector<double> sigmas;
-  for (const LayoutRow& r : rows) {
-    if (sigmas.empty() || (sigmas.back() != r.sigma)) {
-      sigmas.push_back(r.sigma);
-    }
-  }
-  for (std::size_t s = 0U; s < sigmas.size(); ++s) {
-    plot::Series estimate;
-    estimate.label = "sigma " + Format(2, sigmas[s]);
-    estimate.color = colours[s % colours.size()];
-    for (const LayoutRow& r : rows) {
-      if (r.sigma == sigmas[s]) {
-        estimate.y.push_back(r.normal_rms_deg);
-        if (s == 0U) {
-          panel.categories.push_back(r.layout);
-        }
-      }
-    }
-    panel.series.push_back(estimate);
-  }
-  fig.panels.push_back(panel);
-  return plot::EncodePng(plot::Render(fig));
 }
 
 }  // namespace sawcal::sim

@@ -38,7 +38,7 @@ Vec3 Slip(Random& rng) {
 /// Half a turn about marker axis `axis` (0, 1, 2).
 Mat3 HalfTurn(std::size_t axis) {
   Vec3 v = Vec3::Zero();
-  v(static_cast<Eigen::Index>(axis)) = 3.14159265358979323846;
+  v(static_cast<Eigen::Index>(axis)) = kPi;
   return RotationExp(v);
 }
 
@@ -188,8 +188,8 @@ std::vector<OutlierRow> RunOutlierExperiment(const OutlierExperimentOptions& opt
     g.hand_eye_stations = 50U;
     g.pivot_samples = 40U;
     g.tooth_stations = 15U;
-    g.noise.tracker_sigma_mm = 0.1;
-    g.noise.tracker_sigma_rad = ToRadians(0.1);
+    g.noise.tracker_sigma_mm = kDefaultTrackerSigmaMm;
+    g.noise.tracker_sigma_rad = kDefaultTrackerSigmaRad;
     const GeneratedSession session = GenerateSession(g);
     const std::size_t samples = SampleCount(session.session);
     const InputResult<CalibrationReport> sound = Calibrate(session.session, screened);

@@ -11,14 +11,7 @@ namespace sawcal {
 namespace sim {
 namespace {
 
-constexpr double kTwoPi = 2.0 * 3.14159265358979323846;
-
-Pose MakePose(const Mat3& r, const Vec3& t) {
-  Pose p = Pose::Identity();
-  p.linear() = r;
-  p.translation() = t;
-  return p;
-}
+constexpr double kTwoPi = 2.0 * kPi;
 
 nlohmann::json PoseJson(const Pose& pose) {
   nlohmann::json rows = nlohmann::json::array();
@@ -148,7 +141,7 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
 
   const Pose tracker_T_base = truth.base_T_tracker.inverse(Eigen::Isometry);
   // Tool pointing down (flange z along −base z), then tilted.
-  const Mat3 nominal = Eigen::AngleAxisd(3.14159265358979323846, Vec3::UnitX()).toRotationMatrix();
+  const Mat3 nominal = Eigen::AngleAxisd(kPi, Vec3::UnitX()).toRotationMatrix();
   const auto station = [&]() {
     const Vec3 centre(500.0, 0.0, 400.0);
     const Vec3 offset = rng.UniformVec(Vec3::Constant(-150.0), Vec3::Constant(150.0));

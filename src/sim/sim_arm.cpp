@@ -57,7 +57,7 @@ bool Solve(const ArmModel& arm, const Pose& target, JointVector& q) {
     const Vec6 step = (j.transpose() * j + 1.0e-6 * Mat6::Identity()).ldlt().solve(j.transpose() * e);
     for (std::size_t k = 0U; k < kArmJoints; ++k) {
       q[k] += step(static_cast<Eigen::Index>(k));
-      q[k] = std::remainder(q[k], 2.0 * 3.14159265358979323846);  // keep angles in (−π, π]
+      q[k] = std::remainder(q[k], 2.0 * kPi);  // keep angles in (−π, π]
     }
   }
   return false;

@@ -10,15 +10,6 @@
 namespace sawcal::sim {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
-Pose MakePose(const Mat3& r, const Vec3& t) {
-  Pose p = Pose::Identity();
-  p.linear() = r;
-  p.translation() = t;
-  return p;
-}
-
 /// The probe as the operator holds it (see the header comment).
 class SimOperator final : public hw::Operator {
  public:

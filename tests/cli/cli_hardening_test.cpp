@@ -292,8 +292,19 @@ TEST(CliHardeningTest, GivenExponentsSignsOrAnEmptyOrLetteredSeed_WhenParsingOpt
   const CliRun frame_plain = RunLenient(kFrameArgs);
   ASSERT_EQ(frame_plain.exit_code, kExitOk) << frame_plain.err;
   EXPECT_EQ(without_provenance(frame), without_provenance(frame_plain));
-  // A seed is digits only: not empty, no letters.
-  for (const std::string bad : {"", "12a", "1e3"}) {
+  // A seed is digits only: not empty, no letters, no character just below '0' or just above '9' at
+  // any of the first five places of an eight-character seed, nor last in a short one.
+  std::vector<std::string> bad_seeds = {"", "12a", "1e3"};
+  for (const char neighbour : {'/', ':'}) {
+    for (std::size_t place = 0U; place < 5U; ++place) {
+      bad_seeds.push_back(std::string(place, '7') + neighbour + std::string(7U - place, '1'));
+    }
+    for (std::size_t place = 0U; place < 3U; ++place) {
+      bad_seeds.push_back(std::string(place, '7') + neighbour);
+    }
+  }
+  ASSERT_EQ(bad_seeds.size(), 19U);
+  for (const std::string& bad : bad_seeds) {
     SCOPED_TRACE("'" + bad + "'");
     const CliRun run =
         RunLenient({"simulate-session", "--seed", bad, "-o", dir.Path("n.json"), "--truth", dir.Path("nt.json")});

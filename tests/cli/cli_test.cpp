@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -494,9 +495,9 @@ TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
   EXPECT_EQ(sim_truth.exit_code, kExitIoError);
 }
 
-// [utest->req~cli.simulate~1]
-TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAndPngInTheFolder) {
-  Trace("req~cli.simulate~1");
+// [utest->req~cli.simulate~2]
+TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAndRunFileInTheFolder) {
+  Trace("req~cli.simulate~2");
   const ScratchDir dir;
   const std::string out = dir.Path("runs/first");  // created when missing
   const CliRun run = RunLenient({"simulate", "--experiment", "all", "--trials", "1", "--seed", "5", "--out", out,
@@ -508,8 +509,25 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
     const std::string csv = test::ReadFile(out + "/" + name + ".csv");
     EXPECT_EQ(csv.rfind("experiment,", 0), 0U) << name;
     EXPECT_NE(csv.find("\n" + std::string(name) + ","), std::string::npos) << name;
-    EXPECT_EQ(test::ReadFile(out + "/" + name + ".png").substr(1, 3), "PNG") << name;
   }
+  // Beside each CSV its run file: the experiment, the trials of a row, the seed, the noise in words;
+  // no figure (tools/plot_experiments.py draws them).
+  for (const char* name : {"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "layout", "outliers"}) {
+    const nlohmann::json run_file = nlohmann::json::parse(test::ReadFile(out + "/" + name + ".run.json"));
+    EXPECT_EQ(run_file.size(), 5U) << name;
+    EXPECT_EQ(run_file.at("schema"), "sawcal.simulate-run.v1") << name;
+    EXPECT_EQ(run_file.at("experiment"), name);
+    EXPECT_EQ(run_file.at("trials"), (std::string(name) == "blade") ? 100 : 1) << name;
+    EXPECT_EQ(run_file.at("seed"), 5) << name;
+    EXPECT_FALSE(run_file.at("noise").get<std::string>().empty()) << name;
+    EXPECT_FALSE(test::FileExists(out + "/" + name + ".png")) << name;
+  }
+  const auto noise = [&out](const char* name) {
+    return nlohmann::json::parse(test::ReadFile(out + "/" + name + ".run.json")).at("noise").get<std::string>();
+  };
+  EXPECT_EQ(noise("fig6a"), "paper model, d = 0.05, dr unit 1 deg, sigma_t 20 mm, on tracker poses only, probe noise x 1");
+  EXPECT_EQ(noise("fig7").rfind("paper model, d swept,", 0), 0U) << noise("fig7");
+  EXPECT_NE(noise("layout").find("the sigma column"), std::string::npos);
   // The efficiency experiment: the bound's row and one per estimator.
   EXPECT_NE(run.out.find("efficiency: RMS error against the Cramer-Rao bound"), std::string::npos);
   const std::string efficiency = test::ReadFile(out + "/efficiency.csv");
@@ -517,14 +535,11 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   for (const char* row : {"\ncrlb,1,0,", "\njoint,1,0,", "\nstepwise-direct,1,0,", "\nstepwise-elimination,1,0,"}) {
     EXPECT_NE(efficiency.find(row), std::string::npos) << row;
   }
-  EXPECT_EQ(test::ReadFile(out + "/efficiency.png").substr(1, 3), "PNG");
-  // The layouts (a plot too) and the outlier experiment (a table and its CSV only).
+  // The layouts and the outlier experiment.
   EXPECT_NE(run.out.find("layout: the blade normal and the TCP against their Cramer-Rao bound"), std::string::npos);
   EXPECT_EQ(test::ReadFile(out + "/layout.csv").rfind("layout,sigma,", 0), 0U);
-  EXPECT_EQ(test::ReadFile(out + "/layout.png").substr(1, 3), "PNG");
   EXPECT_NE(run.out.find("outliers: gross errors planted in seeded sessions"), std::string::npos);
   EXPECT_EQ(test::ReadFile(out + "/outliers.csv").rfind("kind,", 0), 0U);
-  EXPECT_FALSE(test::FileExists(out + "/outliers.png"));
   // fig6a sweeps up to the hand-eye station count given (5, 10).
   const std::string fig6a = test::ReadFile(out + "/fig6a.csv");
   EXPECT_NE(fig6a.find(",he_stations,10,"), std::string::npos);
@@ -544,9 +559,28 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   EXPECT_NE(test::ReadFile(third + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
 }
 
-// [utest->req~cli.simulate~1]
+// [utest->req~cli.simulate~2] [utest->req~outlier.experiment~1]
+TEST(CliTest, GivenTheStepwiseEstimator_WhenSimulatingOutliers_ThenItsCalibrationsAreTheStepwiseOnes) {
+  Trace("req~cli.simulate~2,req~outlier.experiment~1");
+  const ScratchDir dir;
+  const auto outliers = [&dir](const std::string& estimator) {
+    const CliRun run = RunLenient({"simulate", "--experiment", "outliers", "--trials", "1", "--seed", "9",
+                                   "--estimator", estimator, "--out", dir.Path(estimator)});
+    EXPECT_EQ(run.exit_code, kExitOk) << run.err;
+    return test::ReadFile(dir.Path(estimator) + "/outliers.csv");
+  };
+  const std::string joint = outliers("joint");
+  const std::string stepwise = outliers("stepwise");
+  ASSERT_EQ(joint.rfind("kind,", 0), 0U) << joint;
+  ASSERT_EQ(stepwise.rfind("kind,", 0), 0U) << stepwise;
+  // The same sessions and plants, other estimates: the tooth-error ratios differ.
+  EXPECT_EQ(std::count(joint.begin(), joint.end(), '\n'), std::count(stepwise.begin(), stepwise.end(), '\n'));
+  EXPECT_NE(joint, stepwise);
+}
+
+// [utest->req~cli.simulate~2]
 TEST(CliTest, GivenManifoldNoiseWithOnlyARobotRotationSigma_WhenSimulating_ThenTheRobotPosesAreNoisy) {
-  Trace("req~cli.simulate~1");
+  Trace("req~cli.simulate~2");
   const ScratchDir dir;
   const auto table1 = [&dir](const std::string& name, const std::string& robot_deg) {
     const CliRun run = RunLenient({"simulate", "--experiment", "table1", "--trials", "2", "--seed", "5", "--noise",
@@ -564,9 +598,9 @@ TEST(CliTest, GivenManifoldNoiseWithOnlyARobotRotationSigma_WhenSimulating_ThenT
   EXPECT_EQ(table1("exact_again", "0"), exact);  // and the run is reproducible, so the difference is the noise
 }
 
-// [utest->req~cli.simulate~1] [utest->req~cli.exit-codes~1]
+// [utest->req~cli.simulate~2] [utest->req~cli.exit-codes~1]
 TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles) {
-  Trace("req~cli.simulate~1,req~cli.exit-codes~1");
+  Trace("req~cli.simulate~2,req~cli.exit-codes~1");
   const ScratchDir dir;
   for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
            {"simulate"}, {"simulate", "--experiment", "table9"}, {"simulate", "--experiment", "all", "--trials", "0"},
@@ -587,19 +621,20 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
   EXPECT_NE(blocked.err.find("cannot create directory"), std::string::npos) << blocked.err;
   EXPECT_EQ(dir.Files().size(), 1U);
   // A result path taken by a folder: the write fails, exit 3 (every experiment's
-  // files go through the one write in RunSimulation; two cheap ones stand for all).
-  for (const char* name : {"table1", "blade"}) {
-    const std::string out = dir.Path(std::string("taken-") + name);
-    std::filesystem::create_directories(out + "/" + name + ".csv");
+  // files go through the one write in RunSimulation; two cheap ones stand for all,
+  // one for each of the two files).
+  for (const auto& [name, taken_file] : {std::pair<std::string, std::string>{"table1", ".csv"}, {"blade", ".run.json"}}) {
+    const std::string out = dir.Path("taken-" + name);
+    std::filesystem::create_directories(out + "/" + name + taken_file);
     const CliRun taken = RunLenient({"simulate", "--experiment", name, "--trials", "1", "--out", out,
                                     "--hand-eye-stations", "5", "--tooth-stations", "5"});
     EXPECT_EQ(taken.exit_code, kExitIoError) << name << ": " << taken.err;
   }
 }
 
-// [utest->req~cli.simulate~1]
+// [utest->req~cli.simulate~2]
 TEST(CliTest, GivenTheOnManifoldModelWithRobotNoise_WhenSimulating_ThenTheHandEyeErrorGrows) {
-  Trace("req~cli.simulate~1");
+  Trace("req~cli.simulate~2");
   const ScratchDir dir;
   const std::vector<std::string> base = {"simulate", "--experiment", "table1", "--trials", "3", "--noise",
                                          "manifold", "--hand-eye-stations", "10", "--tooth-stations", "5"};

@@ -1,7 +1,5 @@
 // sawcal-report (tools/sawcal-report, Python 3): the page from a real result,
 // rendered by a real headless browser, and its refusals.
-#include <sys/wait.h>
-
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -19,31 +17,16 @@ namespace sawcal {
 namespace {
 
 using test::CliRun;
+using test::RunShell;
+using test::ShellQuoted;
 using test::RunSawcal;
 using test::ScratchDir;
 using test::Trace;
 
-/// A shell word: single-quoted.
-std::string Quoted(const std::string& s) {
-  std::string out = "'";
-  for (const char c : s) {
-    out += (c == '\'') ? std::string("'\\''") : std::string(1U, c);
-  }
-  return out + "'";
-}
-
-/// Runs a command line with stdout and stderr to files in `dir`; its exit status.
-int Run(const std::string& command, const ScratchDir& dir) {
-  const int status = std::system((command + " >" + Quoted(dir.Path("stdout.txt")) + " 2>" +
-                                  Quoted(dir.Path("stderr.txt")))
-                                     .c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
 int Report(const std::string& result, const std::string& html, const ScratchDir& dir) {
   // Run as an integrator would: the script itself, whose first line names Debian's Python (with matplotlib).
-  return Run(Quoted(std::string(SAWCAL_SOURCE_DIR) + "/tools/sawcal-report") + " " + Quoted(result) + " -o " +
-                 Quoted(html),
+  return RunShell(ShellQuoted(std::string(SAWCAL_SOURCE_DIR) + "/tools/sawcal-report") + " " + ShellQuoted(result) + " -o " +
+                 ShellQuoted(html),
              dir);
 }
 
@@ -51,10 +34,10 @@ int Report(const std::string& result, const std::string& html, const ScratchDir&
 /// colour #rrggbb (within a small tolerance), read by Pillow.
 double ShareOfColourOnScreen(const std::string& html, const char* rgb, const ScratchDir& dir) {
   const std::string shot = dir.Path("shot.png");
-  const int rc = Run(Quoted(SAWCAL_CHROMIUM) + " --headless --no-sandbox --disable-gpu --disable-dev-shm-usage "
+  const int rc = RunShell(ShellQuoted(SAWCAL_CHROMIUM) + " --headless --no-sandbox --disable-gpu --disable-dev-shm-usage "
                                                "--hide-scrollbars --user-data-dir=" +
-                         Quoted(dir.Path("profile")) + " --window-size=1280,900 --screenshot=" + Quoted(shot) +
-                         " " + Quoted("file://" + html),
+                         ShellQuoted(dir.Path("profile")) + " --window-size=1280,900 --screenshot=" + ShellQuoted(shot) +
+                         " " + ShellQuoted("file://" + html),
                      dir);
   if ((rc != 0) || !test::FileExists(shot)) {
     ADD_FAILURE() << "chromium exit " << rc << ": " << test::ReadFile(dir.Path("stderr.txt"));
@@ -66,7 +49,7 @@ double ShareOfColourOnScreen(const std::string& html, const char* rgb, const Scr
       "px = list(band.getdata())\nn = sum(1 for p in px if all(abs(p[i] - c[i]) <= 12 for i in range(3)))\n"
       "print(n / len(px))\n";
   const std::string py = dir.Write("share.py", script);
-  if (Run(Quoted(SAWCAL_DEBIAN_PYTHON) + " " + Quoted(py) + " " + Quoted(shot) + " " + rgb, dir) != 0) {
+  if (RunShell(ShellQuoted(SAWCAL_DEBIAN_PYTHON) + " " + ShellQuoted(py) + " " + ShellQuoted(shot) + " " + rgb, dir) != 0) {
     ADD_FAILURE() << test::ReadFile(dir.Path("stderr.txt"));
     return 0.0;
   }

@@ -146,7 +146,7 @@ TEST(OutlierTestTest, GivenHandEyeStations_WhenTested_ThenSoundOnesFollowChiSqua
     }
     const std::size_t bad = static_cast<std::size_t>(seed) * 5U;
     Pose& flipped = (*g.session.hand_eye)[bad].tracker_T_marker;
-    flipped.linear() = flipped.linear() * RotationExp(Vec3(3.14159265358979323846, 0.0, 0.0));
+    flipped.linear() = flipped.linear() * RotationExp(Vec3(kPi, 0.0, 0.0));
     const InputResult<HandEyeReport> robust = RunHandEye(g.session, plain);
     ASSERT_TRUE(robust);
     ASSERT_TRUE(HandEyeStationTests(*g.session.hand_eye, robust->result, kNoise, tests));

@@ -283,7 +283,7 @@ TEST(StepwiseUncertaintyTest, GivenAProbeAtAKnownPose_WhenModellingItsTip_ThenTh
   EXPECT_NEAR(c(1, 1), across, 1e-12);
   EXPECT_NEAR(c(2, 2), kSigmaMm * kSigmaMm, 1e-12);
   Pose turned = Pose::Identity();
-  turned.linear() = RotationExp(Vec3(0.0, 0.5 * 3.14159265358979323846, 0.0));
+  turned.linear() = RotationExp(Vec3(0.0, 0.5 * kPi, 0.0));
   const Mat3 t = TipCovariance(turned, Vec3(0.0, 0.0, 150.0), kNoise);
   EXPECT_NEAR(t(0, 0), kSigmaMm * kSigmaMm, 1e-9);  // the probe now points along the tracker's x
   EXPECT_NEAR(t(2, 2), across, 1e-9);

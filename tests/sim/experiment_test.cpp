@@ -263,8 +263,6 @@ TEST(ExperimentTest, GivenEachExperiment_WhenRunSmall_ThenItHasOneRowPerConfigur
     }
     EXPECT_EQ(count, expected);
     EXPECT_NE(ExperimentTable(r).find(ExperimentName(e)), std::string::npos);
-    const std::string png = ExperimentPlot(r);
-    EXPECT_EQ(png.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8U));
   }
 }
 
@@ -454,15 +452,37 @@ TEST(ExperimentTest, GivenWorldsThatCannotBeDrawn_WhenRunning_ThenTheyAreCounted
     EXPECT_NE(table.find(" -"), std::string::npos);  // no number to show
     // The CSV leaves the statistics empty rather than printing nan.
     EXPECT_EQ(ExperimentCsv(r).find("nan"), std::string::npos);
-    EXPECT_EQ(ExperimentPlot(r).substr(1, 3), "PNG");
   }
-  // An empty result still plots, and an unknown experiment has a name.
-  for (const Experiment e : kAllExperiments) {
-    ExperimentResult empty;
-    empty.experiment = e;
-    EXPECT_EQ(ExperimentPlot(empty).substr(1, 3), "PNG") << ExperimentName(e);
-  }
+  // An unknown experiment has a name.
   EXPECT_STREQ(ExperimentName(static_cast<Experiment>(99)), "unknown");
+}
+
+// [utest->req~sim.plots~2]
+TEST(ExperimentRunFileTest, GivenEachNoiseModel_WhenDescribed_ThenTheWordsNameItsSigmasAndTheJsonEscapesText) {
+  Trace("req~sim.plots~2");
+  ExperimentNoise paper;
+  paper.gain = 0.1;
+  EXPECT_EQ(NoiseDescription(paper, false),
+            "paper model, d = 0.1, dr unit 1 deg, sigma_t 20 mm, on tracker poses only, probe noise x 1");
+  paper.robot = true;
+  paper.tooth_scale = 0.5;
+  EXPECT_EQ(NoiseDescription(paper, true),
+            "paper model, d swept, dr unit 1 deg, sigma_t 20 mm, on tracker and robot poses, probe noise x 0.5");
+  ExperimentNoise manifold;
+  manifold.kind = NoiseKind::kManifold;
+  manifold.manifold.tracker_sigma_mm = 0.25;
+  manifold.manifold.tracker_sigma_rad = ToRadians(0.2);
+  manifold.manifold.robot_sigma_mm = 1.0;
+  EXPECT_EQ(NoiseDescription(manifold, false),
+            "on-manifold, d = 0.05, at d = 0.05 tracker 0.25 mm / 0.2 deg, robot 1 mm / 0 deg per axis, on tracker "
+            "poses only, probe noise x 1");
+  // The run file: five keys in a fixed order; quotes, backslashes and control characters escaped.
+  EXPECT_EQ(RunDescriptionJson("fig7", 12U, 2026U, "plain"),
+            "{\n  \"schema\": \"sawcal.simulate-run.v1\",\n  \"experiment\": \"fig7\",\n  \"trials\": 12,\n"
+            "  \"seed\": 2026,\n  \"noise\": \"plain\"\n}\n");
+  const std::string odd = RunDescriptionJson("a\"b", 1U, 0U, "c\\d\ne");
+  EXPECT_NE(odd.find("\"experiment\": \"a\\u0022b\""), std::string::npos) << odd;
+  EXPECT_NE(odd.find("\"noise\": \"c\\u005cd\\u000ae\""), std::string::npos) << odd;
 }
 
 // [utest->req~sim.experiment-noise~1]
@@ -506,12 +526,11 @@ TEST(BladeSensitivityTest, GivenPointNoiseAndTriangleSizes_WhenRebuildingTheFram
   const std::string csv = BladeCsv(rows);
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 7);
   EXPECT_NE(BladeTable(rows).find("predicted"), std::string::npos);
-  EXPECT_EQ(BladePlot(rows).substr(1, 3), "PNG");
 }
 
-// [utest->req~sim.efficiency~1]
+// [utest->req~sim.efficiency~2]
 TEST(EfficiencyTest, GivenAFewSessions_WhenRunningTheEfficiencyExperiment_ThenTheBoundAndEachEstimatorAgainstIt) {
-  Trace("req~sim.efficiency~1");
+  Trace("req~sim.efficiency~2");
   EfficiencyOptions o;
   o.sessions = 6U;
   o.seed = 300U;
@@ -549,7 +568,6 @@ TEST(EfficiencyTest, GivenAFewSessions_WhenRunningTheEfficiencyExperiment_ThenTh
   const std::string table = EfficiencyTable(rows);
   EXPECT_NE(table.find("| joint | 6 |"), std::string::npos) << table;
   EXPECT_NE(table.find("| crlb | 6 |"), std::string::npos) << table;
-  EXPECT_EQ(EfficiencyPlot(rows).substr(1, 3), "PNG");
 }
 
 // [utest->req~sim.experiments~1]

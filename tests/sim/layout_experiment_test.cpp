@@ -14,9 +14,9 @@ namespace {
 
 using test::Trace;
 
-// [utest->req~sim.layout~1]
+// [utest->req~sim.layout~2]
 TEST(LayoutExperimentTest, GivenFewSessions_WhenRunningTheLayouts_ThenFacePointsBringTheNormalsBoundDown) {
-  Trace("req~sim.layout~1");
+  Trace("req~sim.layout~2");
   sim::LayoutOptions options;
   options.sessions = 2U;
   options.sigmas = {0.1};
@@ -41,8 +41,6 @@ TEST(LayoutExperimentTest, GivenFewSessions_WhenRunningTheLayouts_ThenFacePoints
   EXPECT_EQ(csv.rfind("layout,sigma,extra_teeth,face_points,face_stations,stations,", 0U), 0U);
   EXPECT_EQ(static_cast<std::size_t>(std::count(csv.begin(), csv.end(), '\n')), 9U);
   EXPECT_NE(sim::LayoutTable(rows).find("| 3 teeth + 40 touches | 0.10 |"), std::string::npos);
-  const std::string png = sim::LayoutPlot(rows);
-  EXPECT_EQ(png.substr(1U, 3U), "PNG");
   // A chosen layout only, by name.
   options.sessions = 1U;
   options.layouts = {"5 teeth"};

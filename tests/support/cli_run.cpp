@@ -1,6 +1,9 @@
 #include "support/cli_run.hpp"
 
+#include <sys/wait.h>
+
 #include <algorithm>
+#include <cstdlib>
 #include <sstream>
 
 #include "sawcal/acceptance.hpp"
@@ -22,6 +25,21 @@ const std::string& LenientAcceptance() {
                                          limits + "}}");
   }();
   return path;
+}
+
+std::string ShellQuoted(const std::string& s) {
+  std::string out = "'";
+  for (const char c : s) {
+    out += (c == '\'') ? std::string("'\\''") : std::string(1U, c);
+  }
+  return out + "'";
+}
+
+int RunShell(const std::string& command, const ScratchDir& dir) {
+  const int status = std::system((command + " >" + ShellQuoted(dir.Path("stdout.txt")) + " 2>" +
+                                  ShellQuoted(dir.Path("stderr.txt")))
+                                     .c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
 CliRun RunSawcal(const std::vector<std::string>& args, const std::string& input) {

@@ -29,6 +29,13 @@ CliRun RunLenient(std::vector<std::string> args, const std::string& input = std:
 /// exits 0 on any result it can compute. Written once per test process.
 [[nodiscard]] const std::string& LenientAcceptance();
 
+class ScratchDir;
+/// A shell word: `s` single-quoted.
+[[nodiscard]] std::string ShellQuoted(const std::string& s);
+/// Runs a command line through the shell with its stdout and stderr to
+/// stdout.txt and stderr.txt in `dir`; its exit status (-1 if it did not exit).
+int RunShell(const std::string& command, const ScratchDir& dir);
+
 }  // namespace test
 }  // namespace sawcal
 

@@ -90,12 +90,6 @@ Mat3 RotationFromTenthsOfDegree(int rx, int ry, int rz) {
       .toRotationMatrix();
 }
 
-Pose MakePose(const Mat3& r, const Vec3& t) {
-  Pose p = Pose::Identity();
-  p.linear() = r;
-  p.translation() = t;
-  return p;
-}
 
 }  // namespace test
 }  // namespace sawcal

@@ -47,7 +47,7 @@ class ScratchDir {
 
 /// Rotation from integer-scaled angles (tenths of a degree about x, y, z).
 [[nodiscard]] Mat3 RotationFromTenthsOfDegree(int rx, int ry, int rz);
-[[nodiscard]] Pose MakePose(const Mat3& r, const Vec3& t);
+using sawcal::MakePose;  // geometry.hpp
 
 }  // namespace test
 }  // namespace sawcal

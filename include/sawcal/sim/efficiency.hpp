@@ -54,12 +54,10 @@ struct EfficiencyRow {
 
 /// Runs the experiment (sequentially; a session takes a few milliseconds).
 // [impl->req~joint.efficiency~1]
-// [impl->req~sim.efficiency~1]
+// [impl->req~sim.efficiency~2]
 [[nodiscard]] std::vector<EfficiencyRow> RunEfficiency(const EfficiencyOptions& options);
 [[nodiscard]] std::string EfficiencyCsv(const std::vector<EfficiencyRow>& rows);
 [[nodiscard]] std::string EfficiencyTable(const std::vector<EfficiencyRow>& rows);
-/// Two bar charts (tooth point, blade normal): each estimator's RMS beside the bound.
-[[nodiscard]] std::string EfficiencyPlot(const std::vector<EfficiencyRow>& rows);
 
 }  // namespace sawcal::sim
 

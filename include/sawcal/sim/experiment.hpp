@@ -89,7 +89,7 @@ struct WorldOptions {
   std::size_t tooth_stations{50U};  ///< per tooth point
   /// Tooth stations only within this angle of the tooth's first station's
   /// orientation (π: no limit) — how much the arm turns while a tooth is probed.
-  double tooth_tilt_max_rad{3.14159265358979323846};
+  double tooth_tilt_max_rad{kPi};
   std::size_t max_draws{2000000U};
 };
 
@@ -206,8 +206,19 @@ struct ExperimentResult {
 [[nodiscard]] std::string ExperimentCsv(const ExperimentResult& result);
 /// A fixed-width table for the terminal.
 [[nodiscard]] std::string ExperimentTable(const ExperimentResult& result);
-/// The plot, as PNG bytes (laid out like the paper's figure).
-[[nodiscard]] std::string ExperimentPlot(const ExperimentResult& result);
+
+/// The noise model in words, for the figure that tools/plot_experiments.py
+/// draws: the paper's model at its gain d (or "swept", for fig7), or the
+/// on-manifold σ per axis at d = 0.05, and which poses carry it.
+// [impl->req~sim.plots~2]
+[[nodiscard]] std::string NoiseDescription(const ExperimentNoise& noise, bool gain_swept);
+
+/// NAME.run.json, written beside NAME.csv: the settings that made the CSV, as
+/// {"schema": "sawcal.simulate-run.v1", "experiment", "trials", "seed", "noise"}
+/// (`trials`: the Monte Carlo count of each row of the CSV).
+// [impl->req~sim.plots~2]
+[[nodiscard]] std::string RunDescriptionJson(const std::string& experiment, std::size_t trials,
+                                             std::uint64_t seed, const std::string& noise);
 
 /// Blade-normal sensitivity: the three tooth points of a triangle p1 = 0,
 /// p2 = (a, 0, −h), p3 = (−b, 0, −h), scaled by `scale`, perturbed by isotropic
@@ -236,7 +247,6 @@ struct BladeRow {
                                                         std::uint64_t seed);
 [[nodiscard]] std::string BladeCsv(const std::vector<BladeRow>& rows);
 [[nodiscard]] std::string BladeTable(const std::vector<BladeRow>& rows);
-[[nodiscard]] std::string BladePlot(const std::vector<BladeRow>& rows);
 
 }  // namespace sawcal::sim
 

@@ -49,12 +49,10 @@ struct LayoutRow {
 };
 
 /// Runs the experiment (sequentially).
-// [impl->req~sim.layout~1]
+// [impl->req~sim.layout~2]
 [[nodiscard]] std::vector<LayoutRow> RunLayout(const LayoutOptions& options);
 [[nodiscard]] std::string LayoutCsv(const std::vector<LayoutRow>& rows);
 [[nodiscard]] std::string LayoutTable(const std::vector<LayoutRow>& rows);
-/// The blade normal's RMS and CRLB per layout, one series per σ.
-[[nodiscard]] std::string LayoutPlot(const std::vector<LayoutRow>& rows);
 
 }  // namespace sawcal::sim
 

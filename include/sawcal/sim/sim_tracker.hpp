@@ -43,8 +43,8 @@ struct TrackerFault {
 
 struct SimTrackerOptions {
   std::uint64_t seed{1U};
-  double sigma_rad{ToRadians(0.1)};
-  double sigma_mm{0.1};
+  double sigma_rad{kDefaultTrackerSigmaRad};
+  double sigma_mm{kDefaultTrackerSigmaMm};
   VisibilityCone cone;
   std::chrono::microseconds period{16667};  ///< 60 Hz
   std::chrono::microseconds latency{0};

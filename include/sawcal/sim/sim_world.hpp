@@ -45,8 +45,8 @@ namespace sawcal::sim {
 
 struct SimWorldOptions {
   std::uint64_t seed{1U};
-  double tracker_sigma_rad{ToRadians(0.1)};
-  double tracker_sigma_mm{0.1};
+  double tracker_sigma_rad{kDefaultTrackerSigmaRad};
+  double tracker_sigma_mm{kDefaultTrackerSigmaMm};
   double robot_sigma_rad{0.0};
   double robot_sigma_mm{0.0};
   std::chrono::microseconds tracker_period{16667};
