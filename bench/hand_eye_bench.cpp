@@ -81,9 +81,13 @@ void BM_CalibrateAtTheBound(benchmark::State& state, HandEyeSolver solver) {
   state.counters["session_MB"] = static_cast<double>(text.size()) / 1.0e6;
 }
 BENCHMARK_CAPTURE(BM_CalibrateAtTheBound, park, HandEyeSolver::kParkMartin)
-    ->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->UseRealTime();
 BENCHMARK_CAPTURE(BM_CalibrateAtTheBound, daniilidis, HandEyeSolver::kDaniilidis)
-    ->Unit(benchmark::kMillisecond)->Iterations(1)->UseRealTime();
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(1)
+    ->UseRealTime();
 
 /// `calibrate` of a session the size of the bundled example (30 hand-eye
 /// stations, 60 pivot samples, 15 stations per tooth point; 0.1 mm / 0.1°),

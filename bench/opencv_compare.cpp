@@ -69,8 +69,8 @@ int main(int argc, char** argv) {
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     const double n = static_cast<double>(seeds);
     if (solver == HandEyeSolver::kShah) {
-      std::printf("%-11s %14.3f %14s %14.4f %14s %10s\n", HandEyeSolverName(solver), std::sqrt(acc[k].ours_mm / n),
-                  "-", std::sqrt(acc[k].ours_deg / n), "-", "-");
+      std::printf("%-11s %14.3f %14s %14.4f %14s %10s\n", HandEyeSolverName(solver), std::sqrt(acc[k].ours_mm / n), "-",
+                  std::sqrt(acc[k].ours_deg / n), "-", "-");
     } else {
       std::printf("%-11s %14.3f %14.3f %14.4f %14.4f %7d/%d\n", HandEyeSolverName(solver),
                   std::sqrt(acc[k].ours_mm / n), std::sqrt(acc[k].cv_mm / n), std::sqrt(acc[k].ours_deg / n),
@@ -78,6 +78,7 @@ int main(int argc, char** argv) {
     }
     ++k;
   }
-  std::printf("%-11s %14.3f %14s %14.4f\n", "refined", std::sqrt(refined_mm / seeds), "", std::sqrt(refined_deg / seeds));
+  std::printf("%-11s %14.3f %14s %14.4f\n", "refined", std::sqrt(refined_mm / seeds), "",
+              std::sqrt(refined_deg / seeds));
   return 0;
 }

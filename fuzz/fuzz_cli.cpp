@@ -12,9 +12,9 @@
 #include <cstdint>
 #include <cstdlib>
 #include <filesystem>
-#include <system_error>
 #include <sstream>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "sawcal/cli.hpp"

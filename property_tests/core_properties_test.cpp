@@ -27,11 +27,11 @@ using test::RotationFromTenthsOfDegree;
 
 /// A point with coordinates in [−100, 100] mm on a 0.01 mm grid.
 rc::Gen<Vec3> GenPoint() {
-  return rc::gen::map(rc::gen::tuple(rc::gen::inRange(-10000, 10001), rc::gen::inRange(-10000, 10001),
-                                     rc::gen::inRange(-10000, 10001)),
-                      [](const std::tuple<int, int, int>& t) {
-                        return Vec3(0.01 * std::get<0>(t), 0.01 * std::get<1>(t), 0.01 * std::get<2>(t));
-                      });
+  return rc::gen::map(
+      rc::gen::tuple(rc::gen::inRange(-10000, 10001), rc::gen::inRange(-10000, 10001), rc::gen::inRange(-10000, 10001)),
+      [](const std::tuple<int, int, int>& t) {
+        return Vec3(0.01 * std::get<0>(t), 0.01 * std::get<1>(t), 0.01 * std::get<2>(t));
+      });
 }
 
 Mat3 GenRotation() {
@@ -86,10 +86,11 @@ RC_GTEST_PROP(ToothPointProperty, EliminationDoesNotDependOnTheHandEyeTranslatio
   const Pose tracker_T_base = base_T_tracker.inverse(Eigen::Isometry);
   for (std::size_t i = 0; i < n; ++i) {
     ToothSample s;
-    s.base_T_flange = (i < anchors.size()) ? anchors[i] : MakePose(GenRotation(), *GenPoint() + Vec3(500.0, 0.0, 400.0));
+    s.base_T_flange =
+        (i < anchors.size()) ? anchors[i] : MakePose(GenRotation(), *GenPoint() + Vec3(500.0, 0.0, 400.0));
     // Measurement noise up to ±0.5 mm, from integers.
-    const Vec3 noise = 0.005 * Vec3(*rc::gen::inRange(-100, 101), *rc::gen::inRange(-100, 101),
-                                    *rc::gen::inRange(-100, 101));
+    const Vec3 noise =
+        0.005 * Vec3(*rc::gen::inRange(-100, 101), *rc::gen::inRange(-100, 101), *rc::gen::inRange(-100, 101));
     s.tracker_p_tip = tracker_T_base * (s.base_T_flange * flange_p) + noise;
     samples.push_back(s);
   }
@@ -459,8 +460,8 @@ RC_GTEST_PROP(BladePlaneProperty, ThreeTeethKeepTheirFrameThePlaneFollowsTheFlan
   const InputResult<CalibrationReport> three = Calibrate(plain.session, CalibrationOptions{});
   RC_ASSERT(three.has_value());
   RC_ASSERT(!three->joint->blade_plane.has_value());
-  const Result<Pose> frame = SawFrameFromPoints(three->joint->flange_p[0], three->joint->flange_p[1],
-                                                three->joint->flange_p[2]);
+  const Result<Pose> frame =
+      SawFrameFromPoints(three->joint->flange_p[0], three->joint->flange_p[1], three->joint->flange_p[2]);
   RC_ASSERT(frame.has_value());
   RC_ASSERT(frame->matrix() == three->flange_T_saw.matrix());
 

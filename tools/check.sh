@@ -156,7 +156,7 @@ if [ "$quick" != "1" ]; then
   begin "static analysis"
   cmake --preset clang >/dev/null  # configure only: the compilation database clang-tidy reads
   bash tools/static-analysis.sh
-  summary+=("static analysis: clang-tidy 0 findings, cppcheck 0 findings")
+  summary+=("static analysis: clang-format 0 differences, clang-tidy 0 findings, cppcheck 0 findings")
   end "static analysis"
 else
   summary+=("QUICK MODE: clang, sanitizers, fuzzing, benchmarks and static analysis skipped")

@@ -1,8 +1,16 @@
 #!/usr/bin/env bash
-# clang-tidy (.clang-tidy) and cppcheck over the shipped sources; zero findings allowed.
+# The layout of every C++ file (.clang-format), then clang-tidy (.clang-tidy) and cppcheck over
+# the shipped sources; zero findings allowed.
 # Needs build/clang/compile_commands.json (`cmake --preset clang` configures it; no build needed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+echo "== clang-format"
+# shellcheck disable=SC2046
+if ! git ls-files -z '*.cpp' '*.hpp' '*.h' | xargs -0 clang-format --dry-run --Werror 2> build/clang-format.log; then
+  head -40 build/clang-format.log >&2
+  echo "static-analysis: a file is not laid out as .clang-format says (run clang-format -i on it)" >&2
+  exit 1
+fi
 files=$(ls src/*/*.cpp tools/sawcal/*.cpp)
 echo "== clang-tidy ($(echo "$files" | wc -l) files)"
 # shellcheck disable=SC2086
@@ -17,4 +25,4 @@ echo "== cppcheck"
 cppcheck --quiet --enable=warning,style,performance,portability --std=c++17 --language=c++ \
   --inline-suppr --error-exitcode=1 --suppress=missingIncludeSystem --suppress=useStlAlgorithm \
   -I include -I src src tools/sawcal
-echo "static-analysis: clang-tidy 0 findings, cppcheck 0 findings"
+echo "static-analysis: clang-format 0 differences, clang-tidy 0 findings, cppcheck 0 findings"

@@ -79,7 +79,7 @@ struct Rejection {
   std::size_t index{0U};
   SampleTest test;
   double scale{1.0};
-  std::size_t tested{0U};  ///< samples tested when it was rejected (its level: alpha / tested)
+  std::size_t tested{0U};                  ///< samples tested when it was rejected (its level: alpha / tested)
   [[nodiscard]] std::string Path() const;  ///< e.g. "hand_eye[7]"
 };
 
@@ -113,7 +113,7 @@ struct OutlierScreening {
   OutlierOptions options;
   std::array<bool, kSampleSectionCount> tested{{false, false, false, false, false, false}};
   std::array<std::size_t, kSampleSectionCount> samples{{0U, 0U, 0U, 0U, 0U, 0U}};  ///< per section, as given
-  std::vector<Rejection> rejected;  ///< in the order rejected
+  std::vector<Rejection> rejected;                                                 ///< in the order rejected
   [[nodiscard]] std::size_t RejectedIn(SampleSection section) const noexcept;
   /// The largest share of a tested section's samples rejected; empty when the
   /// rejection was off or no section was tested.
@@ -143,17 +143,17 @@ struct CalibrationOptions {
 };
 
 struct PivotReport {
-  PivotResult result;  ///< over the samples kept
+  PivotResult result;                ///< over the samples kept
   std::vector<double> residuals_mm;  ///< per sample given (rejected ones too), |c_i − tracker_p_pivot|
   OutlierScreening outliers;
 };
 
 struct HandEyeReport {
-  HandEyeResult result;                    ///< the result used downstream (refined unless disabled)
-  HandEyeResult closed_form;               ///< the closed-form initial value
-  std::optional<RefineSummary> refinement; ///< present when refined
-  std::vector<StationResidual> residuals;  ///< per station given (rejected ones too), of `result`
-  OutlierScreening outliers;               ///< of the hand-eye command (Calibrate's is the report's)
+  HandEyeResult result;                     ///< the result used downstream (refined unless disabled)
+  HandEyeResult closed_form;                ///< the closed-form initial value
+  std::optional<RefineSummary> refinement;  ///< present when refined
+  std::vector<StationResidual> residuals;   ///< per station given (rejected ones too), of `result`
+  OutlierScreening outliers;                ///< of the hand-eye command (Calibrate's is the report's)
 };
 
 struct ToothReport {
@@ -219,8 +219,7 @@ struct CalibrationReport {
 /// unless options.refine is false, the refinement over all stations; with
 /// outlier rejection of the refined stations under options.outliers.
 // [impl->req~refine.pipeline~1] [impl->req~outlier.reject~1]
-[[nodiscard]] InputResult<HandEyeReport> RunHandEye(const Session& session,
-                                                    const CalibrationOptions& options);
+[[nodiscard]] InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationOptions& options);
 
 /// The whole pipeline. Needs hand_eye and teeth; needs pivot or probe_tip when
 /// any tooth sample gives tracker_T_probe. When both are present the explicit
@@ -228,8 +227,7 @@ struct CalibrationReport {
 /// Outlier rejection (options.outliers) runs over every section, with either estimator.
 // [impl->req~pipeline.calibrate~1] [impl->req~pipeline.probe-tip~1] [impl->req~pipeline.accuracy~1]
 // [impl->req~outlier.reject~1]
-[[nodiscard]] InputResult<CalibrationReport> Calibrate(const Session& session,
-                                                       const CalibrationOptions& options);
+[[nodiscard]] InputResult<CalibrationReport> Calibrate(const Session& session, const CalibrationOptions& options);
 
 /// The stepwise uncertainty of `report` (Calibrate's stepwise values for this
 /// session and these options; its hand–eye refined).

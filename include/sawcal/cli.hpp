@@ -68,8 +68,7 @@ constexpr std::size_t kMaxEchoedBytes = 512U;
 // [impl->req~cli.commands~1] [impl->req~cli.exit-codes~1]
 [[nodiscard]] int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
 /// The same, reading a SESSION of "-" from `in` (the overload above passes std::cin).
-[[nodiscard]] int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream& out,
-                         std::ostream& err);
+[[nodiscard]] int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream& out, std::ostream& err);
 
 }  // namespace sawcal
 

@@ -77,9 +77,9 @@ enum class HandEyeSolver : std::uint8_t {
 };
 
 /// Every solver, for loops over them.
-constexpr HandEyeSolver kAllHandEyeSolvers[] = {HandEyeSolver::kTsaiLenz, HandEyeSolver::kParkMartin,
+constexpr HandEyeSolver kAllHandEyeSolvers[] = {HandEyeSolver::kTsaiLenz,       HandEyeSolver::kParkMartin,
                                                 HandEyeSolver::kHoraudDornaika, HandEyeSolver::kDaniilidis,
-                                                HandEyeSolver::kAndreff,    HandEyeSolver::kShah};
+                                                HandEyeSolver::kAndreff,        HandEyeSolver::kShah};
 
 /// Lower-case solver name as used on the command line ("tsai", "park", "horaud", "daniilidis", "andreff", "shah").
 [[nodiscard]] const char* HandEyeSolverName(HandEyeSolver solver) noexcept;
@@ -149,8 +149,7 @@ struct StationResidual {
 
 /// Residual of one station against a result.
 // [impl->req~hand-eye.residuals~1]
-[[nodiscard]] StationResidual HandEyeResidual(const HandEyeStation& station,
-                                              const HandEyeResult& result) noexcept;
+[[nodiscard]] StationResidual HandEyeResidual(const HandEyeStation& station, const HandEyeResult& result) noexcept;
 
 /// Fills result.residual_rms_* and residual_max_* from the stations.
 void SummariseResiduals(Span<const HandEyeStation> stations, HandEyeResult& result) noexcept;

@@ -39,8 +39,7 @@ namespace sawcal {
 
 /// Reads a stream to its end (standard input for a file name "-"); refuses more
 /// than max_bytes, and a stream that fails, naming it as `name` (path "$").
-[[nodiscard]] InputResult<std::string> ReadTextStream(std::istream& in, const std::string& name,
-                                                      std::size_t max_bytes);
+[[nodiscard]] InputResult<std::string> ReadTextStream(std::istream& in, const std::string& name, std::size_t max_bytes);
 
 /// Writes text to `path` atomically: a temporary file `.sawcal-XXXXXX` created
 /// exclusively in the same folder (O_EXCL: a file or link planted there is never
@@ -50,8 +49,7 @@ namespace sawcal {
 /// untouched), the temporary file is removed, and the reason is returned.
 /// Callers check beforehand that `path` is a regular file or a new name.
 // [impl->req~cli.atomic-output~2]
-[[nodiscard]] std::optional<std::string> WriteFileAtomically(const std::string& path,
-                                                             const std::string& text);
+[[nodiscard]] std::optional<std::string> WriteFileAtomically(const std::string& path, const std::string& text);
 
 /// Installs handlers for SIGINT, SIGTERM and SIGHUP that remove the temporary
 /// file of a WriteFileAtomically in progress, then end the process with the
@@ -71,9 +69,9 @@ void InstallTempFileCleanup();
 /// What a judged result was computed from, for whoever reads or signs it.
 struct Provenance {
   std::string sawcal_version;
-  std::string session_file;    ///< empty when there is none (frame)
-  std::string session_sha256;  ///< SHA-256 of the session file's bytes, lower-case hex (Sha256Hex);
-                               ///< written as null unless it is 64 such digits
+  std::string session_file;            ///< empty when there is none (frame)
+  std::string session_sha256;          ///< SHA-256 of the session file's bytes, lower-case hex (Sha256Hex);
+                                       ///< written as null unless it is 64 such digits
   std::vector<std::string> arguments;  ///< the command line after the program name
 };
 
@@ -109,13 +107,13 @@ struct ResultDocument {
   ResultKind kind{ResultKind::kCalibration};
   bool accepted{false};
   std::string sawcal_version;
-  std::string session_sha256;  ///< empty for frame
+  std::string session_sha256;                    ///< empty for frame
   HandEyeSetup setup{HandEyeSetup::kEyeToHand};  ///< calibrate, hand-eye, pivot
   std::optional<Pose> flange_T_saw;              ///< calibrate, frame
-  std::optional<Pose> base_T_fixed;      ///< base_T_tracker (eye-to-hand) or base_T_marker (eye-in-hand)
-  std::optional<Pose> flange_T_mounted;  ///< flange_T_marker (eye-to-hand) or flange_T_tracker (eye-in-hand)
-  std::optional<Vec3> probe_tip;         ///< calibrate, pivot (probe_p_tip)
-  std::optional<Vec3> tracker_p_pivot;   ///< pivot; calibrate unless written null (no pivot samples)
+  std::optional<Pose> base_T_fixed;              ///< base_T_tracker (eye-to-hand) or base_T_marker (eye-in-hand)
+  std::optional<Pose> flange_T_mounted;          ///< flange_T_marker (eye-to-hand) or flange_T_tracker (eye-in-hand)
+  std::optional<Vec3> probe_tip;                 ///< calibrate, pivot (probe_p_tip)
+  std::optional<Vec3> tracker_p_pivot;           ///< pivot; calibrate unless written null (no pivot samples)
   std::optional<std::array<Vec3, 3>> teeth_flange_p;  ///< calibrate: p1, p2, p3 in the flange frame
 };
 

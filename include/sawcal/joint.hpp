@@ -89,7 +89,7 @@ constexpr double kDefaultTipSigmaMm = 0.25;
 struct JointOptions {
   double tracker_sigma_rad{kDefaultTrackerSigmaRad};  ///< per-axis rotation σ of a tracker pose
   double tracker_sigma_mm{kDefaultTrackerSigmaMm};    ///< per-axis translation σ of a tracker pose
-  double tip_sigma_mm{kDefaultTipSigmaMm};   ///< per-axis σ of a tracker_p_tip sample
+  double tip_sigma_mm{kDefaultTipSigmaMm};            ///< per-axis σ of a tracker_p_tip sample
   /// Per-axis σ of a recorded robot pose base_T_flange (the same on-manifold
   /// model: F_recorded = F · [Exp(ω) ε; 0 1]); both zero (the default): the
   /// robot is exact. When positive every robot pose is a nuisance unknown too,
@@ -110,9 +110,9 @@ struct JointToothSample {
 /// The data of a joint estimate (views; the caller owns the samples).
 struct JointData {
   Span<const HandEyeStation> hand_eye;
-  Span<const Pose> pivot;                           ///< tracker_T_probe, may be empty
+  Span<const Pose> pivot;  ///< tracker_T_probe, may be empty
   std::array<Span<const JointToothSample>, 3> teeth;
-  std::optional<Vec3> known_probe_tip;              ///< held fixed when given
+  std::optional<Vec3> known_probe_tip;  ///< held fixed when given
   /// Points on the cutting edge beyond p3 (p4, …), each its samples; on the mid-plane.
   Span<const Span<const JointToothSample>> extra_teeth;
   /// Points on the blade's face, each its samples (one for a single touch).
@@ -141,8 +141,8 @@ struct BladePlane {
   double distance_mm{0.0};     ///< of the mid-plane from the flange origin along `normal`
   double face_offset_mm{0.0};  ///< of the face from the mid-plane along `normal`
   bool face_offset_estimated{false};
-  double face_offset_sd_mm{0.0};  ///< its standard deviation, when estimated
-  std::vector<Vec3> extra_teeth_p;   ///< p4, …, flange frame
+  double face_offset_sd_mm{0.0};    ///< its standard deviation, when estimated
+  std::vector<Vec3> extra_teeth_p;  ///< p4, …, flange frame
   std::vector<Mat3> extra_teeth_covariance;
   std::vector<Vec3> face_p;  ///< the face points, flange frame
   /// Each face point's distance from the face plane before the fit (its first
@@ -175,11 +175,11 @@ struct JointResult {
   JointCovariance covariance;
   /// Set when the data hold points beyond p1–p3 (the plane was an unknown).
   std::optional<BladePlane> blade_plane;
-  double chi2{0.0};             ///< Σ |r|² at the solution
-  std::size_t dof{0U};          ///< residual components − unknowns
-  double variance_factor{0.0};  ///< χ² / dof
-  double chi2_p{1.0};           ///< P(χ²_dof ≥ χ²)
-  bool scaled{false};           ///< covariance multiplied by the variance factor (p < 0.01)
+  double chi2{0.0};                    ///< Σ |r|² at the solution
+  std::size_t dof{0U};                 ///< residual components − unknowns
+  double variance_factor{0.0};         ///< χ² / dof
+  double chi2_p{1.0};                  ///< P(χ²_dof ≥ χ²)
+  bool scaled{false};                  ///< covariance multiplied by the variance factor (p < 0.01)
   double min_scaled_information{0.0};  ///< smallest eigenvalue of the unit-diagonal information
   int iterations{0};
   JointOptions options;

@@ -60,7 +60,7 @@ struct PoseNoise {
 
 /// One point step's first-order propagation.
 struct PointPropagation {
-  Mat3 covariance{Mat3::Zero()};  ///< from the step's own samples, mm²
+  Mat3 covariance{Mat3::Zero()};   ///< from the step's own samples, mm²
   Mat3 d_probe_tip{Mat3::Zero()};  ///< ∂x/∂probe_p_tip (tooth steps)
   /// ∂x/∂base_T_tracker, columns (rotation in the tracker frame, rad; translation in the base, mm)
   Eigen::Matrix<double, 3, 6> d_base_T_tracker{Eigen::Matrix<double, 3, 6>::Zero()};
@@ -86,10 +86,10 @@ struct PointPropagation {
 /// spans of different lengths, fewer than kMinToothStations samples and a
 /// sample covariance that is not positive definite (kInvalidArgument, index set).
 // [impl->req~stepwise.uncertainty~1]
-[[nodiscard]] Result<PointPropagation> PropagateTooth(Span<const ToothSample> samples, Span<const Mat3> tip_covariance,
-                                                      Span<const Mat3> tip_gain, const Pose& base_T_tracker,
-                                                      const ToothResult& result, const Mat3& probe_tip_covariance,
-                                                      const Eigen::Matrix<double, 6, 6>& base_T_tracker_covariance) noexcept;
+[[nodiscard]] Result<PointPropagation> PropagateTooth(
+    Span<const ToothSample> samples, Span<const Mat3> tip_covariance, Span<const Mat3> tip_gain,
+    const Pose& base_T_tracker, const ToothResult& result, const Mat3& probe_tip_covariance,
+    const Eigen::Matrix<double, 6, 6>& base_T_tracker_covariance) noexcept;
 
 /// The hand–eye step's information and fit.
 struct HandEyePropagation {

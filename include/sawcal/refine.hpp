@@ -31,8 +31,8 @@ namespace sawcal {
 struct RefineOptions {
   double tracker_sigma_rad{kDefaultTrackerSigmaRad};  ///< per-axis rotation σ of a tracker pose
   double tracker_sigma_mm{kDefaultTrackerSigmaMm};    ///< per-axis translation σ of a tracker pose
-  bool robust{false};                        ///< Huber loss instead of plain least squares
-  double huber_scale{3.0};                   ///< Huber threshold, in σ
+  bool robust{false};                                 ///< Huber loss instead of plain least squares
+  double huber_scale{3.0};                            ///< Huber threshold, in σ
   int max_iterations{100};
 };
 
@@ -48,9 +48,8 @@ struct RefineSummary {
 /// max_iterations < 1), the closed form's own refusals, and a solve that does not
 /// converge to a usable solution (kNotConverged).
 // [impl->req~refine.hand-eye~1]
-[[nodiscard]] Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations,
-                                                  const HandEyeResult& initial, const RefineOptions& options,
-                                                  RefineSummary* summary);
+[[nodiscard]] Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const HandEyeResult& initial,
+                                                  const RefineOptions& options, RefineSummary* summary);
 
 }  // namespace sawcal
 

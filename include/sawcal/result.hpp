@@ -22,19 +22,19 @@ namespace sawcal {
 
 /// Why a computation refused its input. Every value has a test that produces it.
 enum class ErrorCode : std::uint8_t {
-  kNotFinite,          ///< a NaN or infinity in the input
-  kNotOrthonormal,     ///< rotation block not orthonormal within tolerance
-  kReflection,         ///< rotation block has determinant -1
-  kBadLastRow,         ///< homogeneous last row is not 0 0 0 1
-  kOutOfRange,         ///< a magnitude outside the documented physical range
-  kTooFewSamples,      ///< fewer samples than the step's documented minimum
-  kStaticMotion,       ///< the samples barely rotate
-  kDegenerateAxes,     ///< rotation axes do not span (e.g. all parallel)
-  kCoincidentPoints,   ///< two saw points closer than the separation threshold
-  kCollinearPoints,    ///< saw points on one line within the threshold
-  kInvalidArgument,    ///< an argument outside its documented domain
-  kNotConverged,       ///< an iterative solver stopped without converging
-  kUnobservable,       ///< the data do not determine an unknown (rank-deficient information)
+  kNotFinite,         ///< a NaN or infinity in the input
+  kNotOrthonormal,    ///< rotation block not orthonormal within tolerance
+  kReflection,        ///< rotation block has determinant -1
+  kBadLastRow,        ///< homogeneous last row is not 0 0 0 1
+  kOutOfRange,        ///< a magnitude outside the documented physical range
+  kTooFewSamples,     ///< fewer samples than the step's documented minimum
+  kStaticMotion,      ///< the samples barely rotate
+  kDegenerateAxes,    ///< rotation axes do not span (e.g. all parallel)
+  kCoincidentPoints,  ///< two saw points closer than the separation threshold
+  kCollinearPoints,   ///< saw points on one line within the threshold
+  kInvalidArgument,   ///< an argument outside its documented domain
+  kNotConverged,      ///< an iterative solver stopped without converging
+  kUnobservable,      ///< the data do not determine an unknown (rank-deficient information)
 };
 
 /// A short, stable, lower-case name for an error code (used in reports).
@@ -56,11 +56,10 @@ struct Error {
 };
 
 /// Builds an Error without a figure.
-[[nodiscard]] Error MakeError(ErrorCode code, const char* reason,
-                              std::size_t index = kNoIndex) noexcept;
+[[nodiscard]] Error MakeError(ErrorCode code, const char* reason, std::size_t index = kNoIndex) noexcept;
 /// Builds an Error that reports the failing figure and its threshold.
-[[nodiscard]] Error MakeError(ErrorCode code, const char* reason, double figure,
-                              double threshold, std::size_t index = kNoIndex) noexcept;
+[[nodiscard]] Error MakeError(ErrorCode code, const char* reason, double figure, double threshold,
+                              std::size_t index = kNoIndex) noexcept;
 
 /// Human-readable text: "<reason> (found <figure>, limit <threshold>)".
 // [impl->req~geometry.error-text~1]
@@ -78,6 +77,8 @@ class Span {
  public:
   constexpr Span() noexcept = default;
   constexpr Span(T* data, std::size_t size) noexcept : data_(data), size_(size) {}
+  // Not formatted: each suppression below must stay on the line it names.
+  // clang-format off
   template <typename Container,
             typename = std::enable_if_t<!std::is_same_v<std::remove_cv_t<Container>, Span>>>
   // NOLINTNEXTLINE(google-explicit-constructor) DEV-001: implicit view of a container, like std::span; safe because the view is read-only in every API.
@@ -89,6 +90,7 @@ class Span {
                                         !std::is_same_v<std::remove_cv_t<Container>, Span>>>
   // NOLINTNEXTLINE(google-explicit-constructor) DEV-001: implicit view of a container, like std::span.
   constexpr Span(const Container& c) noexcept : data_(c.data()), size_(c.size()) {}  // cppcheck-suppress noExplicitConstructor ; DEV-001
+  // clang-format on
 
   [[nodiscard]] constexpr T* data() const noexcept { return data_; }
   [[nodiscard]] constexpr std::size_t size() const noexcept { return size_; }

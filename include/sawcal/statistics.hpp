@@ -10,9 +10,9 @@
 namespace sawcal {
 
 /// χ² quantiles at 0.95 (the 95 % regions the results report).
-constexpr double kChiSquare95Dof2 = 5.991464547107979;  ///< 2-D (the blade normal's tilt)
-constexpr double kChiSquare95Dof3 = 7.814727903251178;  ///< 3-D (a point)
-constexpr double kChiSquare95Dof6 = 12.591587243743977; ///< 6-D (a pose)
+constexpr double kChiSquare95Dof2 = 5.991464547107979;   ///< 2-D (the blade normal's tilt)
+constexpr double kChiSquare95Dof3 = 7.814727903251178;   ///< 3-D (a point)
+constexpr double kChiSquare95Dof6 = 12.591587243743977;  ///< 6-D (a pose)
 
 /// Upper tail of the χ² distribution with `dof` degrees of freedom:
 /// P(χ²_dof ≥ x) = Q(dof/2, x/2), the regularised upper incomplete gamma

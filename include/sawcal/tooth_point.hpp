@@ -68,8 +68,7 @@ struct ToothResult {
 /// The check applies to both methods, so that the metric is meaningful and the
 /// two methods accept the same data.
 // [impl->req~tooth.direct~1] [impl->req~tooth.elimination~1] [impl->req~tooth.observability~1]
-[[nodiscard]] Result<ToothResult> CalibrateToothPoint(Span<const ToothSample> samples,
-                                                      const Pose& base_T_tracker,
+[[nodiscard]] Result<ToothResult> CalibrateToothPoint(Span<const ToothSample> samples, const Pose& base_T_tracker,
                                                       ToothMethod method) noexcept;
 
 /// The paper's eq. 17 metric for a given point (mean over pairs; see ToothResult).

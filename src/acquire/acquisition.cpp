@@ -28,19 +28,17 @@ constexpr std::size_t kDone = 6U;
 constexpr std::size_t kFail = 7U;
 constexpr std::array<std::array<std::size_t, kEventCount>, kStateCount> kTable = {{
     // Start  Arrived MoveRef Accept  Reject  Skip    HeDone  PivDone TthDone AllDone Fault   Abort
-    {kMovHe, I, I, I, I, I, kPiv, I, I, I, kFail, kFail},                   // Idle
-    {I, kSamHe, kMovHe, I, I, I, I, I, I, I, kFail, kFail},                 // MovingHandEye
-    {I, I, I, kMovHe, kSamHe, kMovHe, kPiv, I, I, I, kFail, kFail},         // SamplingHandEye
-    {I, I, I, kPiv, kPiv, I, I, kMovT, I, I, kFail, kFail},                 // Pivot
-    {I, kSamT, kMovT, I, I, I, I, I, kMovT, kDone, kFail, kFail},           // MovingTooth
-    {I, I, I, kMovT, kSamT, kMovT, I, I, kMovT, kDone, kFail, kFail},       // SamplingTooth
-    {I, I, I, I, I, I, I, I, I, I, I, I},                                   // Done
-    {I, I, I, I, I, I, I, I, I, I, I, I},                                   // Failed
+    {kMovHe, I, I, I, I, I, kPiv, I, I, I, kFail, kFail},              // Idle
+    {I, kSamHe, kMovHe, I, I, I, I, I, I, I, kFail, kFail},            // MovingHandEye
+    {I, I, I, kMovHe, kSamHe, kMovHe, kPiv, I, I, I, kFail, kFail},    // SamplingHandEye
+    {I, I, I, kPiv, kPiv, I, I, kMovT, I, I, kFail, kFail},            // Pivot
+    {I, kSamT, kMovT, I, I, I, I, I, kMovT, kDone, kFail, kFail},      // MovingTooth
+    {I, I, I, kMovT, kSamT, kMovT, I, I, kMovT, kDone, kFail, kFail},  // SamplingTooth
+    {I, I, I, I, I, I, I, I, I, I, I, I},                              // Done
+    {I, I, I, I, I, I, I, I, I, I, I, I},                              // Failed
 }};
 
-double AngleDeg(const Pose& a, const Pose& b) {
-  return ToDegrees(RotationAngle(a.linear().transpose() * b.linear()));
-}
+double AngleDeg(const Pose& a, const Pose& b) { return ToDegrees(RotationAngle(a.linear().transpose() * b.linear())); }
 
 bool Near(const Pose& a, const Pose& b, double mm, double deg) {
   return ((a.translation() - b.translation()).norm() <= mm) && (AngleDeg(a, b) <= deg);
@@ -119,9 +117,7 @@ class Run {
     return report_;
   }
 
-  std::size_t HandEyeCount() const {
-    return report_.session.hand_eye ? report_.session.hand_eye->size() : 0U;
-  }
+  std::size_t HandEyeCount() const { return report_.session.hand_eye ? report_.session.hand_eye->size() : 0U; }
 
   /// A device error that ends the run (the link is gone), or nothing.
   static bool Lost(const hw::DeviceError& e) { return e.kind == hw::DeviceErrorKind::kDisconnected; }
@@ -138,8 +134,8 @@ class Run {
         return std::nullopt;
       }
       report_.rejections.push_back(Rejection{phase, station, "move refused: " + moved.error().reason});
-      Fire(Event::kMoveRefused, "  " + phase + " station " + std::to_string(station) +
-                                    ": move refused: " + moved.error().reason);
+      Fire(Event::kMoveRefused,
+           "  " + phase + " station " + std::to_string(station) + ": move refused: " + moved.error().reason);
       return std::nullopt;
     }
     std::optional<hw::FlangeSample> previous;
@@ -290,8 +286,8 @@ class Run {
       const Result<PivotResult> done = CalibratePivot(*report_.session.pivot);
       if (done && PivotGood(*done)) {
         tip_ = done->probe_p_tip;
-        Fire(Event::kPivotComplete, "resumed: pivot on file (" + std::to_string(report_.session.pivot->size()) +
-                                        " samples)");
+        Fire(Event::kPivotComplete,
+             "resumed: pivot on file (" + std::to_string(report_.session.pivot->size()) + " samples)");
         return true;
       }
     } else {
@@ -342,8 +338,8 @@ class Run {
   /// One touched point: a tooth or a point of the blade face.
   struct Point {
     hw::Instruction instruction;
-    std::size_t index;  ///< the tooth (0 = p1), or the face point
-    std::string phase;  ///< "tooth p2", "face point 1", "face touch 3"
+    std::size_t index;   ///< the tooth (0 = p1), or the face point
+    std::string phase;   ///< "tooth p2", "face point 1", "face touch 3"
     std::size_t needed;  ///< stations to record
     bool last;           ///< the last point of the session
   };
@@ -466,8 +462,9 @@ class Run {
           continue;
         }
         if (!Near(flange->base_T_flange, arrival->base_T_flange, options_.settle_mm, options_.settle_deg)) {
-          last_reason = (point.instruction == hw::Instruction::kTouchFace) ? "the arm moved while the face point was probed"
-                                                                           : "the arm moved while the tooth was probed";
+          last_reason = (point.instruction == hw::Instruction::kTouchFace)
+                            ? "the arm moved while the face point was probed"
+                            : "the arm moved while the tooth was probed";
           Reject(phase, i, last_reason);
           window.clear();
           continue;
@@ -505,8 +502,8 @@ class Run {
         Fire(Event::kStationSkipped, line);
       }
     }
-    Fail(phase + " plan exhausted: " + std::to_string(samples.size()) + " of " +
-         std::to_string(point.needed) + " stations recorded");
+    Fail(phase + " plan exhausted: " + std::to_string(samples.size()) + " of " + std::to_string(point.needed) +
+         " stations recorded");
     return false;
   }
 
@@ -731,13 +728,15 @@ std::optional<InputError> CheckResume(const Session& resume, const Recording& cu
                                    "'; acquire records 'eye-to-hand' sessions" + fresh};
   }
   if (!resume.recording) {
-    return InputError{"recording", "missing: the session on file does not say what it was recorded with, so it "
-                                   "cannot be resumed" + fresh};
+    return InputError{"recording",
+                      "missing: the session on file does not say what it was recorded with, so it "
+                      "cannot be resumed" +
+                          fresh};
   }
   const Recording& r = *resume.recording;
   const std::array<std::tuple<const char*, const std::string*, const std::string*>, 6> fields = {
       std::tuple<const char*, const std::string*, const std::string*>{"recording.tracker.model", &r.tracker_model,
-                                                                       &current.tracker_model},
+                                                                      &current.tracker_model},
       {"recording.tracker.serial", &r.tracker_serial, &current.tracker_serial},
       {"recording.arm.model", &r.arm_model, &current.arm_model},
       {"recording.arm.serial", &r.arm_serial, &current.arm_serial},
@@ -745,8 +744,10 @@ std::optional<InputError> CheckResume(const Session& resume, const Recording& cu
       {"recording.probe_tool", &r.probe_tool, &current.probe_tool}};
   for (const auto& [path, on_file, now] : fields) {
     if (*on_file != *now) {
-      return InputError{path, "on file '" + *on_file + "', now '" + *now + "': the session belongs to another "
-                              "recording" + fresh};
+      return InputError{path, "on file '" + *on_file + "', now '" + *now +
+                                  "': the session belongs to another "
+                                  "recording" +
+                                  fresh};
     }
   }
   return std::nullopt;

@@ -20,10 +20,10 @@
 #include "sawcal/calibration.hpp"
 #include "sawcal/io.hpp"
 #include "sawcal/sim/efficiency.hpp"
-#include "sawcal/sim/layout_experiment.hpp"
-#include "sawcal/sim/outlier_experiment.hpp"
 #include "sawcal/sim/experiment.hpp"
 #include "sawcal/sim/fault_script_io.hpp"
+#include "sawcal/sim/layout_experiment.hpp"
+#include "sawcal/sim/outlier_experiment.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/sim/sim_world.hpp"
 #include "sawcal/version.hpp"
@@ -38,8 +38,7 @@ std::string SafeMessageText(const std::string& text, std::size_t max_bytes) {
   for (; (i < text.size()) && (out.size() < max_bytes); ++i) {
     const auto byte = static_cast<unsigned char>(text[i]);
     // C1 controls as UTF-8 (U+0080..U+009F, lead byte 0xC2) act like ESC on some terminals.
-    const bool c1 = (byte == 0xC2U) && (i + 1U < text.size()) &&
-                    (static_cast<unsigned char>(text[i + 1U]) >= 0x80U) &&
+    const bool c1 = (byte == 0xC2U) && (i + 1U < text.size()) && (static_cast<unsigned char>(text[i + 1U]) >= 0x80U) &&
                     (static_cast<unsigned char>(text[i + 1U]) <= 0x9FU);
     if (byte == static_cast<unsigned char>('\n')) {
       out += "\\n";
@@ -112,8 +111,8 @@ class Output {
     if (screening != nullptr) {
       // [impl->req~outlier.result~1]
       for (const Rejection& r : screening->rejected) {
-        err_ << "sawcal: warning: rejected " << r.Path() << ": "
-             << Safe(DescribeRejection(r, screening->options.alpha)) << "\n";
+        err_ << "sawcal: warning: rejected " << r.Path() << ": " << Safe(DescribeRejection(r, screening->options.alpha))
+             << "\n";
       }
     }
     const int rc = Deliver(text, path);
@@ -262,9 +261,8 @@ CLI::Validator Real(double lo, double hi) {
 /// A seed: digits only (CLI11 would wrap "-1" to 2^64 - 1).
 const CLI::Validator kSeed(
     [](std::string& text) -> std::string {
-      const bool digits = !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
-        return (c >= '0') && (c <= '9');
-      });
+      const bool digits =
+          !text.empty() && std::all_of(text.begin(), text.end(), [](char c) { return (c >= '0') && (c <= '9'); });
       return digits ? std::string() : "'" + text + "' is not a non-negative whole number";
     },
     "UINT");
@@ -396,8 +394,7 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
   for (const sim::Experiment e : sim::kAllExperiments) {
     experiments.emplace_back(sim::ExperimentName(e), [&options, e, trials]() {
       sim::ExperimentOptions o = options;
-      const std::size_t largest =
-          (e == sim::Experiment::kFig6b) ? o.world.tooth_stations : o.world.hand_eye_stations;
+      const std::size_t largest = (e == sim::Experiment::kFig6b) ? o.world.tooth_stations : o.world.hand_eye_stations;
       o.station_sweep.erase(std::remove_if(o.station_sweep.begin(), o.station_sweep.end(),
                                            [largest](std::size_t n) { return n > largest; }),
                             o.station_sweep.end());
@@ -419,8 +416,7 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
     efficiency.sessions = trials;
     efficiency.seed = options.seed;
     const std::vector<sim::EfficiencyRow> rows = sim::RunEfficiency(efficiency);
-    return ExperimentOutput{sim::EfficiencyTable(rows), sim::EfficiencyCsv(rows), trials,
-                            default_tracker};
+    return ExperimentOutput{sim::EfficiencyTable(rows), sim::EfficiencyCsv(rows), trials, default_tracker};
   });
   experiments.emplace_back("layout", [&options, trials]() {
     // [impl->req~sim.layout~2]
@@ -493,7 +489,9 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   }
   const Result<std::unique_ptr<sim::SimulatedWorld>> created = sim::SimulatedWorld::Create(world);
   if (!created) {
-    return output.InputFailure(InputError{"--seed", Describe(created.error())});  // LCOV_EXCL_LINE only for home options the command line does not offer (SimWorldTest)
+    // LCOV_EXCL_START only for home options the command line does not offer (SimWorldTest)
+    return output.InputFailure(InputError{"--seed", Describe(created.error())});
+    // LCOV_EXCL_STOP
   }
   sim::SimulatedWorld& w = **created;
   // Before anything is written (the truth included): is the file on disk this recording's?
@@ -533,8 +531,7 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
       << " pivot samples, " << (*report.session.teeth)[0].size() << "/" << (*report.session.teeth)[1].size() << "/"
       << (*report.session.teeth)[2].size() << " tooth stations; "
       << (report.session.blade_face ? report.session.blade_face->points.size() : 0U) << " blade face points; "
-      << report.rejections.size()
-      << " refusals logged; session in " << options.session_path << "\n";
+      << report.rejections.size() << " refusals logged; session in " << options.session_path << "\n";
   return kExitOk;
 }
 
@@ -616,8 +613,9 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   };
   bool no_outlier_rejection = false;
   const auto add_outlier_option = [&no_outlier_rejection](CLI::App* sub) {
-    sub->add_flag("--no-outlier-rejection", no_outlier_rejection,
-                  "Keep every sample (default: reject samples whose normalised residual fails at p < 0.01 / samples tested)");
+    sub->add_flag(
+        "--no-outlier-rejection", no_outlier_rejection,
+        "Keep every sample (default: reject samples whose normalised residual fails at p < 0.01 / samples tested)");
   };
 
   std::string accept_path;
@@ -635,20 +633,24 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   calibrate->add_option("--tspp", tspp, "Tooth-point method of the stepwise estimate (the joint's initial value)")
       ->check(CLI::IsMember({"direct", "elimination"}))
       ->capture_default_str();
-  calibrate->add_option("--estimator", estimator,
-                        "joint: one maximum-likelihood estimate over all the data; stepwise: the method's steps in turn")
+  calibrate
+      ->add_option("--estimator", estimator,
+                   "joint: one maximum-likelihood estimate over all the data; stepwise: the method's steps in turn")
       ->check(CLI::IsMember({"joint", "stepwise"}))
       ->capture_default_str();
-  calibrate->add_option("--tip-sigma-mm", tip_sigma_mm,
-                        "Joint noise model: sigma of a tooth sample given as tracker_p_tip, mm per axis")
+  calibrate
+      ->add_option("--tip-sigma-mm", tip_sigma_mm,
+                   "Joint noise model: sigma of a tooth sample given as tracker_p_tip, mm per axis")
       ->check(Real(1e-6, 100.0))
       ->capture_default_str();
-  calibrate->add_option("--robot-sigma-mm", joint_robot_sigma_mm,
-                        "Joint noise model: robot translation sigma, mm per axis (0: exact; with --robot-sigma-deg)")
+  calibrate
+      ->add_option("--robot-sigma-mm", joint_robot_sigma_mm,
+                   "Joint noise model: robot translation sigma, mm per axis (0: exact; with --robot-sigma-deg)")
       ->check(Real(0.0, 100.0))
       ->capture_default_str();
-  calibrate->add_option("--robot-sigma-deg", joint_robot_sigma_deg,
-                        "Joint noise model: robot rotation sigma, degrees per axis (0: exact; with --robot-sigma-mm)")
+  calibrate
+      ->add_option("--robot-sigma-deg", joint_robot_sigma_deg,
+                   "Joint noise model: robot rotation sigma, degrees per axis (0: exact; with --robot-sigma-mm)")
       ->check(Real(0.0, 10.0))
       ->capture_default_str();
   add_hand_eye_options(calibrate);
@@ -667,7 +669,8 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   add_outlier_option(pivot);
 
   CLI::App* hand_eye = app.add_subcommand("hand-eye", "Hand-eye calibration: base_T_tracker and flange_T_marker");
-  hand_eye->add_option("session", session_path, "Session file (sawcal.session.v1), or - for standard input")->required();
+  hand_eye->add_option("session", session_path, "Session file (sawcal.session.v1), or - for standard input")
+      ->required();
   add_accept_option(hand_eye);
   hand_eye->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   add_hand_eye_options(hand_eye);
@@ -682,8 +685,9 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   frame->add_option("--p3", p3_text, "Third tooth point X,Y,Z")->required();
   frame->add_option("-o,--output", result_path, "Write the result here (atomically); - or none: standard output");
   double point_sigma_mm = kDefaultFramePointSigmaMm;
-  frame->add_option("--point-sigma-mm", point_sigma_mm,
-                    "Uncertainty of each point, mm per axis (the checks' radii and blade-normal cone)")
+  frame
+      ->add_option("--point-sigma-mm", point_sigma_mm,
+                   "Uncertainty of each point, mm per axis (the checks' radii and blade-normal cone)")
       ->check(Real(1e-6, 100.0))
       ->capture_default_str();
   add_accept_option(frame);
@@ -695,11 +699,14 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   CLI::App* simulate = app.add_subcommand("simulate-session", "Write a synthetic session and its truth");
   simulate->add_option("--seed", gen.seed, "Random seed")->check(kSeed)->capture_default_str();
   simulate->add_option("--hand-eye-stations", gen.hand_eye_stations, "Hand-eye stations")
-      ->check(CLI::Range(1, 100000))->capture_default_str();
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   simulate->add_option("--pivot-samples", gen.pivot_samples, "Pivot samples")
-      ->check(CLI::Range(1, 100000))->capture_default_str();
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   simulate->add_option("--tooth-stations", gen.tooth_stations, "Stations per tooth point")
-      ->check(CLI::Range(1, 100000))->capture_default_str();
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   simulate->add_option("--tracker-sigma-mm", gen.noise.tracker_sigma_mm, "Tracker translation noise, mm per axis")
       ->check(Real(0.0, 100.0));
   simulate->add_option("--tracker-sigma-deg", tracker_sigma_deg, "Tracker rotation noise, degrees per axis")
@@ -721,12 +728,15 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   double exp_robot_sigma_deg = 0.0;
   bool robot_noise = false;
   experiment.noise.manifold.tracker_sigma_mm = kDefaultTrackerSigmaMm;
-  CLI::App* sim_cmd = app.add_subcommand("simulate", "Run the paper's simulation experiments: tables and CSV (tools/plot_experiments.py draws them)");
+  CLI::App* sim_cmd = app.add_subcommand(
+      "simulate", "Run the paper's simulation experiments: tables and CSV (tools/plot_experiments.py draws them)");
   sim_cmd->add_option("--experiment", experiment_name, "Experiment to run")
-      ->check(CLI::IsMember({"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "outliers", "layout", "all"}))
+      ->check(CLI::IsMember(
+          {"table1", "table2", "fig6a", "fig6b", "fig7", "blade", "efficiency", "outliers", "layout", "all"}))
       ->required();
   sim_cmd->add_option("--trials", experiment.trials, "Monte Carlo trials")
-      ->check(CLI::Range(1, 100000))->capture_default_str();
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   sim_cmd->add_option("--estimator", estimator, "The outliers experiment's estimator (joint or stepwise)")
       ->check(CLI::IsMember({"joint", "stepwise"}))
       ->capture_default_str();
@@ -734,40 +744,60 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   sim_cmd->add_option("--out", out_dir, "Directory for NAME.csv and NAME.run.json (created if missing)")
       ->capture_default_str();
   sim_cmd->add_option("--threads", experiment.threads, "Worker threads (0: one per core)")
-      ->check(CLI::Range(0, 256))->capture_default_str();
+      ->check(CLI::Range(0, 256))
+      ->capture_default_str();
   sim_cmd->add_option("--noise", noise_kind, "Noise model: the paper's (gain d) or on-manifold (sigmas)")
-      ->check(CLI::IsMember({"paper", "manifold"}))->capture_default_str();
+      ->check(CLI::IsMember({"paper", "manifold"}))
+      ->capture_default_str();
   sim_cmd->add_option("--gain", experiment.noise.gain, "Noise gain d (tables, fig6a, fig6b)")
-      ->check(Real(0.0, 1.0))->capture_default_str();
+      ->check(Real(0.0, 1.0))
+      ->capture_default_str();
   sim_cmd->add_option("--dr-unit", dr_unit, "Paper model: unit of the rotation perturbation dr")
-      ->check(CLI::IsMember({"deg", "rad"}))->capture_default_str();
-  sim_cmd->add_option("--tracker-sigma-mm", experiment.noise.manifold.tracker_sigma_mm,
-                      "On-manifold model at d = 0.05: tracker translation sigma, mm per axis")
-      ->check(Real(0.0, 100.0))->capture_default_str();
-  sim_cmd->add_option("--tracker-sigma-deg", exp_tracker_sigma_deg,
-                      "On-manifold model at d = 0.05: tracker rotation sigma, degrees per axis")
-      ->check(Real(0.0, 10.0))->capture_default_str();
-  sim_cmd->add_option("--robot-sigma-mm", experiment.noise.manifold.robot_sigma_mm,
-                      "On-manifold model at d = 0.05: robot translation sigma, mm per axis")
-      ->check(Real(0.0, 100.0))->capture_default_str();
-  sim_cmd->add_option("--robot-sigma-deg", exp_robot_sigma_deg,
-                      "On-manifold model at d = 0.05: robot rotation sigma, degrees per axis")
-      ->check(Real(0.0, 10.0))->capture_default_str();
-  sim_cmd->add_option("--tooth-noise-scale", experiment.noise.tooth_scale,
-                      "Noise of the tooth samples' probe poses relative to the marker poses' (0: none)")
-      ->check(Real(0.0, 10.0))->capture_default_str();
+      ->check(CLI::IsMember({"deg", "rad"}))
+      ->capture_default_str();
+  sim_cmd
+      ->add_option("--tracker-sigma-mm", experiment.noise.manifold.tracker_sigma_mm,
+                   "On-manifold model at d = 0.05: tracker translation sigma, mm per axis")
+      ->check(Real(0.0, 100.0))
+      ->capture_default_str();
+  sim_cmd
+      ->add_option("--tracker-sigma-deg", exp_tracker_sigma_deg,
+                   "On-manifold model at d = 0.05: tracker rotation sigma, degrees per axis")
+      ->check(Real(0.0, 10.0))
+      ->capture_default_str();
+  sim_cmd
+      ->add_option("--robot-sigma-mm", experiment.noise.manifold.robot_sigma_mm,
+                   "On-manifold model at d = 0.05: robot translation sigma, mm per axis")
+      ->check(Real(0.0, 100.0))
+      ->capture_default_str();
+  sim_cmd
+      ->add_option("--robot-sigma-deg", exp_robot_sigma_deg,
+                   "On-manifold model at d = 0.05: robot rotation sigma, degrees per axis")
+      ->check(Real(0.0, 10.0))
+      ->capture_default_str();
+  sim_cmd
+      ->add_option("--tooth-noise-scale", experiment.noise.tooth_scale,
+                   "Noise of the tooth samples' probe poses relative to the marker poses' (0: none)")
+      ->check(Real(0.0, 10.0))
+      ->capture_default_str();
   sim_cmd->add_flag("--robot-noise", robot_noise, "Paper model: perturb the robot's flange poses too");
-  sim_cmd->add_option("--hand-eye-stations", experiment.world.hand_eye_stations,
-                      "Hand-eye stations (and the largest of fig6a's sweep)")
-      ->check(CLI::Range(5, 1000))->capture_default_str();
-  sim_cmd->add_option("--tooth-stations", experiment.world.tooth_stations,
-                      "Stations per tooth point (and the largest of fig6b's sweep)")
-      ->check(CLI::Range(5, 1000))->capture_default_str();
+  sim_cmd
+      ->add_option("--hand-eye-stations", experiment.world.hand_eye_stations,
+                   "Hand-eye stations (and the largest of fig6a's sweep)")
+      ->check(CLI::Range(5, 1000))
+      ->capture_default_str();
+  sim_cmd
+      ->add_option("--tooth-stations", experiment.world.tooth_stations,
+                   "Stations per tooth point (and the largest of fig6b's sweep)")
+      ->check(CLI::Range(5, 1000))
+      ->capture_default_str();
 
   double tooth_tilt_deg = 180.0;
-  sim_cmd->add_option("--tooth-tilt-deg", tooth_tilt_deg,
-                      "Largest turn of the flange between the stations of one tooth point, degrees")
-      ->check(Real(1.0, 180.0))->capture_default_str();
+  sim_cmd
+      ->add_option("--tooth-tilt-deg", tooth_tilt_deg,
+                   "Largest turn of the flange between the stations of one tooth point, degrees")
+      ->check(Real(1.0, 180.0))
+      ->capture_default_str();
 
   bool simulated = false;
   std::string faults_path;
@@ -778,37 +808,49 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
   double acq_sigma_deg = kDefaultTrackerSigmaDeg;
   double face_offset_mm = 0.0;
   bool quiet = false;
-  CLI::App* acquire_cmd = app.add_subcommand("acquire", "Record a session with the guided workflow (simulated devices)");
+  CLI::App* acquire_cmd =
+      app.add_subcommand("acquire", "Record a session with the guided workflow (simulated devices)");
   acquire_cmd->add_flag("--simulated", simulated, "Use the simulated arm, tracker and operator")->required();
   acquire_cmd->add_option("--seed", acquire_seed, "Seed of the simulated world")->check(kSeed)->capture_default_str();
   acquire_cmd->add_option("--faults", faults_path, "Fault script (sawcal.faults.v1) for the simulated devices");
-  acquire_cmd->add_option("-o,--output", result_path, "Session file (written after each accepted sample; resumed "
-                                                      "when it exists)")
+  acquire_cmd
+      ->add_option("-o,--output", result_path,
+                   "Session file (written after each accepted sample; resumed "
+                   "when it exists)")
       ->required();
   acquire_cmd->add_option("--truth", acquire_truth, "Also write the simulated world's truth here");
   acquire_cmd->add_option("--hand-eye-stations", acquisition.hand_eye_stations, "Hand-eye stations to record")
-      ->check(CLI::Range(3, 40))->capture_default_str();
+      ->check(CLI::Range(3, 40))
+      ->capture_default_str();
   acquire_cmd->add_option("--tooth-stations", acquisition.tooth_stations, "Stations per tooth point to record")
-      ->check(CLI::Range(3, 20))->capture_default_str();
-  acquire_cmd->add_option("--face-points", acquisition.face_points,
-                          "Fixed points on the blade's face to record, --tooth-stations stations each")
-      ->check(CLI::Range(0, 64))->capture_default_str();
-  acquire_cmd->add_option("--face-touches", acquisition.face_touches,
-                          "Single touches of the blade's face to record (anywhere on it), one station each")
-      ->check(CLI::Range(0, 64))->capture_default_str();
-  CLI::Option* const face_offset = acquire_cmd->add_option("--face-offset-mm", face_offset_mm,
-                          "The touched face's offset from the blade's mid-plane, written to the session (else "
-                          "estimated)")
-      ->check(Real(-10.0, 10.0));
+      ->check(CLI::Range(3, 20))
+      ->capture_default_str();
+  acquire_cmd
+      ->add_option("--face-points", acquisition.face_points,
+                   "Fixed points on the blade's face to record, --tooth-stations stations each")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  acquire_cmd
+      ->add_option("--face-touches", acquisition.face_touches,
+                   "Single touches of the blade's face to record (anywhere on it), one station each")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  CLI::Option* const face_offset =
+      acquire_cmd
+          ->add_option("--face-offset-mm", face_offset_mm,
+                       "The touched face's offset from the blade's mid-plane, written to the session (else "
+                       "estimated)")
+          ->check(Real(-10.0, 10.0));
   acquire_cmd->add_option("--tracker-sigma-mm", acq_sigma_mm, "Simulated tracker noise, mm per axis")
-      ->check(Real(0.0, 5.0))->capture_default_str();
+      ->check(Real(0.0, 5.0))
+      ->capture_default_str();
   acquire_cmd->add_option("--tracker-sigma-deg", acq_sigma_deg, "Simulated tracker noise, degrees per axis")
-      ->check(Real(0.0, 2.0))->capture_default_str();
+      ->check(Real(0.0, 2.0))
+      ->capture_default_str();
   acquire_cmd->add_flag("--quiet", quiet, "No progress lines");
 
   // CLI11 reports an unknown first word as "A subcommand is required": name it.
-  if (!args.empty() && !args.front().empty() && (args.front().front() != '-') &&
-      !IsSubcommand(app, args.front())) {
+  if (!args.empty() && !args.front().empty() && (args.front().front() != '-') && !IsSubcommand(app, args.front())) {
     return output.UsageFailure("unknown subcommand '" + PrintableWord(args.front()) + "' (one of " +
                                SubcommandNames(app) + ")");
   }
@@ -896,8 +938,9 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
     }
   }
   if (print_acceptance && (!session_path.empty() || (result_path != kStdoutPath))) {
-    return output.UsageFailure("--print-acceptance prints the limits to standard output and computes nothing: "
-                               "give it without SESSION and -o");
+    return output.UsageFailure(
+        "--print-acceptance prints the limits to standard output and computes nothing: "
+        "give it without SESSION and -o");
   }
   if (print_acceptance) {
     out << AcceptanceToJson(limits);
@@ -912,8 +955,8 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
     const InputResult<Vec3> p2 = ParsePointArgument(p2_text, "--p2");
     const InputResult<Vec3> p3 = ParsePointArgument(p3_text, "--p3");
     const std::array<const InputResult<Vec3>*, 3> points = {&p1, &p2, &p3};
-    const auto bad = std::find_if(points.begin(), points.end(),
-                                  [](const InputResult<Vec3>* p) { return !p->has_value(); });
+    const auto bad =
+        std::find_if(points.begin(), points.end(), [](const InputResult<Vec3>* p) { return !p->has_value(); });
     if (bad != points.end()) {
       return output.InputFailure((*bad)->error());
     }

@@ -32,8 +32,7 @@ struct FixedPointSolution {
 /// `rotation(i)` returns R_i, `rhs(i)` returns b_i. Requires n ≥ 1. The caller
 /// checks min_spread / max_spread against its thresholds before using x.
 template <typename RotationFn, typename RhsFn>
-[[nodiscard]] FixedPointSolution SolveFixedPoint(std::size_t n, const RotationFn& rotation,
-                                                 const RhsFn& rhs) noexcept {
+[[nodiscard]] FixedPointSolution SolveFixedPoint(std::size_t n, const RotationFn& rotation, const RhsFn& rhs) noexcept {
   const double inv_n = 1.0 / static_cast<double>(n);
   Mat3 r_mean = Mat3::Zero();
   Vec3 b_mean = Vec3::Zero();
@@ -64,9 +63,7 @@ template <typename RotationFn, typename RhsFn>
 }
 
 /// Square root of a non-negative spread (clamps round-off below zero).
-[[nodiscard]] inline double SpreadToRad(double spread) noexcept {
-  return spread > 0.0 ? std::sqrt(spread) : 0.0;
-}
+[[nodiscard]] inline double SpreadToRad(double spread) noexcept { return spread > 0.0 ? std::sqrt(spread) : 0.0; }
 
 /// The observability check of a solution: kStaticMotion when even the largest
 /// eigenvalue of S/n is below kMinRotationSpreadRad², kDegenerateAxes when the

@@ -17,28 +17,25 @@ Result<Pose> ValidatePose(const Mat4& m) noexcept {
   }
   const double last_row_dev = (m.row(3) - Eigen::RowVector4d(0.0, 0.0, 0.0, 1.0)).cwiseAbs().maxCoeff();
   if (last_row_dev > kLastRowTol) {
-    return make_unexpected(MakeError(ErrorCode::kBadLastRow,
-                                     "last row is not 0 0 0 1: largest deviation", last_row_dev,
-                                     kLastRowTol));
+    return make_unexpected(
+        MakeError(ErrorCode::kBadLastRow, "last row is not 0 0 0 1: largest deviation", last_row_dev, kLastRowTol));
   }
   const Mat3 r = m.topLeftCorner<3, 3>();
   const double ortho_dev = (r.transpose() * r - Mat3::Identity()).cwiseAbs().maxCoeff();
   if (ortho_dev > kRotationOrthonormalityTol) {
     return make_unexpected(MakeError(ErrorCode::kNotOrthonormal,
-                                     "rotation is not orthonormal: largest |R^T R - I| element",
-                                     ortho_dev, kRotationOrthonormalityTol));
+                                     "rotation is not orthonormal: largest |R^T R - I| element", ortho_dev,
+                                     kRotationOrthonormalityTol));
   }
   // Orthonormal within tolerance implies det ≈ ±1: the sign tells a reflection.
   const double det = r.determinant();
   if (det < 0.0) {
-    return make_unexpected(
-        MakeError(ErrorCode::kReflection, "rotation is a reflection: determinant", det, 1.0));
+    return make_unexpected(MakeError(ErrorCode::kReflection, "rotation is a reflection: determinant", det, 1.0));
   }
   const double max_t = m.topRightCorner<3, 1>().cwiseAbs().maxCoeff();
   if (max_t > kMaxCoordinateMm) {
-    return make_unexpected(MakeError(ErrorCode::kOutOfRange,
-                                     "translation outside the physical range (mm)", max_t,
-                                     kMaxCoordinateMm));
+    return make_unexpected(
+        MakeError(ErrorCode::kOutOfRange, "translation outside the physical range (mm)", max_t, kMaxCoordinateMm));
   }
   Pose pose = Pose::Identity();
   pose.linear() = r;
@@ -53,9 +50,8 @@ Result<Vec3> ValidatePoint(const Vec3& p) noexcept {
   }
   const double max_c = p.cwiseAbs().maxCoeff();
   if (max_c > kMaxCoordinateMm) {
-    return make_unexpected(MakeError(ErrorCode::kOutOfRange,
-                                     "coordinate outside the physical range (mm)", max_c,
-                                     kMaxCoordinateMm));
+    return make_unexpected(
+        MakeError(ErrorCode::kOutOfRange, "coordinate outside the physical range (mm)", max_c, kMaxCoordinateMm));
   }
   return p;
 }

@@ -167,8 +167,8 @@ struct TsaiAccumulator {
     const Vec3 p_prime = normal.ldlt().solve(rhs);
     const Vec3 p = (2.0 / std::sqrt(1.0 + p_prime.squaredNorm())) * p_prime;
     const double p2 = p.squaredNorm();
-    const Mat3 r = (1.0 - 0.5 * p2) * Mat3::Identity() +
-                   0.5 * (p * p.transpose() + std::sqrt(std::max(0.0, 4.0 - p2)) * Skew(p));
+    const Mat3 r =
+        (1.0 - 0.5 * p2) * Mat3::Identity() + 0.5 * (p * p.transpose() + std::sqrt(std::max(0.0, 4.0 - p2)) * Skew(p));
     return ProjectToRotation(r);
   }
 };
@@ -521,8 +521,7 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
                                    HandEyeSetup setup) noexcept {
   const std::size_t n = stations.size();
   if (n < kMinHandEyeStations) {
-    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few hand-eye stations",
-                                     static_cast<double>(n),
+    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few hand-eye stations", static_cast<double>(n),
                                      static_cast<double>(kMinHandEyeStations)));
   }
   for (std::size_t i = 0U; i < n; ++i) {
@@ -539,10 +538,9 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
   const double threshold = kMinRotationSpreadRad * kMinRotationSpreadRad;
   const Eigen::SelfAdjointEigenSolver<Mat3> spread(RotationSpread(stations, setup));
   if (spread.eigenvalues()(2) < threshold) {
-    return make_unexpected(MakeError(ErrorCode::kStaticMotion,
-                                     "hand-eye stations barely rotate: largest rotation (deg)",
-                                     ToDegrees(detail::SpreadToRad(spread.eigenvalues()(2))),
-                                     ToDegrees(kMinRotationSpreadRad)));
+    return make_unexpected(
+        MakeError(ErrorCode::kStaticMotion, "hand-eye stations barely rotate: largest rotation (deg)",
+                  ToDegrees(detail::SpreadToRad(spread.eigenvalues()(2))), ToDegrees(kMinRotationSpreadRad)));
   }
   // [impl->req~hand-eye.park-martin~1] [impl->req~hand-eye.solvers~1]
   // X (tracker_T_base or tracker_T_flange, see RobotPose) from the pairs.
@@ -594,10 +592,9 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
   const double total_pairs = static_cast<double>(n * (n - 1U));
   const Eigen::SelfAdjointEigenSolver<Mat3> tn(normal / total_pairs);
   if (tn.eigenvalues()(0) < threshold) {
-    return make_unexpected(MakeError(
-        ErrorCode::kDegenerateAxes,
-        "hand-eye rotation axes do not span: smallest rotation spread (deg)",
-        ToDegrees(detail::SpreadToRad(tn.eigenvalues()(0))), ToDegrees(kMinRotationSpreadRad)));
+    return make_unexpected(
+        MakeError(ErrorCode::kDegenerateAxes, "hand-eye rotation axes do not span: smallest rotation spread (deg)",
+                  ToDegrees(detail::SpreadToRad(tn.eigenvalues()(0))), ToDegrees(kMinRotationSpreadRad)));
   }
   // [impl->req~hand-eye.conditioning~1]
   // Axes that span, but one far more weakly than the others: the translation
@@ -614,8 +611,8 @@ Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeS
   const bool joint_translation = (solver == HandEyeSolver::kDaniilidis) || (solver == HandEyeSolver::kShah);
   const Vec3 t_x = joint_translation
                        ? Vec3(joint.translation())
-                       : Vec3(tn.eigenvectors() * (tn.eigenvectors().transpose() * (rhs / total_pairs))
-                                                      .cwiseQuotient(tn.eigenvalues()));
+                       : Vec3(tn.eigenvectors() *
+                              (tn.eigenvectors().transpose() * (rhs / total_pairs)).cwiseQuotient(tn.eigenvalues()));
 
   Pose x = Pose::Identity();
   x.linear() = r_x;
@@ -660,8 +657,8 @@ StationResidual HandEyeResidual(const HandEyeStation& station, const HandEyeResu
   // fixed_T_mounted predicted; tracker_T_marker is it (eye-to-hand) or its inverse.
   const Pose fixed_T_mounted =
       result.base_T_fixed.inverse(Eigen::Isometry) * station.base_T_flange * result.flange_T_mounted;
-  const Pose predicted = (result.setup == HandEyeSetup::kEyeToHand) ? fixed_T_mounted
-                                                                     : fixed_T_mounted.inverse(Eigen::Isometry);
+  const Pose predicted =
+      (result.setup == HandEyeSetup::kEyeToHand) ? fixed_T_mounted : fixed_T_mounted.inverse(Eigen::Isometry);
   StationResidual r;
   r.translation_mm = (predicted.translation() - station.tracker_T_marker.translation()).norm();
   r.rotation_rad = RotationAngle(predicted.linear().transpose() * station.tracker_T_marker.linear());

@@ -11,8 +11,7 @@ Result<PivotResult> CalibratePivot(Span<const Pose> tracker_T_probe) noexcept {
   // [impl->req~pivot.min-samples~1]
   const std::size_t n = tracker_T_probe.size();
   if (n < kMinPivotSamples) {
-    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few pivot samples",
-                                     static_cast<double>(n),
+    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few pivot samples", static_cast<double>(n),
                                      static_cast<double>(kMinPivotSamples)));
   }
   for (std::size_t i = 0U; i < n; ++i) {
@@ -28,9 +27,8 @@ Result<PivotResult> CalibratePivot(Span<const Pose> tracker_T_probe) noexcept {
       n, [&](std::size_t i) -> Mat3 { return tracker_T_probe[i].linear(); },
       [&](std::size_t i) -> Vec3 { return -tracker_T_probe[i].translation(); });
   // [impl->req~pivot.rank-check~1]
-  const Result<void> spread =
-      detail::CheckSpread(sol, "pivot samples barely tilt: rotation spread (deg)",
-                          "pivot tilts do not span two axes: smallest rotation spread (deg)");
+  const Result<void> spread = detail::CheckSpread(sol, "pivot samples barely tilt: rotation spread (deg)",
+                                                  "pivot tilts do not span two axes: smallest rotation spread (deg)");
   if (!spread) {
     return make_unexpected(spread.error());
   }

@@ -65,7 +65,7 @@ Error SingularSpread() noexcept {
 
 /// The refinement's whitened residual of one station (refine.hpp).
 Vec6 WhitenedResidual(const HandEyeStation& s, HandEyeSetup setup, const Pose& base_T_fixed,
-                     const Pose& flange_T_mounted, const PoseNoise& noise) noexcept {
+                      const Pose& flange_T_mounted, const PoseNoise& noise) noexcept {
   const Pose fixed_T_mounted = base_T_fixed.inverse(Eigen::Isometry) * s.base_T_flange * flange_T_mounted;
   const Pose predicted =
       (setup == HandEyeSetup::kEyeToHand) ? fixed_T_mounted : fixed_T_mounted.inverse(Eigen::Isometry);
@@ -97,9 +97,9 @@ void StationResidualAndJacobian(const HandEyeStation& s, const HandEyeResult& re
     d(u % 6) = kStep;
     const bool fixed = (u < 6);
     const Vec6 plus = WhitenedResidual(s, result.setup, fixed ? Moved(result.base_T_fixed, d) : result.base_T_fixed,
-                                      fixed ? result.flange_T_mounted : Moved(result.flange_T_mounted, d), noise);
+                                       fixed ? result.flange_T_mounted : Moved(result.flange_T_mounted, d), noise);
     const Vec6 minus = WhitenedResidual(s, result.setup, fixed ? Moved(result.base_T_fixed, -d) : result.base_T_fixed,
-                                       fixed ? result.flange_T_mounted : Moved(result.flange_T_mounted, -d), noise);
+                                        fixed ? result.flange_T_mounted : Moved(result.flange_T_mounted, -d), noise);
     j.col(u) = (plus - minus) / (2.0 * kStep);
   }
 }
@@ -114,7 +114,8 @@ constexpr double kMinRedundancy = 1e-9;
 /// N⁻¹ of a symmetric information matrix, scaled to unit diagonal first; false
 /// when its scaled smallest eigenvalue is below kMinUnitInformation.
 template <int kN>
-bool InverseInformation(const Eigen::Matrix<double, kN, kN>& information, Eigen::Matrix<double, kN, kN>& inverse) noexcept {
+bool InverseInformation(const Eigen::Matrix<double, kN, kN>& information,
+                        Eigen::Matrix<double, kN, kN>& inverse) noexcept {
   using Vec = Eigen::Matrix<double, kN, 1>;
   using Mat = Eigen::Matrix<double, kN, kN>;
   const Vec scale = information.diagonal().cwiseMax(1e-300).cwiseSqrt().cwiseInverse();
@@ -150,8 +151,8 @@ SampleTest NormalisedTest(const Eigen::Matrix<double, kM, 1>& r, const Eigen::Ma
 
 Mat3 TipCovariance(const Pose& tracker_T_probe, const Vec3& probe_p_tip, const PoseNoise& noise) noexcept {
   const Mat3 t = Skew(probe_p_tip);
-  const Mat3 local = (noise.sigma_mm * noise.sigma_mm) * Mat3::Identity() +
-                     (noise.sigma_rad * noise.sigma_rad) * (t * t.transpose());
+  const Mat3 local =
+      (noise.sigma_mm * noise.sigma_mm) * Mat3::Identity() + (noise.sigma_rad * noise.sigma_rad) * (t * t.transpose());
   const Mat3& r = tracker_T_probe.linear();
   return r * local * r.transpose();
 }
@@ -166,7 +167,8 @@ Result<PointPropagation> PropagatePivot(Span<const Pose> tracker_T_probe, const 
   }
   Mat3 mean;
   Mat3 s_inv;
-  if (!CentredSpreadInverse(n, [&](std::size_t i) -> Mat3 { return tracker_T_probe[i].linear(); }, mean, s_inv)) {
+  if (!CentredSpreadInverse(
+          n, [&](std::size_t i) -> Mat3 { return tracker_T_probe[i].linear(); }, mean, s_inv)) {
     return make_unexpected(SingularSpread());
   }
   PointPropagation out;
@@ -190,12 +192,12 @@ Result<PointPropagation> PropagateTooth(Span<const ToothSample> samples, Span<co
   // [impl->req~stepwise.uncertainty~1]
   const std::size_t n = samples.size();
   if ((tip_covariance.size() != n) || (tip_gain.size() != n)) {
-    return make_unexpected(MakeError(ErrorCode::kInvalidArgument,
-                                     "one tip covariance and one tip gain are needed per tooth sample"));
+    return make_unexpected(
+        MakeError(ErrorCode::kInvalidArgument, "one tip covariance and one tip gain are needed per tooth sample"));
   }
   if (n < kMinToothStations) {
-    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few tooth-point stations",
-                                     static_cast<double>(n), static_cast<double>(kMinToothStations)));
+    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few tooth-point stations", static_cast<double>(n),
+                                     static_cast<double>(kMinToothStations)));
   }
   const Mat3 r_bt = base_T_tracker.linear();
   const bool direct = (result.method == ToothMethod::kDirect);
@@ -203,8 +205,8 @@ Result<PointPropagation> PropagateTooth(Span<const ToothSample> samples, Span<co
   Mat3 s_inv = Mat3::Zero();
   Vec3 offset = base_T_tracker.translation();
   if (!direct) {
-    if (!CentredSpreadInverse(n, [&](std::size_t i) -> Mat3 { return samples[i].base_T_flange.linear(); }, mean,
-                              s_inv)) {
+    if (!CentredSpreadInverse(
+            n, [&](std::size_t i) -> Mat3 { return samples[i].base_T_flange.linear(); }, mean, s_inv)) {
       return make_unexpected(SingularSpread());
     }
     // c = Ā x − b̄, b_i = base_R_tracker q_i − f_i (tooth_point.cpp).
@@ -328,7 +330,8 @@ Result<void> PointFitTests(Span<const Mat3> rotation, Span<const Vec3> y, Span<c
         MakeError(ErrorCode::kInvalidArgument, "one right-hand side, covariance and output are needed per sample"));
   }
   if (n < 3U) {
-    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few samples to test", static_cast<double>(n), 3.0));
+    return make_unexpected(
+        MakeError(ErrorCode::kTooFewSamples, "too few samples to test", static_cast<double>(n), 3.0));
   }
   Mat66 information = Mat66::Zero();
   Vec6 gradient = Vec6::Zero();

@@ -45,8 +45,7 @@ Error MakeError(ErrorCode code, const char* reason, std::size_t index) noexcept 
   return e;
 }
 
-Error MakeError(ErrorCode code, const char* reason, double figure, double threshold,
-                std::size_t index) noexcept {
+Error MakeError(ErrorCode code, const char* reason, double figure, double threshold, std::size_t index) noexcept {
   Error e = MakeError(code, reason, index);
   e.figure = figure;
   e.threshold = threshold;
@@ -58,8 +57,7 @@ std::string Describe(const Error& error) {
   std::string text = error.reason;
   if (error.has_figure) {
     char buffer[96];
-    (void)std::snprintf(buffer, sizeof(buffer), " (found %.6g, limit %.6g)", error.figure,
-                        error.threshold);
+    (void)std::snprintf(buffer, sizeof(buffer), " (found %.6g, limit %.6g)", error.figure, error.threshold);
     text += buffer;
   }
   return text;

@@ -20,9 +20,8 @@ Result<Pose> SawFrameFromPoints(const Vec3& p1, const Vec3& p2, const Vec3& p3) 
   const double d23 = (p2 - p3).norm();
   const double closest = std::min({d12, d13, d23});
   if (closest < kMinSawPointSeparationMm) {
-    return make_unexpected(MakeError(ErrorCode::kCoincidentPoints,
-                                     "saw points coincide: smallest distance (mm)", closest,
-                                     kMinSawPointSeparationMm));
+    return make_unexpected(MakeError(ErrorCode::kCoincidentPoints, "saw points coincide: smallest distance (mm)",
+                                     closest, kMinSawPointSeparationMm));
   }
   // [impl->req~saw-frame.construction~1]
   const Vec3 x = (p2 - p3) / d23;
@@ -31,8 +30,8 @@ Result<Pose> SawFrameFromPoints(const Vec3& p1, const Vec3& p2, const Vec3& p3) 
   const double h = height.norm();
   if (h < kMinSawTriangleHeightMm) {
     return make_unexpected(MakeError(ErrorCode::kCollinearPoints,
-                                     "saw points are collinear: distance of p1 from line p2-p3 (mm)",
-                                     h, kMinSawTriangleHeightMm));
+                                     "saw points are collinear: distance of p1 from line p2-p3 (mm)", h,
+                                     kMinSawTriangleHeightMm));
   }
   const Vec3 z = height / h;
   const Vec3 y = z.cross(x);
@@ -43,7 +42,6 @@ Result<Pose> SawFrameFromPoints(const Vec3& p1, const Vec3& p2, const Vec3& p3) 
   flange_T_saw.translation() = p1;
   return flange_T_saw;
 }
-
 
 Eigen::Matrix<double, 6, 6> SawFrameCovariance(const std::array<Vec3, 3>& p, const Pose& frame,
                                                const Eigen::Matrix<double, 9, 9>& points) noexcept {

@@ -17,8 +17,7 @@ const char* ToothMethodName(ToothMethod method) noexcept {
   return "unknown";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
 }
 
-double ToothMetric(Span<const ToothSample> samples, const Mat3& base_R_tracker,
-                   const Vec3& flange_p) noexcept {
+double ToothMetric(Span<const ToothSample> samples, const Mat3& base_R_tracker, const Vec3& flange_p) noexcept {
   // [impl->req~tooth.metric~1]
   const std::size_t t = samples.size();
   if (t < 2U) {
@@ -41,8 +40,7 @@ Result<ToothResult> CalibrateToothPoint(Span<const ToothSample> samples, const P
                                         ToothMethod method) noexcept {
   const std::size_t n = samples.size();
   if (n < kMinToothStations) {
-    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few tooth-point stations",
-                                     static_cast<double>(n),
+    return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "too few tooth-point stations", static_cast<double>(n),
                                      static_cast<double>(kMinToothStations)));
   }
   const Result<Pose> valid_he = ValidatePose(base_T_tracker.matrix());
@@ -67,9 +65,7 @@ Result<ToothResult> CalibrateToothPoint(Span<const ToothSample> samples, const P
   // [impl->req~tooth.elimination~1]  R_n f − c = R_bt·tp_n − bp_n, c = base_p_tracker
   const detail::FixedPointSolution sol = detail::SolveFixedPoint(
       n, [&](std::size_t i) -> Mat3 { return samples[i].base_T_flange.linear(); },
-      [&](std::size_t i) -> Vec3 {
-        return r_bt * samples[i].tracker_p_tip - samples[i].base_T_flange.translation();
-      });
+      [&](std::size_t i) -> Vec3 { return r_bt * samples[i].tracker_p_tip - samples[i].base_T_flange.translation(); });
   // [impl->req~tooth.observability~1]
   const Result<void> spread =
       detail::CheckSpread(sol, "tooth stations barely rotate: rotation spread (deg)",

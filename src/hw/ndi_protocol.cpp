@@ -136,8 +136,8 @@ ProtocolResult<std::string> CheckedText(const std::string& reply) {
   std::string text = reply.substr(0U, crc_at);
   const std::uint16_t actual = CrcOf(text.begin(), text.end());
   if (actual != stated) {
-    return Fail(crc_at, "CRC mismatch: reply says " + Crc16Text(static_cast<std::uint16_t>(stated)) + ", its bytes give " +
-                            Crc16Text(actual));
+    return Fail(crc_at, "CRC mismatch: reply says " + Crc16Text(static_cast<std::uint16_t>(stated)) +
+                            ", its bytes give " + Crc16Text(actual));
   }
   return text;
 }

@@ -50,8 +50,8 @@ DeviceResult<std::vector<std::uint8_t>> NdiTracker::ReadReply(std::chrono::stead
                                                        std::to_string(reply.size()) + " bytes received)");
     }
     if (reply.size() >= kMaxReplyBytes) {
-      return DeviceFail(DeviceErrorKind::kProtocol, "tracker reply longer than " + std::to_string(kMaxReplyBytes) +
-                                                        " bytes without an end");
+      return DeviceFail(DeviceErrorKind::kProtocol,
+                        "tracker reply longer than " + std::to_string(kMaxReplyBytes) + " bytes without an end");
     }
     const DeviceResult<std::vector<std::uint8_t>> chunk =
         transport_.Read(kMaxReplyBytes - reply.size(), std::chrono::duration_cast<Timeout>(deadline - now));

@@ -1,8 +1,8 @@
 // Acceptance files (schema sawcal.acceptance.v1) and the verdict in results.
 #include <cmath>
 
-#include "verdict_json.hpp"
 #include "sawcal/io.hpp"
+#include "verdict_json.hpp"
 
 namespace sawcal {
 namespace {
@@ -48,7 +48,8 @@ std::optional<InputError> ReadLimit(const Json& entry, const std::string& path, 
   }
   const auto bound = entry.find("bound");
   if ((bound != entry.end()) && (!bound->is_string() || (bound->get<std::string>() != BoundName(limit.bound)))) {
-    return Fail(JoinKey(path, "bound"), std::string("expected \"") + BoundName(limit.bound) + "\" (this limit's bound)");
+    return Fail(JoinKey(path, "bound"),
+                std::string("expected \"") + BoundName(limit.bound) + "\" (this limit's bound)");
   }
   const auto meaning = entry.find("meaning");
   if ((meaning != entry.end()) && !meaning->is_string()) {
@@ -64,8 +65,7 @@ std::optional<InputError> ReadLimit(const Json& entry, const std::string& path, 
   }
   const double top = UpperEnd(limit);
   if (!(*number >= 0.0) || (*number > top)) {
-    return Fail(JoinKey(path, "limit"), "expected a number from 0 to " + Shown(top) + ", found " +
-                                            Shown(*number));
+    return Fail(JoinKey(path, "limit"), "expected a number from 0 to " + Shown(top) + ", found " + Shown(*number));
   }
   if (limit.whole && (std::floor(*number) != *number)) {
     return Fail(JoinKey(path, "limit"), "expected a whole number (a count), found " + Shown(*number));
@@ -157,7 +157,8 @@ std::string WithVerdict(const Json& result, const Verdict& verdict, const Proven
   }
   OrderedJson acceptance = OrderedJson::object();
   acceptance["limits_source"] = verdict.limits_source;
-  acceptance["limits_sha256"] = verdict.limits_sha256.empty() ? OrderedJson(nullptr) : OrderedJson(verdict.limits_sha256);
+  acceptance["limits_sha256"] =
+      verdict.limits_sha256.empty() ? OrderedJson(nullptr) : OrderedJson(verdict.limits_sha256);
   acceptance["limits_changed"] = verdict.limits_changed;
   acceptance["checks"] = checks;
   root["acceptance"] = acceptance;

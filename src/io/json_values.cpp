@@ -12,9 +12,7 @@ namespace sawcal {
 namespace io {
 namespace {
 
-InputError Fail(const std::string& path, std::string reason) {
-  return InputError{path, std::move(reason)};
-}
+InputError Fail(const std::string& path, std::string reason) { return InputError{path, std::move(reason)}; }
 
 /// Depth of bracket nesting outside strings, scanned without recursion, so that
 /// pathological nesting is refused before the parser sees it.
@@ -64,7 +62,9 @@ class StrictJsonScan final : public nlohmann::json_sax<Json> {
   bool number_unsigned(number_unsigned_t /*val*/) override { return Value(); }
   bool number_float(number_float_t /*val*/, const string_t& /*s*/) override { return Value(); }
   bool string(string_t& /*val*/) override { return Value(); }
-  bool binary(binary_t& /*val*/) override { return Value(); }  // LCOV_EXCL_LINE only binary formats (CBOR, …) report these; we parse text
+  // LCOV_EXCL_START only binary formats (CBOR, …) report these; we parse text
+  bool binary(binary_t& /*val*/) override { return Value(); }
+  // LCOV_EXCL_STOP
   bool start_object(std::size_t /*elements*/) override { return Open(true); }
   bool start_array(std::size_t /*elements*/) override { return Open(false); }
   bool key(string_t& val) override {
@@ -99,8 +99,8 @@ class StrictJsonScan final : public nlohmann::json_sax<Json> {
 
   bool Count() {
     if (++values_ > kMaxJsonValues) {
-      refusal_ = InputError{"$", "more than " + std::to_string(kMaxJsonValues) +
-                                     " JSON values, more than any session needs"};
+      refusal_ =
+          InputError{"$", "more than " + std::to_string(kMaxJsonValues) + " JSON values, more than any session needs"};
       return false;
     }
     return true;
@@ -208,9 +208,7 @@ std::string JoinKey(const std::string& path, std::string_view key) {
   return path + "." + std::string(key);
 }
 
-std::string JoinIndex(const std::string& path, std::size_t index) {
-  return path + "[" + std::to_string(index) + "]";
-}
+std::string JoinIndex(const std::string& path, std::size_t index) { return path + "[" + std::to_string(index) + "]"; }
 
 const char* TypeName(const Json& value) {
   switch (value.type()) {
@@ -228,8 +226,8 @@ const char* TypeName(const Json& value) {
     case Json::value_t::number_unsigned:
     case Json::value_t::number_float:
       return "a number";
-    case Json::value_t::binary:     // LCOV_EXCL_LINE only binary formats (CBOR, …) make these; we parse text
-    case Json::value_t::discarded:  // LCOV_EXCL_LINE only parser callbacks make these; we install none
+    case Json::value_t::binary:       // LCOV_EXCL_LINE only binary formats (CBOR, …) make these; we parse text
+    case Json::value_t::discarded:    // LCOV_EXCL_LINE only parser callbacks make these; we install none
       return "an unsupported value";  // LCOV_EXCL_LINE see the two cases above
   }
   return "an unsupported value";  // LCOV_EXCL_LINE unreachable: the switch covers every enumerator (-Wswitch)
@@ -260,8 +258,10 @@ InputResult<double> ReadNumber(const Json& value, const std::string& path) {
 
 InputResult<Vec3> ReadPoint(const Json& value, const std::string& path) {
   if (!value.is_array() || (value.size() != 3U)) {
-    const std::string found = value.is_array() ? ("an array of " + std::to_string(value.size()))
-                                               : std::string(TypeName(value));
+    std::string found = TypeName(value);
+    if (value.is_array()) {
+      found = "an array of " + std::to_string(value.size());
+    }
     return tl::make_unexpected(Fail(path, "expected an array of 3 numbers, found " + found));
   }
   Vec3 p;
@@ -281,8 +281,10 @@ InputResult<Vec3> ReadPoint(const Json& value, const std::string& path) {
 
 InputResult<Pose> ReadPose(const Json& value, const std::string& path) {
   if (!value.is_array() || (value.size() != 4U)) {
-    const std::string found = value.is_array() ? ("an array of " + std::to_string(value.size()) + " rows")
-                                               : std::string(TypeName(value));
+    std::string found = TypeName(value);
+    if (value.is_array()) {
+      found = "an array of " + std::to_string(value.size()) + " rows";
+    }
     return tl::make_unexpected(Fail(path, "expected a 4x4 array of numbers, found " + found));
   }
   Mat4 m;
@@ -290,8 +292,10 @@ InputResult<Pose> ReadPose(const Json& value, const std::string& path) {
     const Json& row = value[i];
     const std::string row_path = JoinIndex(path, i);
     if (!row.is_array() || (row.size() != 4U)) {
-      const std::string found = row.is_array() ? ("an array of " + std::to_string(row.size()))
-                                               : std::string(TypeName(row));
+      std::string found = TypeName(row);
+      if (row.is_array()) {
+        found = "an array of " + std::to_string(row.size());
+      }
       return tl::make_unexpected(Fail(row_path, "expected a row of 4 numbers, found " + found));
     }
     for (std::size_t j = 0U; j < 4U; ++j) {
@@ -326,22 +330,20 @@ Json PointToJson(const Vec3& p) { return Json::array({p.x(), p.y(), p.z()}); }
 
 InputResult<Json> ParseDocument(const std::string& text) {
   // [impl->req~session.strict-json~1] [impl->req~session.cost-bound~1]
-  const bool blank = std::all_of(text.begin(), text.end(), [](char ch) {
-    return (ch == ' ') || (ch == '\n') || (ch == '\r') || (ch == '\t');
-  });
+  const bool blank = std::all_of(text.begin(), text.end(),
+                                 [](char ch) { return (ch == ' ') || (ch == '\n') || (ch == '\r') || (ch == '\t'); });
   if (blank) {
     return tl::make_unexpected(Fail("$", "file is empty"));
   }
   const std::size_t depth = MaxNesting(text);
   if (depth > kMaxJsonDepth) {
     return tl::make_unexpected(Fail("$", "JSON nested " + std::to_string(depth) +
-                                             " levels deep, more than the limit of " +
-                                             std::to_string(kMaxJsonDepth)));
+                                             " levels deep, more than the limit of " + std::to_string(kMaxJsonDepth)));
   }
   const std::size_t nul = text.find('\0');
   if (nul != std::string::npos) {
-    return tl::make_unexpected(Fail("$", "file holds a NUL byte at offset " + std::to_string(nul) +
-                                             " (a JSON text has none)"));
+    return tl::make_unexpected(
+        Fail("$", "file holds a NUL byte at offset " + std::to_string(nul) + " (a JSON text has none)"));
   }
   try {
     StrictJsonScan scan;
@@ -386,16 +388,18 @@ InputResult<const Json*> TypedMember(const Json& object, const std::string& path
 }  // namespace
 
 InputResult<const Json*> ArrayMember(const Json& object, const std::string& path, const char* key) {
-  return TypedMember(object, path, key, [](const Json& v) { return v.is_array(); }, "an array");
+  return TypedMember(
+      object, path, key, [](const Json& v) { return v.is_array(); }, "an array");
 }
 
 InputResult<const Json*> ObjectMember(const Json& object, const std::string& path, const char* key) {
-  return TypedMember(object, path, key, [](const Json& v) { return v.is_object(); }, "an object");
+  return TypedMember(
+      object, path, key, [](const Json& v) { return v.is_object(); }, "an object");
 }
 
 InputResult<bool> BoolMember(const Json& object, const std::string& path, const char* key) {
-  const InputResult<const Json*> member =
-      TypedMember(object, path, key, [](const Json& v) { return v.is_boolean(); }, "true or false");
+  const InputResult<const Json*> member = TypedMember(
+      object, path, key, [](const Json& v) { return v.is_boolean(); }, "true or false");
   if (!member) {
     return tl::make_unexpected(member.error());
   }
@@ -403,8 +407,8 @@ InputResult<bool> BoolMember(const Json& object, const std::string& path, const 
 }
 
 InputResult<std::string> StringMember(const Json& object, const std::string& path, const char* key) {
-  const InputResult<const Json*> member =
-      TypedMember(object, path, key, [](const Json& v) { return v.is_string(); }, "a string");
+  const InputResult<const Json*> member = TypedMember(
+      object, path, key, [](const Json& v) { return v.is_string(); }, "a string");
   if (!member) {
     return tl::make_unexpected(member.error());
   }
@@ -439,8 +443,8 @@ InputResult<HandEyeSetup> SetupMember(const Json& object, const std::string& pat
     return HandEyeSetup::kEyeInHand;
   }
   if (*setup != HandEyeSetupName(HandEyeSetup::kEyeToHand)) {
-    return tl::make_unexpected(Fail(JoinKey(path, "setup"), "unsupported setup '" + *setup +
-                                                                "', expected 'eye-to-hand' or 'eye-in-hand'"));
+    return tl::make_unexpected(
+        Fail(JoinKey(path, "setup"), "unsupported setup '" + *setup + "', expected 'eye-to-hand' or 'eye-in-hand'"));
   }
   return HandEyeSetup::kEyeToHand;
 }

@@ -1,8 +1,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "verdict_json.hpp"
 #include "sawcal/io.hpp"
+#include "verdict_json.hpp"
 
 namespace sawcal {
 namespace {
@@ -321,8 +321,7 @@ std::string PivotReportToJson(const PivotReport& report, const Verdict& verdict,
   return io::WithVerdict(PivotDocument(report), verdict, provenance);
 }
 
-std::string HandEyeReportToJson(const HandEyeReport& report, const Verdict& verdict,
-                                const Provenance& provenance) {
+std::string HandEyeReportToJson(const HandEyeReport& report, const Verdict& verdict, const Provenance& provenance) {
   return io::WithVerdict(HandEyeDocument(report), verdict, provenance);
 }
 

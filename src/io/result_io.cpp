@@ -12,8 +12,8 @@ namespace sawcal {
 namespace {
 
 using io::BoolMember;
-using io::Json;
 using io::JoinKey;
+using io::Json;
 using io::Member;
 using io::ObjectMember;
 using io::PointMember;

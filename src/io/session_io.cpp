@@ -19,17 +19,15 @@ namespace sawcal {
 
 namespace {
 
-using io::Json;
+using io::ArrayMember;
 using io::JoinIndex;
 using io::JoinKey;
-using io::ArrayMember;
+using io::Json;
 using io::Member;
 using io::PoseMember;
 using io::StringMember;
 
-InputError Fail(const std::string& path, std::string reason) {
-  return InputError{path, std::move(reason)};
-}
+InputError Fail(const std::string& path, std::string reason) { return InputError{path, std::move(reason)}; }
 
 InputError NotAnObject(const Json& value, const std::string& path) {
   return Fail(path, std::string("expected an object, found ") + io::TypeName(value));
@@ -69,11 +67,11 @@ std::optional<InputError> CheckOrigin(const Json& sample, const std::string& ite
     return std::nullopt;
   }
   if (session_id.empty()) {
-    return Fail(path, "a sample of recording '" + from +
-                          "' in a session that names no recording (recording.id)" + kOneRecording);
+    return Fail(path, "a sample of recording '" + from + "' in a session that names no recording (recording.id)" +
+                          kOneRecording);
   }
-  return Fail(path, "a sample of recording '" + from + "' in the session of recording '" + session_id + "'" +
-                        kOneRecording);
+  return Fail(path,
+              "a sample of recording '" + from + "' in the session of recording '" + session_id + "'" + kOneRecording);
 }
 
 InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const std::string& path,
@@ -273,7 +271,8 @@ InputResult<BladeFace> ReadBladeFace(const Json& value, const std::string& path,
       return tl::make_unexpected(x.error());
     }
     if (std::abs(*x) > kMaxFaceOffsetMm) {
-      return tl::make_unexpected(Fail(offset_path, Shown(*x) + " mm from the blade's mid-plane, more than the limit of " +
+      return tl::make_unexpected(Fail(offset_path, Shown(*x) +
+                                                       " mm from the blade's mid-plane, more than the limit of " +
                                                        Shown(kMaxFaceOffsetMm) + " mm either side"));
     }
     face.offset_mm = *x;
@@ -346,8 +345,8 @@ InputResult<Recording> ReadRecording(const Json& value, const std::string& path)
       return tl::make_unexpected(id.error());
     }
     if (!IsRecordingId(*id)) {
-      return tl::make_unexpected(Fail(JoinKey(path, "id"), "'" + *id +
-                                                               "' is not a recording id (16 hexadecimal digits)"));
+      return tl::make_unexpected(
+          Fail(JoinKey(path, "id"), "'" + *id + "' is not a recording id (16 hexadecimal digits)"));
     }
     r.id = *id;
   }
@@ -378,8 +377,8 @@ InputResult<Session> ParseSession(const std::string& text) {
     return tl::make_unexpected(schema.error());
   }
   if (*schema != kSessionSchema) {
-    return tl::make_unexpected(Fail("schema", "unsupported schema '" + *schema + "', expected '" +
-                                                  kSessionSchema + "'"));
+    return tl::make_unexpected(
+        Fail("schema", "unsupported schema '" + *schema + "', expected '" + kSessionSchema + "'"));
   }
   if (const std::optional<InputError> units = io::MillimetreUnits(root, top)) {
     return tl::make_unexpected(*units);
@@ -441,8 +440,7 @@ InputResult<Session> ParseSession(const std::string& text) {
       if (!arr) {
         return tl::make_unexpected(arr.error());
       }
-      InputResult<std::vector<RecordedToothSample>> samples =
-          ReadTooth(**arr, JoinKey("teeth", names[k]), session_id);
+      InputResult<std::vector<RecordedToothSample>> samples = ReadTooth(**arr, JoinKey("teeth", names[k]), session_id);
       if (!samples) {
         return tl::make_unexpected(samples.error());
       }
@@ -457,8 +455,9 @@ InputResult<Session> ParseSession(const std::string& text) {
   }
   if (root.contains("blade_face")) {
     if (!session.teeth) {
-      return tl::make_unexpected(Fail("blade_face", "a blade face needs the session's teeth (p1 to p3): its "
-                                                    "points mean something only in the saw frame they define"));
+      return tl::make_unexpected(Fail("blade_face",
+                                      "a blade face needs the session's teeth (p1 to p3): its "
+                                      "points mean something only in the saw frame they define"));
     }
     InputResult<BladeFace> face = ReadBladeFace(root["blade_face"], "blade_face", session_id);
     if (!face) {
@@ -565,8 +564,8 @@ InputResult<std::string> ReadTextStream(std::istream& in, const std::string& nam
       text.append(buffer, static_cast<std::size_t>(got));
     }
     if (text.size() > max_bytes) {
-      return tl::make_unexpected(Fail("$", name + " is larger than the limit of " + std::to_string(max_bytes) +
-                                               " bytes"));
+      return tl::make_unexpected(
+          Fail("$", name + " is larger than the limit of " + std::to_string(max_bytes) + " bytes"));
     }
   }
   if (in.bad()) {

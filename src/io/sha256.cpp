@@ -27,7 +27,8 @@ constexpr std::uint32_t RotateRight(std::uint32_t x, unsigned n) { return (x >> 
 void Compress(std::array<std::uint32_t, 8>& h, const unsigned char* block) {
   std::array<std::uint32_t, 64> w{};
   for (std::size_t t = 0U; t < 16U; ++t) {
-    w[t] = (static_cast<std::uint32_t>(block[4U * t]) << 24U) | (static_cast<std::uint32_t>(block[4U * t + 1U]) << 16U) |
+    w[t] = (static_cast<std::uint32_t>(block[4U * t]) << 24U) |
+           (static_cast<std::uint32_t>(block[4U * t + 1U]) << 16U) |
            (static_cast<std::uint32_t>(block[4U * t + 2U]) << 8U) | static_cast<std::uint32_t>(block[4U * t + 3U]);
   }
   for (std::size_t t = 16U; t < 64U; ++t) {

@@ -174,9 +174,9 @@ Verdict JudgeCalibration(const Session& session, const CalibrationReport& report
   for (std::size_t k = 0U; k < 3U; ++k) {
     judge.Check(std::string("tooth_") + kToothNames[k] + "_r95", "tooth_r95", radius(k));
   }
-  judge.Check("blade_normal_r95", "blade_normal_r95",
-              (covariance == nullptr) ? std::nullopt
-                                      : std::optional<double>(ToDegrees(Radius95(covariance->blade_normal))));
+  judge.Check(
+      "blade_normal_r95", "blade_normal_r95",
+      (covariance == nullptr) ? std::nullopt : std::optional<double>(ToDegrees(Radius95(covariance->blade_normal))));
   if (covariance != nullptr) {
     judge.Check("fit_chi2_p", "fit_chi2_p", fit_p);
   } else {

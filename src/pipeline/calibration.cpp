@@ -211,7 +211,9 @@ InputResult<StepwiseUncertainty> StepwiseUncertaintyOf(const Session& session, c
   if (report.pivot) {
     const Result<PointPropagation> pivot = PropagatePivot(*session.pivot, report.pivot->result, out.noise);
     if (!pivot) {
-      return tl::make_unexpected(ToInputError(pivot.error(), "pivot"));  // LCOV_EXCL_LINE the pivot step accepted these samples
+      // LCOV_EXCL_START the pivot step accepted these samples
+      return tl::make_unexpected(ToInputError(pivot.error(), "pivot"));
+      // LCOV_EXCL_STOP
     }
     out.pivot_chi2 = pivot->chi2;
     out.dof += pivot->dof;
@@ -236,11 +238,12 @@ InputResult<StepwiseUncertainty> StepwiseUncertaintyOf(const Session& session, c
         tip_gain.push_back(Mat3::Zero());
       }
     }
-    const Result<PointPropagation> t =
-        PropagateTooth(ToothSamplesOf(recorded, report.probe_tip), tip_cov, tip_gain, x, report.teeth[k].result,
-                       c_tip, c_x);
+    const Result<PointPropagation> t = PropagateTooth(ToothSamplesOf(recorded, report.probe_tip), tip_cov, tip_gain, x,
+                                                      report.teeth[k].result, c_tip, c_x);
     if (!t) {
-      return tl::make_unexpected(ToInputError(t.error(), names[k]));  // LCOV_EXCL_LINE the tooth step accepted these samples
+      // LCOV_EXCL_START the tooth step accepted these samples
+      return tl::make_unexpected(ToInputError(t.error(), names[k]));
+      // LCOV_EXCL_STOP
     }
     tooth[k] = *t;
     out.tooth_chi2[k] = t->chi2;
@@ -331,9 +334,10 @@ InputResult<HandEyeReport> RunHandEyeOnce(const Session& session, const Calibrat
   for (const auto& [pose, name] : computed) {
     const Result<Pose> valid = ValidatePose(pose->matrix());
     if (!valid) {
-      return tl::make_unexpected(InputError{
-          "hand_eye", std::string("the computed ") + name + " is not a pose sawcal accepts (" +
-                          Describe(valid.error()) + "): the stations do not fit one rigid set-up (units, pairing or setup?)"});
+      return tl::make_unexpected(
+          InputError{"hand_eye", std::string("the computed ") + name + " is not a pose sawcal accepts (" +
+                                     Describe(valid.error()) +
+                                     "): the stations do not fit one rigid set-up (units, pairing or setup?)"});
     }
   }
   return report;
@@ -343,9 +347,9 @@ InputResult<CalibrationReport> CalibrateOnce(const Session& session, const Calib
   // [impl->req~pipeline.calibrate~1]
   // [impl->req~hand-eye.eye-in-hand~1]
   if (session.setup != HandEyeSetup::kEyeToHand) {
-    return tl::make_unexpected(InputError{
-        "setup", "the saw calibration needs the tracker fixed in the room ('eye-to-hand'); an "
-                 "'eye-in-hand' session can be used with 'sawcal hand-eye' only"});
+    return tl::make_unexpected(InputError{"setup",
+                                          "the saw calibration needs the tracker fixed in the room ('eye-to-hand'); an "
+                                          "'eye-in-hand' session can be used with 'sawcal hand-eye' only"});
   }
   if (!session.teeth) {
     return tl::make_unexpected(InputError{"teeth", "missing: tooth-point samples are required"});
@@ -385,9 +389,9 @@ InputResult<CalibrationReport> CalibrateOnce(const Session& session, const Calib
     report.probe_tip = report.pivot->result.probe_p_tip;
     report.probe_tip_source = "pivot";
   } else if (needs_tip) {
-    return tl::make_unexpected(InputError{
-        "probe_tip", "no way to get the probe tip: tooth samples give tracker_T_probe, so the "
-                     "session needs 'pivot' samples or 'probe_tip'"});
+    return tl::make_unexpected(InputError{"probe_tip",
+                                          "no way to get the probe tip: tooth samples give tracker_T_probe, so the "
+                                          "session needs 'pivot' samples or 'probe_tip'"});
   } else {
     report.probe_tip_source = "unused";
   }
@@ -426,7 +430,6 @@ InputResult<CalibrationReport> CalibrateOnce(const Session& session, const Calib
   }
   return report;
 }
-
 
 /// A session being screened, and where each kept sample was in the session given.
 struct Working {
@@ -586,7 +589,8 @@ struct TrackerTip {
 
 TrackerTip TrackerTipOf(const RecordedToothSample& r, const Vec3& probe_p_tip, const CalibrationOptions& options) {
   if (r.tracker_T_probe) {
-    return TrackerTip{*r.tracker_T_probe * probe_p_tip, TipCovariance(*r.tracker_T_probe, probe_p_tip, NoiseOf(options))};
+    return TrackerTip{*r.tracker_T_probe * probe_p_tip,
+                      TipCovariance(*r.tracker_T_probe, probe_p_tip, NoiseOf(options))};
   }
   return TrackerTip{*r.tracker_p_tip, (options.tip_sigma_mm * options.tip_sigma_mm) * Mat3::Identity()};
 }
@@ -618,8 +622,8 @@ struct FreePoint {
   double level{0.0};  ///< 0: a tooth (mid-plane); 1: a face point (at the face offset)
 };
 
-FreePoint FreePointOf(const PointStations& stations, const CalibrationReport& report,
-                      const CalibrationOptions& options, double level) {
+FreePoint FreePointOf(const PointStations& stations, const CalibrationReport& report, const CalibrationOptions& options,
+                      double level) {
   const Pose& x = report.hand_eye.result.base_T_fixed;
   Mat3 information = Mat3::Zero();
   Vec3 weighted = Vec3::Zero();
@@ -741,9 +745,9 @@ const Rejection* Worst(const std::vector<Rejection>& tests, const Working& w, co
     if (!room || !(t.test.dof > 0.0)) {
       continue;
     }
-    const bool worse = (worst == nullptr) || (t.test.p < worst->test.p) ||
-                       ((t.test.p == worst->test.p) &&
-                        (t.test.statistic / t.test.dof > worst->test.statistic / worst->test.dof));
+    const bool worse =
+        (worst == nullptr) || (t.test.p < worst->test.p) ||
+        ((t.test.p == worst->test.p) && (t.test.statistic / t.test.dof > worst->test.statistic / worst->test.dof));
     if (worse) {
       worst = &t;
     }
@@ -792,7 +796,9 @@ InputResult<Report> Screen(Working& w, OutlierScreening& screening, const Calibr
     RemoveSample(trial, worst->section, worst->index);
     InputResult<Report> next = solve(trial.session);
     if (!next) {
-      break;  // LCOV_EXCL_LINE the sample stays: without it the estimate is refused (a removal that leaves a degenerate section; no seeded case found)
+      // LCOV_EXCL_START the sample stays: without it the estimate is refused (a removal that leaves a degenerate section; no seeded case found)
+      break;
+      // LCOV_EXCL_STOP
     }
     Rejection r = *worst;
     r.index = w.given[static_cast<std::size_t>(r.section)][r.index];
@@ -816,8 +822,8 @@ std::optional<InputError> ScreenHandEyeRobustly(Working& w, OutlierScreening& sc
   CalibrationOptions robust = options;
   robust.refine_options.robust = true;
   robust.outliers.enabled = false;  // no second robust start inside
-  const InputResult<HandEyeReport> r = Screen<HandEyeReport>(
-      w, screening, options, [&robust](const Session& s) { return RunHandEyeOnce(s, robust); });
+  const InputResult<HandEyeReport> r =
+      Screen<HandEyeReport>(w, screening, options, [&robust](const Session& s) { return RunHandEyeOnce(s, robust); });
   return r ? std::nullopt : std::optional<InputError>(r.error());
 }
 
@@ -838,8 +844,8 @@ void HandEyeResidualsOver(const std::vector<HandEyeStation>& stations, HandEyeRe
 }  // namespace
 
 const char* SectionPath(SampleSection section) noexcept {
-  static const char* const kPaths[kSampleSectionCount] = {"hand_eye", "pivot", "teeth.p1", "teeth.p2", "teeth.p3",
-                                                                 "blade_face.points"};
+  static const char* const kPaths[kSampleSectionCount] = {"hand_eye", "pivot",    "teeth.p1",
+                                                          "teeth.p2", "teeth.p3", "blade_face.points"};
   return kPaths[static_cast<std::size_t>(section)];
 }
 
@@ -900,8 +906,8 @@ InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationO
   if (refused) {
     return tl::make_unexpected(*refused);
   }
-  InputResult<HandEyeReport> report = Screen<HandEyeReport>(
-      w, screening, options, [&options](const Session& s) { return RunHandEyeOnce(s, options); });
+  InputResult<HandEyeReport> report =
+      Screen<HandEyeReport>(w, screening, options, [&options](const Session& s) { return RunHandEyeOnce(s, options); });
   if (report) {
     report->outliers = std::move(screening);
     HandEyeResidualsOver(*session.hand_eye, *report);

@@ -64,8 +64,7 @@ class StationError {
     return true;
   }
 
-  static ceres::CostFunction* Create(const HandEyeStation& s, HandEyeSetup setup, double sigma_rad,
-                                     double sigma_mm) {
+  static ceres::CostFunction* Create(const HandEyeStation& s, HandEyeSetup setup, double sigma_rad, double sigma_mm) {
     // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: Ceres takes ownership of cost functions.
     return new ceres::AutoDiffCostFunction<StationError, 6, 4, 3, 4, 3>(
         new StationError(s, setup, sigma_rad, sigma_mm));
@@ -121,8 +120,9 @@ Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const H
   for (const HandEyeStation& s : stations) {
     // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its loss functions.
     ceres::LossFunction* loss = options.robust ? new ceres::HuberLoss(options.huber_scale) : nullptr;
-    problem.AddResidualBlock(StationError::Create(s, initial.setup, options.tracker_sigma_rad, options.tracker_sigma_mm), loss,
-                             qx, tx, qz, tz);
+    problem.AddResidualBlock(
+        StationError::Create(s, initial.setup, options.tracker_sigma_rad, options.tracker_sigma_mm), loss, qx, tx, qz,
+        tz);
   }
   ceres::Solver::Options solver_options;
   solver_options.linear_solver_type = ceres::DENSE_QR;
@@ -135,8 +135,7 @@ Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const H
   ceres::Solver::Summary ceres_summary;
   ceres::Solve(solver_options, &problem, &ceres_summary);
   if (!ceres_summary.IsSolutionUsable() || (ceres_summary.termination_type != ceres::CONVERGENCE)) {
-    return make_unexpected(MakeError(ErrorCode::kNotConverged,
-                                     "hand-eye refinement did not converge: iterations",
+    return make_unexpected(MakeError(ErrorCode::kNotConverged, "hand-eye refinement did not converge: iterations",
                                      static_cast<double>(ceres_summary.iterations.size()),
                                      static_cast<double>(options.max_iterations)));
   }

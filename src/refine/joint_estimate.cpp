@@ -261,8 +261,8 @@ class PlaneToothPoseCost {
  public:
   PlaneToothPoseCost(const ToothPoseCost& cost, bool on_face) : cost_(cost), on_face_(on_face) {}
   template <typename T>
-  bool operator()(const T* q_j, const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw,
-                  const T* tip, T* r) const {
+  bool operator()(const T* q_j, const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw, const T* tip,
+                  T* r) const {
     T p[3];
     PlanePoint(q_b, levels, uw, on_face_, p);
     return cost_(q_j, q_x, t_x, p, tip, r);
@@ -294,8 +294,8 @@ class PlaneToothPoseCostFree {
  public:
   PlaneToothPoseCostFree(const ToothPoseCostFree& cost, bool on_face) : cost_(cost), on_face_(on_face) {}
   template <typename T>
-  bool operator()(const T* f_q, const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw,
-                  const T* tip, T* r) const {
+  bool operator()(const T* f_q, const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw, const T* tip,
+                  T* r) const {
     T p[3];
     PlanePoint(q_b, levels, uw, on_face_, p);
     return cost_(f_q, q_x, t_x, p, tip, r);
@@ -311,8 +311,7 @@ class PlaneToothTipCostFree {
  public:
   PlaneToothTipCostFree(const ToothTipCostFree& cost, bool on_face) : cost_(cost), on_face_(on_face) {}
   template <typename T>
-  bool operator()(const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw, const T* f,
-                  T* r) const {
+  bool operator()(const T* q_x, const T* t_x, const T* q_b, const T* levels, const T* uw, const T* f, T* r) const {
     T p[3];
     PlanePoint(q_b, levels, uw, on_face_, p);
     return cost_(q_x, t_x, p, f, r);
@@ -332,9 +331,9 @@ struct Unknowns {
   std::array<double, 3> tip{};
   std::array<double, 3> pivot{};
   std::array<std::array<double, 3>, 3> teeth{};
-  std::array<double, 4> q_b{};     ///< the blade plane's rotation (points beyond p1–p3)
-  std::array<double, 2> levels{};  ///< d and the face offset o
-  std::vector<std::array<double, 2>> uw;  ///< (u, w) of p1, p2, p3, the extra teeth, the face points
+  std::array<double, 4> q_b{};                   ///< the blade plane's rotation (points beyond p1–p3)
+  std::array<double, 2> levels{};                ///< d and the face offset o
+  std::vector<std::array<double, 2>> uw;         ///< (u, w) of p1, p2, p3, the extra teeth, the face points
   std::vector<std::array<double, 4>> rotations;  ///< one per probe sample (robot exact or pivot)
   std::vector<std::array<double, 11>> flanges;   ///< with robot noise: one per robot pose (f, then q_j)
 };
@@ -363,12 +362,12 @@ struct Layout {
   static constexpr int kXTrans = 3;
   static constexpr int kYRot = 6;
   static constexpr int kYTrans = 9;
-  int tip{-1};    ///< -1 when the tip is not estimated
-  int pivot{-1};  ///< -1 without pivot samples
+  int tip{-1};                          ///< -1 when the tip is not estimated
+  int pivot{-1};                        ///< -1 without pivot samples
   std::array<int, 3> teeth{{0, 0, 0}};  ///< three-point estimate only
-  int plane{-1};   ///< the plane's rotation (2 columns), -1 without points beyond p1–p3
-  int levels{-1};  ///< d, then o when estimated
-  int points{-1};  ///< (u, w) of every point in turn: p1–p3, the extra teeth, the face points
+  int plane{-1};                        ///< the plane's rotation (2 columns), -1 without points beyond p1–p3
+  int levels{-1};                       ///< d, then o when estimated
+  int points{-1};                       ///< (u, w) of every point in turn: p1–p3, the extra teeth, the face points
   std::size_t extra_teeth{0U};
   int size{12};
 };
@@ -421,8 +420,8 @@ const char* Unobservable(const Layout& layout, int column) noexcept {
       "joint estimate: the data do not determine teeth.p3 (smallest eigenvalue of the unit-diagonal information "
       "matrix)"};
   // The first column of each block of three, in kReasons' order (-1: absent).
-  const std::array<int, 9> starts = {Layout::kXRot, Layout::kXTrans, Layout::kYRot, Layout::kYTrans, layout.tip,
-                                     layout.pivot, layout.teeth[0], layout.teeth[1], layout.teeth[2]};
+  const std::array<int, 9> starts = {Layout::kXRot, Layout::kXTrans, Layout::kYRot,   Layout::kYTrans, layout.tip,
+                                     layout.pivot,  layout.teeth[0], layout.teeth[1], layout.teeth[2]};
   // (with the plane, the teeth have no 3-column blocks and UnobservablePlane named them)
   const char* reason = kReasons[0];
   for (std::size_t i = 0U; i < starts.size(); ++i) {
@@ -492,10 +491,9 @@ struct PlaneStart {
 /// sign and x axis the three-point frame's, d the teeth's mean level, o the face
 /// points' mean level above d (or the given offset).
 Result<PlaneStart> StartPlane(const JointData& data, const JointInitial& initial) {
-  if ((initial.extra_teeth_p.size() != data.extra_teeth.size()) ||
-      (initial.face_p.size() != data.face_points.size())) {
-    return make_unexpected(MakeError(ErrorCode::kInvalidArgument,
-                                     "joint estimate: one initial value per extra tooth and per face point"));
+  if ((initial.extra_teeth_p.size() != data.extra_teeth.size()) || (initial.face_p.size() != data.face_points.size())) {
+    return make_unexpected(
+        MakeError(ErrorCode::kInvalidArgument, "joint estimate: one initial value per extra tooth and per face point"));
   }
   if (!data.face_points.empty()) {
     // [impl->req~blade-plane.refusals~1]
@@ -653,7 +651,8 @@ Result<BladePlane> PlaneResult(const Unknowns& u, const JointData& data, const J
     out.flange_p[k] = v.r_b * v.uwl[k];
   }
   const Result<Pose> three = SawFrameFromPoints(out.flange_p[0], out.flange_p[1], out.flange_p[2]);
-  if (!three) {  // LCOV_EXCL_START only if the fit moved p1 onto the line p2-p3 after StartPlane accepted it; kept for safety
+  // LCOV_EXCL_START only if the fit moved p1 onto the line p2-p3 after StartPlane accepted it; kept for safety
+  if (!three) {
     Error e = three.error();
     e.index = kNoIndex;
     return make_unexpected(e);
@@ -663,16 +662,15 @@ Result<BladePlane> PlaneResult(const Unknowns& u, const JointData& data, const J
   out.covariance.flange_T_saw = cov.topLeftCorner<6, 6>();
   out.covariance.teeth = cov.block<9, 9>(6, 6);
   for (std::size_t k = 0U; k < 3U; ++k) {
-    out.covariance.flange_p[k] = out.covariance.teeth.block<3, 3>(3 * static_cast<Eigen::Index>(k),
-                                                                  3 * static_cast<Eigen::Index>(k));
+    out.covariance.flange_p[k] =
+        out.covariance.teeth.block<3, 3>(3 * static_cast<Eigen::Index>(k), 3 * static_cast<Eigen::Index>(k));
   }
   BladePlane plane;
   plane.normal = v.r_b.col(1);
   plane.distance_mm = v.d;
   plane.face_offset_mm = u.levels[1];
   plane.face_offset_estimated = offset_estimated;
-  plane.face_offset_sd_mm = offset_estimated ? std::sqrt(std::max(0.0, c(layout.levels + 1, layout.levels + 1)))
-                                                : 0.0;
+  plane.face_offset_sd_mm = offset_estimated ? std::sqrt(std::max(0.0, c(layout.levels + 1, layout.levels + 1))) : 0.0;
   for (std::size_t k = 3U; k < teeth; ++k) {
     plane.extra_teeth_p.push_back(v.r_b * v.uwl[k]);
     const Eigen::Index at = 6 + 3 * static_cast<Eigen::Index>(k);
@@ -688,8 +686,7 @@ Result<BladePlane> PlaneResult(const Unknowns& u, const JointData& data, const J
 }
 
 /// The estimate (solve) or the information at the given values (no solve).
-Result<JointResult> Joint(const JointData& data, const JointInitial& initial, const JointOptions& options,
-                          bool solve) {
+Result<JointResult> Joint(const JointData& data, const JointInitial& initial, const JointOptions& options, bool solve) {
   const bool robot_exact = (options.robot_sigma_rad == 0.0) && (options.robot_sigma_mm == 0.0);
   const bool robot_noisy = PositiveFinite(options.robot_sigma_rad) && PositiveFinite(options.robot_sigma_mm);
   if (!PositiveFinite(options.tracker_sigma_rad) || !PositiveFinite(options.tracker_sigma_mm) ||
@@ -844,10 +841,11 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   for (const HandEyeStation& s : data.hand_eye) {
     if (robot_noisy) {
       double* f = add_flange(s.base_T_flange, nullptr);
-      // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<StationCostFree, 6, 4, 3, 4, 3, 7>(
-                                   new StationCostFree(s, sigma)),
-                               nullptr, u.q_x.data(), u.t_x.data(), u.q_y.data(), u.t_y.data(), f);
+      // NOLINTBEGIN(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<StationCostFree, 6, 4, 3, 4, 3, 7>(new StationCostFree(s, sigma)), nullptr,
+          u.q_x.data(), u.t_x.data(), u.q_y.data(), u.t_y.data(), f);
+      // NOLINTEND(cppcoreguidelines-owning-memory)
     } else {
       // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<StationCost, 6, 4, 3, 4, 3>(new StationCost(s, sigma)),
@@ -882,10 +880,12 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
         double* const uw = u.uw[k].data();
         if (robot_noisy && s.tracker_T_probe) {
           double* f = add_flange(s.base_T_flange, &*s.tracker_T_probe);
-          // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
-          problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PlaneToothPoseCostFree, 6, 11, 4, 3, 4, 2, 2, 3>(
-                                       new PlaneToothPoseCostFree(ToothPoseCostFree(*s.tracker_T_probe, sigma), on_face)),
-                                   nullptr, f, u.q_x.data(), u.t_x.data(), qb, lv, uw, u.tip.data());
+          // NOLINTBEGIN(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+          problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<PlaneToothPoseCostFree, 6, 11, 4, 3, 4, 2, 2, 3>(
+                  new PlaneToothPoseCostFree(ToothPoseCostFree(*s.tracker_T_probe, sigma), on_face)),
+              nullptr, f, u.q_x.data(), u.t_x.data(), qb, lv, uw, u.tip.data());
+          // NOLINTEND(cppcoreguidelines-owning-memory)
         } else if (robot_noisy) {
           double* f = add_flange(s.base_T_flange, nullptr);
           // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
@@ -894,17 +894,19 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
                                    nullptr, u.q_x.data(), u.t_x.data(), qb, lv, uw, f);
         } else if (s.tracker_T_probe) {
           double* q = add_rotation(*s.tracker_T_probe);
-          // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
-          problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PlaneToothPoseCost, 6, 4, 4, 3, 4, 2, 2, 3>(
-                                       new PlaneToothPoseCost(ToothPoseCost(s.base_T_flange, *s.tracker_T_probe, sigma),
-                                                              on_face)),
-                                   nullptr, q, u.q_x.data(), u.t_x.data(), qb, lv, uw, u.tip.data());
+          // NOLINTBEGIN(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+          problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<PlaneToothPoseCost, 6, 4, 4, 3, 4, 2, 2, 3>(
+                  new PlaneToothPoseCost(ToothPoseCost(s.base_T_flange, *s.tracker_T_probe, sigma), on_face)),
+              nullptr, q, u.q_x.data(), u.t_x.data(), qb, lv, uw, u.tip.data());
+          // NOLINTEND(cppcoreguidelines-owning-memory)
         } else {
-          // NOLINTNEXTLINE(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
-          problem.AddResidualBlock(new ceres::AutoDiffCostFunction<PlaneToothTipCost, 3, 4, 3, 4, 2, 2>(
-                                       new PlaneToothTipCost(ToothTipCost(s.base_T_flange, s.tracker_p_tip, inv_tip),
-                                                             on_face)),
-                                   nullptr, u.q_x.data(), u.t_x.data(), qb, lv, uw);
+          // NOLINTBEGIN(cppcoreguidelines-owning-memory) DEV-004: the Problem owns its cost functions.
+          problem.AddResidualBlock(
+              new ceres::AutoDiffCostFunction<PlaneToothTipCost, 3, 4, 3, 4, 2, 2>(
+                  new PlaneToothTipCost(ToothTipCost(s.base_T_flange, s.tracker_p_tip, inv_tip), on_face)),
+              nullptr, u.q_x.data(), u.t_x.data(), qb, lv, uw);
+          // NOLINTEND(cppcoreguidelines-owning-memory)
         }
       } else if (robot_noisy && s.tracker_T_probe) {
         double* f = add_flange(s.base_T_flange, &*s.tracker_T_probe);
@@ -979,8 +981,8 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   double cost = 0.0;
   ceres::CRSMatrix jacobian;
   if (!problem.Evaluate(evaluate, &cost, nullptr, nullptr, &jacobian) || !std::isfinite(cost)) {
-    return make_unexpected(MakeError(ErrorCode::kNotFinite,
-                                     "joint estimate: a residual or its derivative is not finite at the values"));
+    return make_unexpected(
+        MakeError(ErrorCode::kNotFinite, "joint estimate: a residual or its derivative is not finite at the values"));
   }
   const int n = layout.size;
   // Each residual touches at most one nuisance block (the Schur ordering above):
@@ -1011,8 +1013,7 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
     row_main.setZero();
     row_nuisance.setZero();
     int block = -1;
-    for (int e = jacobian.rows[static_cast<std::size_t>(r)]; e < jacobian.rows[static_cast<std::size_t>(r) + 1U];
-         ++e) {
+    for (int e = jacobian.rows[static_cast<std::size_t>(r)]; e < jacobian.rows[static_cast<std::size_t>(r) + 1U]; ++e) {
       const int col = jacobian.cols[static_cast<std::size_t>(e)];
       const double v = jacobian.values[static_cast<std::size_t>(e)];
       if (col < n) {
@@ -1047,8 +1048,8 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
     int weakest = 0;
     (void)eig.eigenvectors().col(0).cwiseAbs().maxCoeff(&weakest);
     // [impl->req~joint.refusals~1]
-    return make_unexpected(MakeError(ErrorCode::kUnobservable, Unobservable(layout, weakest), smallest,
-                                     kMinScaledInformation));
+    return make_unexpected(
+        MakeError(ErrorCode::kUnobservable, Unobservable(layout, weakest), smallest, kMinScaledInformation));
   }
   const Eigen::MatrixXd unit_inverse =
       eig.eigenvectors() * eig.eigenvalues().cwiseInverse().asDiagonal() * eig.eigenvectors().transpose();
@@ -1077,7 +1078,9 @@ Result<JointResult> Joint(const JointData& data, const JointInitial& initial, co
   if (plane) {
     const Result<BladePlane> blade = PlaneResult(u, data, initial, layout, c, offset_estimated, out);
     if (!blade) {
-      return make_unexpected(blade.error());  // LCOV_EXCL_LINE PlaneResult fails only on its excluded SawFrameFromPoints refusal
+      // LCOV_EXCL_START PlaneResult fails only on its excluded SawFrameFromPoints refusal
+      return make_unexpected(blade.error());
+      // LCOV_EXCL_STOP
     }
     out.blade_plane = *blade;
   } else {

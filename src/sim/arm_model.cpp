@@ -67,10 +67,9 @@ bool MarkerVisible(const Pose& tracker_T_marker, const VisibilityCone& cone) noe
 }
 
 Result<std::vector<ReachableStation>> ReachableVisibleStations(const ArmModel& arm, const Pose& base_T_tracker,
-                                                               const Pose& flange_T_marker,
-                                                               const VisibilityCone& cone, std::size_t count,
-                                                               double min_height_mm, std::size_t max_draws,
-                                                               Random& rng) {
+                                                               const Pose& flange_T_marker, const VisibilityCone& cone,
+                                                               std::size_t count, double min_height_mm,
+                                                               std::size_t max_draws, Random& rng) {
   // [impl->req~sim.arm-model~1]
   const Pose tracker_T_base = base_T_tracker.inverse(Eigen::Isometry);
   std::vector<ReachableStation> out;

@@ -162,7 +162,8 @@ std::string EfficiencyCsv(const std::vector<EfficiencyRow>& rows) {
 
 std::string EfficiencyTable(const std::vector<EfficiencyRow>& rows) {
   std::string t = "efficiency: RMS error against the Cramer-Rao bound of the same sessions\n";
-  t += "| estimator | sessions | tooth point RMS mm | x CRLB | blade normal RMS deg | x CRLB | inside 95 % (points / normal) |\n";
+  t += "| estimator | sessions | tooth point RMS mm | x CRLB | blade normal RMS deg | x CRLB | inside 95 % (points / "
+       "normal) |\n";
   t += "|---|---|---|---|---|---|---|\n";
   for (const EfficiencyRow& r : rows) {
     t += "| " + r.estimator + " | " + std::to_string(r.sessions) + " | " + Format(4, r.point_rms_mm) + " | " +

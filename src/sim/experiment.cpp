@@ -27,9 +27,7 @@ std::uint64_t TrialSeed(std::uint64_t seed, std::size_t trial) {
   return SplitMix(SplitMix(seed) + static_cast<std::uint64_t>(trial));
 }
 
-double AngleBetween(const Vec3& a, const Vec3& b) {
-  return std::atan2(a.cross(b).norm(), a.dot(b));
-}
+double AngleBetween(const Vec3& a, const Vec3& b) { return std::atan2(a.cross(b).norm(), a.dot(b)); }
 
 Statistic Summarise(const std::vector<double>& values) {
   Statistic s;
@@ -79,7 +77,8 @@ std::array<double, 2> TrackerSigma(const ExperimentNoise& noise) noexcept {
     return {gain * noise.rotation_unit_rad, gain * noise.translation_sigma_mm};
   }
   const double scale = gain / kReferenceGain;
-  const double rad = noise.manifold.tracker_sigma_rad > 0.0 ? noise.manifold.tracker_sigma_rad : kDefaultTrackerSigmaRad;
+  const double rad =
+      noise.manifold.tracker_sigma_rad > 0.0 ? noise.manifold.tracker_sigma_rad : kDefaultTrackerSigmaRad;
   const double mm = noise.manifold.tracker_sigma_mm > 0.0 ? noise.manifold.tracker_sigma_mm : kDefaultTrackerSigmaMm;
   return {scale * rad, scale * mm};
 }
@@ -134,9 +133,8 @@ Result<Trial> GenerateTrial(const WorldOptions& options, std::uint64_t seed) {
       if ((distance < options.cone.min_distance_mm) || (distance > options.cone.max_distance_mm)) {
         continue;
       }
-      if (!trial.teeth[k].empty() &&
-          (RotationAngle(trial.teeth[k].front().base_T_flange.linear().transpose() * fk->linear()) >
-           options.tooth_tilt_max_rad)) {
+      if (!trial.teeth[k].empty() && (RotationAngle(trial.teeth[k].front().base_T_flange.linear().transpose() *
+                                                    fk->linear()) > options.tooth_tilt_max_rad)) {
         continue;
       }
       const Mat3 probe_rotation = rng.RandomRotation();
@@ -187,9 +185,9 @@ std::vector<ToothStationMeasurement> MeasureToothStations(const Trial& trial, st
   tooth_noise.gain = noise.gain * noise.tooth_scale;
   for (std::size_t i = 0U; i < n; ++i) {
     const TrialStation& s = stations[i];
-    out.push_back(ToothStationMeasurement{
-        noise.robot ? ApplyNoise(s.base_T_flange, s.robot_noise, noise, true) : s.base_T_flange,
-        ApplyNoise(s.tracker_T_measured, s.tracker_noise, tooth_noise, false)});
+    out.push_back(
+        ToothStationMeasurement{noise.robot ? ApplyNoise(s.base_T_flange, s.robot_noise, noise, true) : s.base_T_flange,
+                                ApplyNoise(s.tracker_T_measured, s.tracker_noise, tooth_noise, false)});
   }
   return out;
 }
@@ -268,7 +266,8 @@ std::vector<JointToothSample> MeasureToothForJoint(const Trial& trial, std::size
 double TipSigma(const ExperimentNoise& noise, const Vec3& probe_p_tip) noexcept {
   const std::array<double, 2> sigma = TrackerSigma(noise);
   const double lever = probe_p_tip.norm();
-  const double rms = noise.tooth_scale * std::sqrt((sigma[1] * sigma[1]) + ((2.0 / 3.0) * sigma[0] * sigma[0] * lever * lever));
+  const double rms =
+      noise.tooth_scale * std::sqrt((sigma[1] * sigma[1]) + ((2.0 / 3.0) * sigma[0] * sigma[0] * lever * lever));
   return std::max(rms, kExactTipSigmaMm);
 }
 
@@ -601,12 +600,11 @@ std::string ExperimentCsv(const ExperimentResult& result) {
       "hand_eye_translation_sd_mm,estimator\n";
   for (const Row& r : result.rows) {
     out += std::string(ExperimentName(result.experiment)) + "," + HandEyeSolverName(r.config.solver) + "," +
-           (r.config.refined ? "yes" : "no") + "," + (r.hand_eye_only ? "-" : ToothMethodName(r.config.tspp)) +
-           "," + r.variable + "," + Number(r.value) + "," + std::to_string(r.trials) + "," +
-           std::to_string(r.failures) + "," + Number(r.eq17_mm.mean) + "," + Number(r.eq17_mm.sd) + "," +
-           Number(r.tooth_error_mm.mean) + "," + Number(r.tooth_error_mm.sd) + "," +
-           Number(r.normal_error_deg.mean) + "," + Number(r.normal_error_deg.sd) + "," +
-           Number(r.hand_eye_rotation_deg.mean) + "," + Number(r.hand_eye_rotation_deg.sd) + "," +
+           (r.config.refined ? "yes" : "no") + "," + (r.hand_eye_only ? "-" : ToothMethodName(r.config.tspp)) + "," +
+           r.variable + "," + Number(r.value) + "," + std::to_string(r.trials) + "," + std::to_string(r.failures) +
+           "," + Number(r.eq17_mm.mean) + "," + Number(r.eq17_mm.sd) + "," + Number(r.tooth_error_mm.mean) + "," +
+           Number(r.tooth_error_mm.sd) + "," + Number(r.normal_error_deg.mean) + "," + Number(r.normal_error_deg.sd) +
+           "," + Number(r.hand_eye_rotation_deg.mean) + "," + Number(r.hand_eye_rotation_deg.sd) + "," +
            Number(r.hand_eye_translation_mm.mean) + "," + Number(r.hand_eye_translation_mm.sd) + "," +
            (r.config.joint ? "joint" : "stepwise") + "\n";
   }
@@ -630,16 +628,17 @@ std::string ExperimentTable(const ExperimentResult& result) {
     for (const Row& r : result.rows) {
       out += Padded(HandEyeSolverName(r.config.solver), 13) + Padded(r.config.refined ? "yes" : "no", 10) +
              Fixed(r.hand_eye_rotation_deg.mean, 8, 4) + " (" + Fixed(r.hand_eye_rotation_deg.sd, 7, 4) + ")  " +
-             Fixed(r.hand_eye_translation_mm.mean, 8, 3) + " (" + Fixed(r.hand_eye_translation_mm.sd, 7, 3) +
-             ")  " + std::to_string(r.failures) + "\n";
+             Fixed(r.hand_eye_translation_mm.mean, 8, 3) + " (" + Fixed(r.hand_eye_translation_mm.sd, 7, 3) + ")  " +
+             std::to_string(r.failures) + "\n";
     }
     return out;
   }
   if (result.experiment == Experiment::kTable2) {
     out += name + ": tooth-point error, mean over " + std::to_string(trials) +
            " trials: true |p - p_true| mm [eq. 17 metric mm] {blade normal deg}\n";
-    out += "solver       direct                     elimination                direct, refined"
-           "            elimination, refined       joint\n";
+    out +=
+        "solver       direct                     elimination                direct, refined"
+        "            elimination, refined       joint\n";
     const auto cell = [](const Row& r) {
       return Fixed(r.tooth_error_mm.mean, 6, 3) + " [" + Fixed(r.eq17_mm.mean, 6, 3) + "] {" +
              Fixed(r.normal_error_deg.mean, 5, 2) + "}  ";

@@ -22,8 +22,8 @@ InputResult<std::uint64_t> ReadCount(const Json& value, const std::string& path,
     return tl::make_unexpected(number.error());
   }
   if ((*number < 0.0) || (*number > static_cast<double>(max)) || (std::floor(*number) != *number)) {
-    return tl::make_unexpected(Fail(path, "expected a whole number from 0 to " + std::to_string(max) + ", found " +
-                                              std::to_string(*number)));
+    return tl::make_unexpected(
+        Fail(path, "expected a whole number from 0 to " + std::to_string(max) + ", found " + std::to_string(*number)));
   }
   return static_cast<std::uint64_t>(*number);
 }
@@ -42,8 +42,7 @@ InputResult<sim::TrackerFault> ReadTrackerFault(const Json& entry, const std::st
   sim::TrackerFault fault;
   const auto kind = entry.find("kind");
   if ((kind == entry.end()) || !kind->is_string()) {
-    return tl::make_unexpected(
-        Fail(JoinKey(path, "kind"), "expected one of hide, drop, stale, nan, disconnect"));
+    return tl::make_unexpected(Fail(JoinKey(path, "kind"), "expected one of hide, drop, stale, nan, disconnect"));
   }
   const std::string name = kind->get<std::string>();
   bool known = false;
@@ -54,8 +53,8 @@ InputResult<sim::TrackerFault> ReadTrackerFault(const Json& entry, const std::st
     }
   }
   if (!known) {
-    return tl::make_unexpected(Fail(JoinKey(path, "kind"), "expected one of hide, drop, stale, nan, disconnect, found '" +
-                                                               name + "'"));
+    return tl::make_unexpected(
+        Fail(JoinKey(path, "kind"), "expected one of hide, drop, stale, nan, disconnect, found '" + name + "'"));
   }
   const auto tool = entry.find("tool");
   if (tool != entry.end()) {

@@ -75,7 +75,8 @@ LayoutRow RunOne(const Layout& layout, double sigma, const LayoutOptions& option
     const JointSamples samples = JointSamplesOf(session.session);
     const Result<JointResult> bound = JointBoundAt(samples.data, JointTruth(session.truth), model);
     const InputResult<CalibrationReport> r = Calibrate(session.session, calibration);
-    if (!bound || !r || !r->joint) {  // LCOV_EXCL_START the generator's layouts are all observable and spread; counted for safety
+    // LCOV_EXCL_START the generator's layouts are all observable and spread; counted for safety
+    if (!bound || !r || !r->joint) {
       ++row.failures;
       continue;
     }  // LCOV_EXCL_STOP
@@ -104,9 +105,8 @@ std::vector<LayoutRow> RunLayout(const LayoutOptions& options) {
   std::vector<LayoutRow> rows;
   for (const double sigma : options.sigmas) {
     for (const Layout& layout : kLayouts) {
-      const bool wanted = options.layouts.empty() ||
-                          (std::find(options.layouts.begin(), options.layouts.end(), layout.name) !=
-                           options.layouts.end());
+      const bool wanted = options.layouts.empty() || (std::find(options.layouts.begin(), options.layouts.end(),
+                                                                layout.name) != options.layouts.end());
       if (wanted) {
         rows.push_back(RunOne(layout, sigma, options));
       }
@@ -121,12 +121,11 @@ std::string LayoutCsv(const std::vector<LayoutRow>& rows) {
       "normal_crlb_deg,normal_ratio,tcp_rms_mm,tcp_crlb_mm,tcp_ratio,normal_inside_95\n";
   for (const LayoutRow& r : rows) {
     csv += r.layout + "," + Format(3, r.sigma) + "," + std::to_string(r.extra_teeth) + "," +
-           std::to_string(r.face_points) + "," + std::to_string(r.face_stations) + "," +
-           std::to_string(r.stations) + "," + std::to_string(r.sessions) + "," + std::to_string(r.failures) + "," +
-           Format(4, r.normal_rms_deg) + "," + Format(4, r.normal_bound_deg) + "," +
-           Format(3, r.normal_rms_deg / r.normal_bound_deg) + "," + Format(4, r.tcp_rms_mm) + "," +
-           Format(4, r.tcp_bound_mm) + "," + Format(3, r.tcp_rms_mm / r.tcp_bound_mm) + "," +
-           Format(3, r.normal_inside_95) + "\n";
+           std::to_string(r.face_points) + "," + std::to_string(r.face_stations) + "," + std::to_string(r.stations) +
+           "," + std::to_string(r.sessions) + "," + std::to_string(r.failures) + "," + Format(4, r.normal_rms_deg) +
+           "," + Format(4, r.normal_bound_deg) + "," + Format(3, r.normal_rms_deg / r.normal_bound_deg) + "," +
+           Format(4, r.tcp_rms_mm) + "," + Format(4, r.tcp_bound_mm) + "," + Format(3, r.tcp_rms_mm / r.tcp_bound_mm) +
+           "," + Format(3, r.normal_inside_95) + "\n";
   }
   return csv;
 }

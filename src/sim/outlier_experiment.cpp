@@ -16,7 +16,8 @@ std::vector<std::size_t> DistinctIndices(std::size_t n, std::size_t count, Rando
     all[i] = i;
   }
   for (std::size_t i = 0U; (i < count) && (i < n); ++i) {
-    const std::size_t j = i + std::min(n - i - 1U, static_cast<std::size_t>(rng.Uniform(0.0, static_cast<double>(n - i))));
+    const std::size_t j =
+        i + std::min(n - i - 1U, static_cast<std::size_t>(rng.Uniform(0.0, static_cast<double>(n - i))));
     std::swap(all[i], all[j]);
   }
   all.resize(std::min(count, n));
@@ -234,8 +235,8 @@ std::vector<OutlierRow> RunOutlierExperiment(const OutlierExperimentOptions& opt
   rows.push_back(ToRow("none", 0.0, clean));
   for (std::size_t k = 0U; k < kinds; ++k) {
     for (std::size_t f = 0U; f < options.fractions.size(); ++f) {
-      rows.push_back(ToRow(OutlierKindName(kAllOutlierKinds[k]), options.fractions[f],
-                           tallies[k * options.fractions.size() + f]));
+      rows.push_back(
+          ToRow(OutlierKindName(kAllOutlierKinds[k]), options.fractions[f], tallies[k * options.fractions.size() + f]));
     }
   }
   return rows;
@@ -246,17 +247,18 @@ std::string OutlierCsv(const std::vector<OutlierRow>& rows) {
       "kind,fraction,sessions,failures,planted,found,sound,false_rejections,tooth_error_ratio,"
       "tooth_error_ratio_unscreened,unscreened_failures,accepted\n";
   for (const OutlierRow& r : rows) {
-    csv += r.kind + "," + Fixed(3, r.fraction) + "," + std::to_string(r.sessions) + "," +
-           std::to_string(r.failures) + "," + std::to_string(r.planted) + "," + std::to_string(r.found) + "," +
-           std::to_string(r.sound) + "," + std::to_string(r.false_rejections) + "," +
-           Fixed(4, r.tooth_error_ratio) + "," + Fixed(4, r.tooth_error_ratio_unscreened) + "," +
-           std::to_string(r.unscreened_failures) + "," + std::to_string(r.accepted) + "\n";
+    csv += r.kind + "," + Fixed(3, r.fraction) + "," + std::to_string(r.sessions) + "," + std::to_string(r.failures) +
+           "," + std::to_string(r.planted) + "," + std::to_string(r.found) + "," + std::to_string(r.sound) + "," +
+           std::to_string(r.false_rejections) + "," + Fixed(4, r.tooth_error_ratio) + "," +
+           Fixed(4, r.tooth_error_ratio_unscreened) + "," + std::to_string(r.unscreened_failures) + "," +
+           std::to_string(r.accepted) + "\n";
   }
   return csv;
 }
 
 std::string OutlierTable(const std::vector<OutlierRow>& rows) {
-  std::string t = "outliers: gross errors planted in seeded sessions, rejection on (alpha 0.01 over the samples tested)\n";
+  std::string t =
+      "outliers: gross errors planted in seeded sessions, rejection on (alpha 0.01 over the samples tested)\n";
   t += "| kind | share | sessions (refused) | planted | found | false rejections | tooth error x sound | without "
        "rejection (refused) |\n";
   t += "|---|---|---|---|---|---|---|---|\n";
@@ -265,10 +267,10 @@ std::string OutlierTable(const std::vector<OutlierRow>& rows) {
     const double false_share =
         (r.sound > 0U) ? static_cast<double>(r.false_rejections) / static_cast<double>(r.sound) : 0.0;
     t += "| " + r.kind + " | " + Fixed(0, 100.0 * r.fraction) + " %" + " | " + std::to_string(r.sessions) + " (" +
-         std::to_string(r.failures) + ") | " +
-         std::to_string(r.planted) + " | " + ((r.planted > 0U) ? Fixed(1, 100.0 * found) + " %" : "-") + " | " +
-         Fixed(2, 100.0 * false_share) + " %" + " | " + Fixed(3, r.tooth_error_ratio) + " | " +
-         Fixed(3, r.tooth_error_ratio_unscreened) + " (" + std::to_string(r.unscreened_failures) + ") |\n";
+         std::to_string(r.failures) + ") | " + std::to_string(r.planted) + " | " +
+         ((r.planted > 0U) ? Fixed(1, 100.0 * found) + " %" : "-") + " | " + Fixed(2, 100.0 * false_share) + " %" +
+         " | " + Fixed(3, r.tooth_error_ratio) + " | " + Fixed(3, r.tooth_error_ratio_unscreened) + " (" +
+         std::to_string(r.unscreened_failures) + ") |\n";
   }
   return t;
 }

@@ -154,8 +154,8 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
   for (std::size_t i = 0U; i < options.hand_eye_stations; ++i) {
     const Pose base_T_flange = station();
     HandEyeStation s;
-    s.tracker_T_marker = Perturb(tracker_T_base * base_T_flange * truth.flange_T_marker,
-                                 noise.tracker_sigma_rad, noise.tracker_sigma_mm, rng);
+    s.tracker_T_marker = Perturb(tracker_T_base * base_T_flange * truth.flange_T_marker, noise.tracker_sigma_rad,
+                                 noise.tracker_sigma_mm, rng);
     s.base_T_flange = Perturb(base_T_flange, noise.robot_sigma_rad, noise.robot_sigma_mm, rng);
     hand_eye.push_back(s);
   }
@@ -183,8 +183,8 @@ GeneratedSession GenerateSession(const GeneratorOptions& options) {
       const Pose base_T_flange = station();
       const Vec3 tracker_p = tracker_T_base * (base_T_flange * flange_p);
       const Mat3 r = probe_nominal * rng.RandomTilt(options.pivot_tilt_rad);
-      const Pose tracker_T_probe = Perturb(MakePose(r, tracker_p - r * truth.probe_p_tip),
-                                           noise.tracker_sigma_rad, noise.tracker_sigma_mm, rng);
+      const Pose tracker_T_probe =
+          Perturb(MakePose(r, tracker_p - r * truth.probe_p_tip), noise.tracker_sigma_rad, noise.tracker_sigma_mm, rng);
       RecordedToothSample s;
       s.base_T_flange = Perturb(base_T_flange, noise.robot_sigma_rad, noise.robot_sigma_mm, rng);
       if (options.tooth_tip_in_tracker) {

@@ -5,8 +5,7 @@
 
 namespace sawcal::sim {
 
-SimulatedTracker::SimulatedTracker(SimTrackerOptions options)
-    : options_(std::move(options)), rng_(options_.seed) {}
+SimulatedTracker::SimulatedTracker(SimTrackerOptions options) : options_(std::move(options)), rng_(options_.seed) {}
 
 void SimulatedTracker::SetTruePose(const std::string& tool, const Pose& tracker_T_tool) {
   truth_[tool] = tracker_T_tool;
@@ -14,7 +13,8 @@ void SimulatedTracker::SetTruePose(const std::string& tool, const Pose& tracker_
 
 bool SimulatedTracker::Active(TrackerFault::Kind kind, const std::string& tool, std::uint32_t frame) const {
   for (const TrackerFault& f : options_.faults) {
-    const bool in_range = (frame >= f.first_frame) && ((kind == TrackerFault::Kind::kDisconnect) || (frame <= f.last_frame));
+    const bool in_range =
+        (frame >= f.first_frame) && ((kind == TrackerFault::Kind::kDisconnect) || (frame <= f.last_frame));
     if ((f.kind == kind) && in_range && (f.tool.empty() || (f.tool == tool))) {
       return true;
     }

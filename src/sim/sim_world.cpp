@@ -70,8 +70,7 @@ namespace {
 /// operator before each frame, then lets the simulated tracker measure them.
 class WorldTracker final : public hw::Tracker {
  public:
-  WorldTracker(SimulatedWorld::Parts& world, SimTrackerOptions options)
-      : world_(world), inner_(std::move(options)) {}
+  WorldTracker(SimulatedWorld::Parts& world, SimTrackerOptions options) : world_(world), inner_(std::move(options)) {}
 
   hw::DeviceResult<hw::TrackerFrame> ReadFrame(hw::Timeout timeout) override {
     const Pose tracker_T_base = world_.truth.base_T_tracker.inverse(Eigen::Isometry);

@@ -10,8 +10,8 @@
 #include <filesystem>
 #include <fstream>
 #include <optional>
-#include <string>
 #include <sstream>
+#include <string>
 #include <vector>
 
 #include <Eigen/Eigenvalues>
@@ -28,13 +28,13 @@ namespace {
 using test::ScratchDir;
 using test::Trace;
 
-constexpr std::array<State, kStateCount> kStates = {State::kIdle,         State::kMovingHandEye, State::kSamplingHandEye,
-                                                    State::kPivot,        State::kMovingTooth,   State::kSamplingTooth,
-                                                    State::kDone,         State::kFailed};
+constexpr std::array<State, kStateCount> kStates = {State::kIdle,  State::kMovingHandEye, State::kSamplingHandEye,
+                                                    State::kPivot, State::kMovingTooth,   State::kSamplingTooth,
+                                                    State::kDone,  State::kFailed};
 constexpr std::array<Event, kEventCount> kEvents = {
-    Event::kStart,          Event::kArrived,         Event::kMoveRefused,   Event::kSampleAccepted,
-    Event::kSampleRejected, Event::kStationSkipped,  Event::kHandEyeComplete, Event::kPivotComplete,
-    Event::kToothComplete,  Event::kAllTeethComplete, Event::kFault,         Event::kAbort};
+    Event::kStart,          Event::kArrived,          Event::kMoveRefused,     Event::kSampleAccepted,
+    Event::kSampleRejected, Event::kStationSkipped,   Event::kHandEyeComplete, Event::kPivotComplete,
+    Event::kToothComplete,  Event::kAllTeethComplete, Event::kFault,           Event::kAbort};
 
 // [utest->req~acquire.state-machine~1]
 TEST(AcquisitionStateMachineTest, GivenEveryStateAndEvent_WhenLookingUpTheTransition_ThenItIsTheSpecifiedOneOrInvalid) {
@@ -323,10 +323,12 @@ TEST(AcquisitionTest, GivenEachRecoverableFault_WhenAcquiring_ThenTheRefusalsAre
   Trace("req~acquire.faults~1,req~sim.world~1");
   using Kind = sim::TrackerFault::Kind;
   std::vector<FaultCase> cases;
-  cases.push_back({"marker hidden for frames 10-25", {{{Kind::kHide, "marker", 10U, 25U}}, {}, {}, 12U}, "marker not visible"});
+  cases.push_back(
+      {"marker hidden for frames 10-25", {{{Kind::kHide, "marker", 10U, 25U}}, {}, {}, 12U}, "marker not visible"});
   cases.push_back({"dropped frames", {{{Kind::kDrop, "", 10U, 30U}}, {}, {}, 12U}, "dropped"});
   cases.push_back({"stale frames", {{{Kind::kStale, "", 5U, 25U}}, {}, {}, 12U}, "stale frame"});
-  cases.push_back({"NaN from the driver, now and then", {{{Kind::kNaN, "probe", 40U, 45U}}, {}, {}, 12U}, "pose invalid"});
+  cases.push_back(
+      {"NaN from the driver, now and then", {{{Kind::kNaN, "probe", 40U, 45U}}, {}, {}, 12U}, "pose invalid"});
   cases.push_back({"NaN from the driver, always", {{{Kind::kNaN, "probe", 0U, 100000U}}, {}, {}, 12U}, "pose invalid"});
   cases.push_back({"arm refuses stations 3, 7 and tooth stations", {{}, {3U, 7U, 33U, 40U}, {}, 12U}, "move refused"});
   cases.push_back({"frames lost while a tooth is probed",
@@ -369,7 +371,8 @@ TEST(AcquisitionTest, GivenALostDevice_WhenAcquiring_ThenItStopsWithTheReasonAnd
       {"arm lost at move 12", {{}, {}, 12U, 12U}, "arm: simulated arm disconnected"},
       {"arm lost during the teeth", {{}, {}, 40U, 12U}, "arm: simulated arm disconnected"},
       {"arm lost on the last tooth", {{}, {}, 68U, 12U}, "arm: simulated arm disconnected"},
-      {"tracker cable pulled", {{{sim::TrackerFault::Kind::kDisconnect, "", 300U, 300U}}, {}, {}, 12U},
+      {"tracker cable pulled",
+       {{{sim::TrackerFault::Kind::kDisconnect, "", 300U, 300U}}, {}, {}, 12U},
        "tracker: simulated tracker disconnected"},
   };
   for (const Loss& loss : losses) {
@@ -408,8 +411,9 @@ TEST(AcquisitionTest, GivenALostDevice_WhenAcquiring_ThenItStopsWithTheReasonAnd
       ASSERT_EQ((*broken.report.session.teeth)[1].size(), n);
       ASSERT_LT((*broken.report.session.teeth)[2].size(), n);
       const auto count = [&resumed](const std::string& event) {
-        return std::count_if(resumed.report.transitions.begin(), resumed.report.transitions.end(),
-                             [&event](const std::string& t) { return t.find("--" + event + "-->") != std::string::npos; });
+        return std::count_if(
+            resumed.report.transitions.begin(), resumed.report.transitions.end(),
+            [&event](const std::string& t) { return t.find("--" + event + "-->") != std::string::npos; });
       };
       EXPECT_EQ(count("tooth-complete"), 2);
       EXPECT_EQ(count("all-teeth-complete"), 1);
@@ -540,7 +544,8 @@ TEST(AcquisitionTest, GivenASessionOfAnotherRecordingOrSetup_WhenResuming_ThenRe
 }
 
 // [utest->req~acquire.recording~1]
-TEST(AcquisitionTest, GivenOnlySomeSectionsHoldSamples_WhenCheckingAResume_ThenAnySampleCountsAndOnlyARecordingOrSampleIsChecked) {
+TEST(AcquisitionTest,
+     GivenOnlySomeSectionsHoldSamples_WhenCheckingAResume_ThenAnySampleCountsAndOnlyARecordingOrSampleIsChecked) {
   Trace("req~acquire.recording~1");
   Recording current;
   current.tracker_model = "NDI Combined API tracker";
@@ -632,7 +637,8 @@ TEST(AcquisitionTest, GivenARecording_WhenStartedAndResumed_ThenOneIdTagsEverySa
 }
 
 // [utest->req~acquire.resume~1]
-TEST(AcquisitionTest, GivenACompleteSessionOnFile_WhenAcquiringAgain_ThenEveryPhaseIsTakenFromTheFileAndNothingIsWritten) {
+TEST(AcquisitionTest,
+     GivenACompleteSessionOnFile_WhenAcquiringAgain_ThenEveryPhaseIsTakenFromTheFileAndNothingIsWritten) {
   Trace("req~acquire.resume~1");
   const ScratchDir dir;
   const std::string path = dir.Path("s.json");
@@ -673,7 +679,10 @@ class FlakyArm final : public hw::Arm {
  public:
   FlakyArm(hw::Arm& inner, std::vector<std::size_t> bad_reads, std::vector<std::size_t> bad_status,
            hw::DeviceErrorKind kind, std::optional<std::size_t> jolt_read = std::nullopt)
-      : inner_(inner), bad_reads_(std::move(bad_reads)), bad_status_(std::move(bad_status)), kind_(kind),
+      : inner_(inner),
+        bad_reads_(std::move(bad_reads)),
+        bad_status_(std::move(bad_status)),
+        kind_(kind),
         jolt_read_(jolt_read) {}
   hw::DeviceResult<hw::FlangeSample> ReadFlange(hw::Timeout timeout) override {
     const std::size_t n = reads_++;
@@ -717,8 +726,8 @@ AcquisitionReport RunWithArm(std::uint64_t seed, const std::string& path, std::v
   FlakyArm arm((*world)->Arm(), std::move(bad_reads), std::move(bad_status), kind, jolt);
   options.session_path = path;
   options.tracker_latency = WorldOptions(seed).tracker_latency;
-  return Acquire(arm, (*world)->Tracker(), (*world)->Person(), PlanStations((*world)->Home(), PlanOptions{}),
-                 options, Session{});
+  return Acquire(arm, (*world)->Tracker(), (*world)->Person(), PlanStations((*world)->Home(), PlanOptions{}), options,
+                 Session{});
 }
 
 // [utest->req~acquire.faults~1]
@@ -735,14 +744,14 @@ TEST(AcquisitionTest, GivenArmReadsThatTimeOutOrFail_WhenAcquiring_ThenTheyAreRe
       RunWithArm(16U, dir.Path("b.json"), {}, {0U, 5U, 40U, 90U}, hw::DeviceErrorKind::kTimeout);
   EXPECT_EQ(status_flaky.final_state, State::kDone) << status_flaky.error;
   EXPECT_EQ(flaky.final_state, State::kDone) << flaky.error;
-  EXPECT_TRUE(std::any_of(flaky.rejections.begin(), flaky.rejections.end(), [](const Rejection& r) {
-    return r.reason == "arm: scripted read failure";
-  })) << flaky.rejections.size() << " " << (flaky.rejections.empty() ? "" : flaky.rejections.front().reason);
+  EXPECT_TRUE(std::any_of(flaky.rejections.begin(), flaky.rejections.end(),
+                          [](const Rejection& r) { return r.reason == "arm: scripted read failure"; }))
+      << flaky.rejections.size() << " " << (flaky.rejections.empty() ? "" : flaky.rejections.front().reason);
   // The link lost at a read: settle check, hand–eye sample, tooth sample.
   for (const std::size_t at : {0U, 2U, 200U}) {
     SCOPED_TRACE(at);
-    const AcquisitionReport lost = RunWithArm(16U, dir.Path("l" + std::to_string(at) + ".json"), {at}, {},
-                                              hw::DeviceErrorKind::kDisconnected);
+    const AcquisitionReport lost =
+        RunWithArm(16U, dir.Path("l" + std::to_string(at) + ".json"), {at}, {}, hw::DeviceErrorKind::kDisconnected);
     EXPECT_EQ(lost.final_state, State::kFailed);
     EXPECT_EQ(lost.error, "arm: scripted read failure");
   }
@@ -752,7 +761,8 @@ TEST(AcquisitionTest, GivenArmReadsThatTimeOutOrFail_WhenAcquiring_ThenTheyAreRe
 }
 
 // [utest->req~acquire.workflow~1]
-TEST(AcquisitionTest, GivenUnpairedTimesNoisyQualityOrAnArmThatMoves_WhenSampling_ThenEachSampleIsRefusedWithItsReason) {
+TEST(AcquisitionTest,
+     GivenUnpairedTimesNoisyQualityOrAnArmThatMoves_WhenSampling_ThenEachSampleIsRefusedWithItsReason) {
   Trace("req~acquire.workflow~1");
   const ScratchDir dir;
   AcquisitionOptions skewed;
@@ -795,12 +805,10 @@ TEST(AcquisitionTest, GivenUnpairedTimesNoisyQualityOrAnArmThatMoves_WhenSamplin
 
   // Bumped while a tooth is probed: 30 hand-eye stations take reads 0-89 (two settle reads and one
   // sample each), tooth station j reads 90 + 3j and 91 + 3j to settle and 92 + 3j for its sample.
-  const AcquisitionReport bumped =
-      RunWithArm(17U, dir.Path("c.json"), {}, {}, hw::DeviceErrorKind::kTimeout, 152U);
+  const AcquisitionReport bumped = RunWithArm(17U, dir.Path("c.json"), {}, {}, hw::DeviceErrorKind::kTimeout, 152U);
   EXPECT_EQ(bumped.final_state, State::kDone) << bumped.error;
-  EXPECT_TRUE(std::any_of(bumped.rejections.begin(), bumped.rejections.end(), [](const Rejection& r) {
-    return r.reason == "the arm moved while the tooth was probed";
-  }));
+  EXPECT_TRUE(std::any_of(bumped.rejections.begin(), bumped.rejections.end(),
+                          [](const Rejection& r) { return r.reason == "the arm moved while the tooth was probed"; }));
   // A jolt either breaks a settle check (the station is settled again) or a sample (refused).
   const AcquisitionReport settle = RunWithArm(17U, dir.Path("d.json"), {}, {}, hw::DeviceErrorKind::kTimeout, 1U);
   EXPECT_EQ(settle.final_state, State::kDone) << settle.error;
@@ -896,8 +904,8 @@ TEST(SimWorldTest, GivenTheWorld_WhenTheArmMovesAndTheOperatorIsPrompted_ThenThe
   ASSERT_TRUE(f1.has_value());
   EXPECT_GE(f1->received - f0->received, std::chrono::seconds(2));
   EXPECT_LE(f1->received - flange->stamp, std::chrono::milliseconds(25));
-  EXPECT_TRUE(test::PosesNear(tracker_T_base * target * truth.flange_T_marker, tool(*f1, "marker").tracker_T_tool,
-                              1.0, ToRadians(0.6)));
+  EXPECT_TRUE(test::PosesNear(tracker_T_base * target * truth.flange_T_marker, tool(*f1, "marker").tracker_T_tool, 1.0,
+                              ToRadians(0.6)));
   // Pivot: the tip stays in the dimple while the probe turns.
   w.Person().Show(hw::Prompt{hw::Instruction::kPivot, 0U, ""});
   std::vector<Pose> probe;

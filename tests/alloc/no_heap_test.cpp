@@ -19,10 +19,10 @@
 #include "support/test_support.hpp"
 
 extern "C" {
-void* __libc_malloc(std::size_t size);               // NOLINT(bugprone-reserved-identifier) DEV-005
+void* __libc_malloc(std::size_t size);                     // NOLINT(bugprone-reserved-identifier) DEV-005
 void* __libc_calloc(std::size_t count, std::size_t size);  // NOLINT(bugprone-reserved-identifier) DEV-005
-void* __libc_realloc(void* p, std::size_t size);     // NOLINT(bugprone-reserved-identifier) DEV-005
-void __libc_free(void* p);                           // NOLINT(bugprone-reserved-identifier) DEV-005
+void* __libc_realloc(void* p, std::size_t size);           // NOLINT(bugprone-reserved-identifier) DEV-005
+void __libc_free(void* p);                                 // NOLINT(bugprone-reserved-identifier) DEV-005
 }
 
 namespace {

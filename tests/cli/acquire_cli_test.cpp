@@ -28,7 +28,8 @@ using test::ScratchDir;
 using test::Trace;
 
 // [utest->req~acquire.resume~1]
-TEST(AcquisitionTest, GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_ThenItIsAbsentOrAValidSessionAndResumeCompletes) {
+TEST(AcquisitionTest,
+     GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_ThenItIsAbsentOrAValidSessionAndResumeCompletes) {
   Trace("req~acquire.resume~1");
   const ScratchDir dir;
   const std::string path = dir.Path("s.json");
@@ -36,9 +37,9 @@ TEST(AcquisitionTest, GivenTheProcessKilledAtAnyMoment_WhenLookingAtTheFile_Then
   // How long a whole run takes on this build (sanitizers and coverage are slower),
   // so that the kills land from its very start to its end.
   const auto t0 = std::chrono::steady_clock::now();
-  ASSERT_EQ(test::RunSawcal({"acquire", "--simulated", "--seed", "15", "--quiet", "-o", dir.Path("timing.json")})
-                .exit_code,
-            kExitOk);
+  ASSERT_EQ(
+      test::RunSawcal({"acquire", "--simulated", "--seed", "15", "--quiet", "-o", dir.Path("timing.json")}).exit_code,
+      kExitOk);
   const auto full = std::chrono::steady_clock::now() - t0;
   std::size_t absent = 0U;
   std::size_t valid = 0U;

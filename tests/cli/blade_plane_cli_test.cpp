@@ -62,8 +62,7 @@ TEST(BladePlaneCliTest, GivenASessionWithExtraTeethAndAFace_WhenCalibrating_Then
     EXPECT_EQ(plane["face_offset_source"], offset_given ? "given" : "estimated");
     // Given: held; estimated: within four of its standard deviations (one seed).
     const double sd = plane["face_offset_sd_mm"].get<double>();
-    EXPECT_NEAR(plane["face_offset_mm"].get<double>(), g.truth.face_offset_mm, offset_given ? 1e-12 : 4.0 * sd)
-        << sd;
+    EXPECT_NEAR(plane["face_offset_mm"].get<double>(), g.truth.face_offset_mm, offset_given ? 1e-12 : 4.0 * sd) << sd;
     EXPECT_EQ(plane["face_offset_sd_mm"].get<double>() > 0.0, !offset_given);
     ASSERT_EQ(plane["extra_teeth"].size(), 2U);
     for (std::size_t k = 0U; k < 2U; ++k) {
@@ -150,18 +149,17 @@ TEST(BladePlaneCliTest, GivenFacePointsToAcquire_WhenAcquiringSimulated_ThenTheF
   Trace("req~acquire.face~1");
   const ScratchDir dir;
   for (const char* count : {"2", "65"}) {
-    const CliRun refused = RunLenient({"acquire", "--simulated", "--face-touches", count, "--quiet", "-o",
-                                       dir.Path("refused.json")});
+    const CliRun refused =
+        RunLenient({"acquire", "--simulated", "--face-touches", count, "--quiet", "-o", dir.Path("refused.json")});
     EXPECT_EQ(refused.exit_code, kExitUsage) << count;
     EXPECT_FALSE(std::filesystem::exists(dir.Path("refused.json"))) << count;
   }
-  const CliRun few = RunLenient({"acquire", "--simulated", "--face-points", "1", "--face-touches", "1", "-o",
-                                 dir.Path("refused.json")});
+  const CliRun few = RunLenient(
+      {"acquire", "--simulated", "--face-points", "1", "--face-touches", "1", "-o", dir.Path("refused.json")});
   EXPECT_EQ(few.exit_code, kExitUsage);
   EXPECT_NE(few.err.find("2 face points in all"), std::string::npos) << few.err;
-  const CliRun run = RunLenient({"acquire", "--simulated", "--seed", "5", "--face-points", "3", "--face-touches",
-                                 "2", "--face-offset-mm", "0.6", "--tooth-stations", "6", "-o",
-                                 dir.Path("s.json")});
+  const CliRun run = RunLenient({"acquire", "--simulated", "--seed", "5", "--face-points", "3", "--face-touches", "2",
+                                 "--face-offset-mm", "0.6", "--tooth-stations", "6", "-o", dir.Path("s.json")});
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_NE(run.out.find("5 blade face points"), std::string::npos) << run.out;
   const json session = json::parse(test::ReadFile(dir.Path("s.json")));

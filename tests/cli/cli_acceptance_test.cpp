@@ -117,8 +117,8 @@ TEST(CliAcceptanceTest, GivenEverySubcommandThatComputes_WhenRun_ThenItsResultCa
     EXPECT_EQ(json::parse(he.out)["accepted"], true);
   }
   // A stepwise calibration with a closed-form hand-eye has no uncertainty: not accepted.
-  const CliRun closed = RunSawcal({"calibrate", session, "--estimator", "stepwise", "--no-refine", "--accept",
-                                   test::LenientAcceptance()});
+  const CliRun closed = RunSawcal(
+      {"calibrate", session, "--estimator", "stepwise", "--no-refine", "--accept", test::LenientAcceptance()});
   EXPECT_EQ(closed.exit_code, kExitNotAccepted);
   EXPECT_NE(closed.err.find("sawcal: not accepted: tcp_r95: not computed (limit 1e+06)"), std::string::npos)
       << closed.err;
@@ -131,10 +131,10 @@ TEST(CliAcceptanceTest, GivenEverySubcommandThatComputes_WhenRun_ThenItsResultCa
   EXPECT_NE(close.err.find("blade_normal_r95"), std::string::npos);
   const CliRun wide = RunSawcal({"frame", "--p1", "0,0,100", "--p2", "-60,0,20", "--p3", "60,0,20"});
   EXPECT_EQ(wide.exit_code, kExitOk) << wide.err;
-  EXPECT_EQ(names(wide.out), (std::vector<std::string>{"tcp_r95", "tooth_p1_r95", "tooth_p2_r95", "tooth_p3_r95",
-                                                       "blade_normal_r95"}));
-  const CliRun loose = RunSawcal({"frame", "--p1", "0,0,100", "--p2", "-60,0,20", "--p3", "60,0,20",
-                                  "--point-sigma-mm", "0.5"});
+  EXPECT_EQ(names(wide.out),
+            (std::vector<std::string>{"tcp_r95", "tooth_p1_r95", "tooth_p2_r95", "tooth_p3_r95", "blade_normal_r95"}));
+  const CliRun loose =
+      RunSawcal({"frame", "--p1", "0,0,100", "--p2", "-60,0,20", "--p3", "60,0,20", "--point-sigma-mm", "0.5"});
   EXPECT_EQ(loose.exit_code, kExitNotAccepted);
   EXPECT_EQ(Lines(loose.err).size(), 5U) << loose.err;
 }
@@ -175,8 +175,9 @@ TEST(CliAcceptanceTest, GivenPrintAcceptance_WhenRun_ThenTheLimitsInForceArePrin
   EXPECT_NE(p["comment"].get<std::string>().find(site), std::string::npos);
   // It computes nothing: a session or an output with it is a usage error, nothing written.
   const std::string session = dir.Write("session.json", NoisySessionText(25U));
-  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
-           {"calibrate", session, "--print-acceptance"}, {"calibrate", "--print-acceptance", "-o", dir.Path("p.json")}}) {
+  for (const std::vector<std::string>& args :
+       std::vector<std::vector<std::string>>{{"calibrate", session, "--print-acceptance"},
+                                             {"calibrate", "--print-acceptance", "-o", dir.Path("p.json")}}) {
     const CliRun mixed = RunSawcal(args);
     EXPECT_EQ(mixed.exit_code, kExitUsage) << mixed.err;
     EXPECT_TRUE(mixed.out.empty());

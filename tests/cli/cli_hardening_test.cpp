@@ -93,12 +93,15 @@ TEST(CliHardeningTest, GivenAnOutputThatIsAnInputOrAnotherOutput_WhenRunning_The
       {"the session by another path", {"calibrate", session, "-o", dir.Path("./s.json")}, "is the input SESSION"},
       {"a hard link to the session", {"pivot", session, "-o", link}, "is the input SESSION"},
       {"hand-eye onto its session", {"hand-eye", session, "-o", session}, "is the input SESSION"},
-      {"session and truth one file", {"simulate-session", "-o", dir.Path("x.json"), "--truth", dir.Path("x.json")},
+      {"session and truth one file",
+       {"simulate-session", "-o", dir.Path("x.json"), "--truth", dir.Path("x.json")},
        "are the same output"},
       {"both on stdout", {"simulate-session", "-o", "-", "--truth", "-"}, "are the same output"},
-      {"acquire session and truth", {"acquire", "--simulated", "-o", dir.Path("a.json"), "--truth", dir.Path("a.json")},
+      {"acquire session and truth",
+       {"acquire", "--simulated", "-o", dir.Path("a.json"), "--truth", dir.Path("a.json")},
        "are the same output"},
-      {"acquire faults as session", {"acquire", "--simulated", "--faults", session, "-o", session},
+      {"acquire faults as session",
+       {"acquire", "--simulated", "--faults", session, "-o", session},
        "is the input --faults"},
       {"acquire onto stdout", {"acquire", "--simulated", "-o", "-"}, "the session must be a file"},
       {"an empty name", Frame({"-o", ""}), "the file name is empty"},
@@ -149,8 +152,12 @@ TEST(CliHardeningTest, GivenAnOutputThatIsNotARegularFile_WhenRunning_ThenExit3A
     const char* kind;
   };
   const std::vector<Case> cases = {
-      {"/dev/null", "a device"}, {fifo, "a FIFO"}, {folder, "a directory"}, {symlink, "a symbolic link"},
-      {"/dev/stdout", "a symbolic link"}, {socket_path, "a socket or other special file"},
+      {"/dev/null", "a device"},
+      {fifo, "a FIFO"},
+      {folder, "a directory"},
+      {symlink, "a symbolic link"},
+      {"/dev/stdout", "a symbolic link"},
+      {socket_path, "a socket or other special file"},
   };
   ASSERT_EQ(std::size(cases), 6U);  // the table's size: an emptied or cut table fails
   for (const Case& c : cases) {
@@ -264,7 +271,8 @@ TEST(CliHardeningTest, GivenAnOutputNameTooLongForTheFileSystem_WhenRunning_Then
 }
 
 // [utest->req~cli.option-values~1]
-TEST(CliHardeningTest, GivenExponentsSignsOrAnEmptyOrLetteredSeed_WhenParsingOptions_ThenDecimalsMeanTheirValueAndBadSeedsAreRefused) {
+TEST(CliHardeningTest,
+     GivenExponentsSignsOrAnEmptyOrLetteredSeed_WhenParsingOptions_ThenDecimalsMeanTheirValueAndBadSeedsAreRefused) {
   Trace("req~cli.option-values~1");
   const ScratchDir dir;
   const std::string session = dir.Write("s.json", test::SmallSessionJson().dump());
@@ -274,7 +282,8 @@ TEST(CliHardeningTest, GivenExponentsSignsOrAnEmptyOrLetteredSeed_WhenParsingOpt
     return j;
   };
   // 2.5E-1 and 1e+0 are 0.25 and 1: the same result as the plain decimals.
-  const CliRun exponents = RunLenient({"hand-eye", session, "--tracker-sigma-mm", "2.5E-1", "--tracker-sigma-deg", "1e+0"});
+  const CliRun exponents =
+      RunLenient({"hand-eye", session, "--tracker-sigma-mm", "2.5E-1", "--tracker-sigma-deg", "1e+0"});
   const CliRun plain = RunLenient({"hand-eye", session, "--tracker-sigma-mm", "0.25", "--tracker-sigma-deg", "1"});
   ASSERT_EQ(exponents.exit_code, kExitOk) << exponents.err;
   ASSERT_EQ(plain.exit_code, kExitOk) << plain.err;
@@ -324,7 +333,10 @@ TEST(CliHardeningTest, GivenControlCharactersOrHugeText_WhenMakingItFitForAMessa
   EXPECT_EQ(SafeMessageText("a\nb\rc\td", 100U), "a\\nb\\rc\\td");
   EXPECT_EQ(SafeMessageText("\x1b[31mred\x1b[0m\x7f", 100U), "\\x1b[31mred\\x1b[0m\\x7f");
   EXPECT_EQ(SafeMessageText(std::string("nul\0end", 7), 100U), "nul\\x00end");
-  EXPECT_EQ(SafeMessageText("c1 \xc2\x9b" "2J", 100U), "c1 \\u009b2J");
+  EXPECT_EQ(SafeMessageText("c1 \xc2\x9b"
+                            "2J",
+                            100U),
+            "c1 \\u009b2J");
   const std::string huge(10U * 1024U * 1024U, 'x');
   const std::string cut = SafeMessageText(huge, 512U);
   EXPECT_EQ(cut, std::string(512U, 'x') + "... (truncated: 10485760 bytes in all)");
@@ -393,7 +405,8 @@ TEST(CliHardeningTest, GivenNonFiniteNegativeOrHexadecimalValues_WhenParsingOpti
   // Plain decimals still pass, in every form.
   EXPECT_EQ(RunLenient({"hand-eye", session, "--tracker-sigma-mm", "0.25", "--tracker-sigma-deg", "1e-1"}).exit_code,
             kExitOk);
-  EXPECT_EQ(RunLenient({"hand-eye", session, "--tracker-sigma-mm", "2", "--tracker-sigma-deg", ".5"}).exit_code, kExitOk);
+  EXPECT_EQ(RunLenient({"hand-eye", session, "--tracker-sigma-mm", "2", "--tracker-sigma-deg", ".5"}).exit_code,
+            kExitOk);
   // frame: hexadecimal, inf and nan are not coordinates.
   for (const char* bad : {"0x10", "inf", "nan", " 1", "1e", "+", "."}) {
     const CliRun run = RunLenient({"frame", "--p1", std::string("1,3,") + bad, "--p2", "5,0,0", "--p3", "-2,0,0"});
@@ -434,14 +447,18 @@ TEST(CliHardeningTest, GivenARunStoppedInOneWorld_WhenResumingInAnother_ThenExit
   const std::string session = dir.Path("s.json");
   const std::string faults =
       dir.Write("faults.json", R"({"schema": "sawcal.faults.v1", "arm": {"disconnect_at_move": 20}})");
-  ASSERT_EQ(RunLenient({"acquire", "--simulated", "--seed", "3", "--quiet", "--faults", faults, "-o", session}).exit_code,
-            kExitDeviceFailure);
+  ASSERT_EQ(
+      RunLenient({"acquire", "--simulated", "--seed", "3", "--quiet", "--faults", faults, "-o", session}).exit_code,
+      kExitDeviceFailure);
   const std::string before = test::ReadFile(session);
   const CliRun mixed =
       RunLenient({"acquire", "--simulated", "--seed", "4", "-o", session, "--truth", dir.Path("t.json")});
   EXPECT_EQ(mixed.exit_code, kExitInvalidInput);
-  EXPECT_EQ(mixed.err.rfind("sawcal: error: " + session + ": recording.tracker.serial: on file 'world seed 3', now "
-                            "'world seed 4'", 0), 0U)
+  EXPECT_EQ(mixed.err.rfind("sawcal: error: " + session +
+                                ": recording.tracker.serial: on file 'world seed 3', now "
+                                "'world seed 4'",
+                            0),
+            0U)
       << mixed.err;
   EXPECT_EQ(test::ReadFile(session), before);
   EXPECT_FALSE(test::FileExists(dir.Path("t.json")));  // no truth of another world beside it
@@ -472,7 +489,9 @@ TEST(CliHardeningTest, GivenSamplesSplicedFromAnotherRecording_WhenCalibrating_T
   EXPECT_EQ(run.exit_code, kExitInvalidInput);
   EXPECT_EQ(run.err.rfind("sawcal: error: teeth.p2[4].recording: a sample of recording '" +
                               other["recording"]["id"].get<std::string>() + "' in the session of recording '" +
-                              mixed["recording"]["id"].get<std::string>() + "'", 0), 0U)
+                              mixed["recording"]["id"].get<std::string>() + "'",
+                          0),
+            0U)
       << run.err;
   EXPECT_FALSE(test::FileExists(out));
 }
@@ -482,16 +501,18 @@ TEST(CliHardeningTest, GivenSamplesSplicedFromAnotherRecording_WhenCalibrating_T
 /// looks along its diagonal), but the base_T_tracker they determine is not.
 Session TrackerAt(double x_mm) {
   const Eigen::Vector3d diagonal = Eigen::Vector3d::Ones().normalized();
-  const Mat3 tracker_T_base_rotation = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitX(), diagonal).toRotationMatrix();
+  const Mat3 tracker_T_base_rotation =
+      Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitX(), diagonal).toRotationMatrix();
   const Pose base_T_tracker = test::MakePose(tracker_T_base_rotation.transpose(), Vec3(x_mm, 0.0, 0.0));
   const Pose flange_T_marker = test::MakePose(test::RotationFromTenthsOfDegree(100, -200, 300), Vec3(10.0, 20.0, 80.0));
   Session s;
   s.hand_eye = std::vector<HandEyeStation>{};
   for (int i = 0; i < 10; ++i) {
-    const Pose base_T_flange =
-        test::MakePose(test::RotationFromTenthsOfDegree((i * 137) % 600 - 300, (i * 251) % 600 - 300, (i * 71) % 600 - 300),
-                       Vec3(400.0 + 10.0 * i, -200.0 + 30.0 * i, 500.0 - 20.0 * i));
-    s.hand_eye->push_back(HandEyeStation{base_T_flange, base_T_tracker.inverse(Eigen::Isometry) * base_T_flange * flange_T_marker});
+    const Pose base_T_flange = test::MakePose(
+        test::RotationFromTenthsOfDegree((i * 137) % 600 - 300, (i * 251) % 600 - 300, (i * 71) % 600 - 300),
+        Vec3(400.0 + 10.0 * i, -200.0 + 30.0 * i, 500.0 - 20.0 * i));
+    s.hand_eye->push_back(
+        HandEyeStation{base_T_flange, base_T_tracker.inverse(Eigen::Isometry) * base_T_flange * flange_T_marker});
   }
   std::array<std::vector<RecordedToothSample>, 3> teeth;
   for (std::vector<RecordedToothSample>& t : teeth) {
@@ -515,13 +536,16 @@ TEST(CliHardeningTest, GivenStationsThatPutTheTrackerBeyondTenMetres_WhenRunning
     ASSERT_TRUE(ValidatePose(s.tracker_T_marker.matrix()).has_value());
   }
   const std::string session = dir.Write("far.json", SerializeSession(far));
-  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
-           {"hand-eye", session, "--no-refine"}, {"hand-eye", session}, {"calibrate", session, "--no-refine"},
-           {"calibrate", session}}) {
+  for (const std::vector<std::string>& args :
+       std::vector<std::vector<std::string>>{{"hand-eye", session, "--no-refine"},
+                                             {"hand-eye", session},
+                                             {"calibrate", session, "--no-refine"},
+                                             {"calibrate", session}}) {
     SCOPED_TRACE(args[0] + (args.size() > 2U ? " --no-refine" : ""));
     const CliRun run = RunLenient(args);
     EXPECT_EQ(run.exit_code, kExitInvalidInput);
-    EXPECT_EQ(run.err.rfind("sawcal: error: hand_eye: the computed base_T_tracker is not a pose sawcal accepts (", 0), 0U)
+    EXPECT_EQ(run.err.rfind("sawcal: error: hand_eye: the computed base_T_tracker is not a pose sawcal accepts (", 0),
+              0U)
         << run.err;
     EXPECT_NE(run.err.find("12000"), std::string::npos) << run.err;
     EXPECT_TRUE(run.out.empty());

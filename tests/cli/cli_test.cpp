@@ -76,8 +76,9 @@ TEST(CliTest, GivenEachMalformedSession_WhenCalibrating_ThenExit2OneLineNoOutput
 // [utest->req~pivot.rank-check~1] [utest->req~tooth.observability~1] [utest->req~saw-frame.degenerate~1]
 // [utest->req~pipeline.probe-tip~1]
 TEST(CliTest, GivenEachDegenerateSession_WhenCalibrating_ThenExit2WithFigureNoOutput) {
-  Trace("req~cli.exit-codes~1,req~pipeline.calibrate~1,req~hand-eye.observability~1,req~pivot.rank-check~1,"
-        "req~tooth.observability~1,req~saw-frame.degenerate~1,req~pipeline.probe-tip~1");
+  Trace(
+      "req~cli.exit-codes~1,req~pipeline.calibrate~1,req~hand-eye.observability~1,req~pivot.rank-check~1,"
+      "req~tooth.observability~1,req~saw-frame.degenerate~1,req~pipeline.probe-tip~1");
   const ScratchDir dir;
   for (const test::BadCase& bad : test::PipelineBadCases()) {
     SCOPED_TRACE(bad.name);
@@ -154,8 +155,8 @@ TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAnd
       const json& t = u["teeth"][p];
       ASSERT_EQ(t["cov_mm2"].size(), 3U);
       ASSERT_EQ(t["cov_mm2"][0].size(), 3U);
-      const double trace = t["cov_mm2"][0][0].get<double>() + t["cov_mm2"][1][1].get<double>() +
-                           t["cov_mm2"][2][2].get<double>();
+      const double trace =
+          t["cov_mm2"][0][0].get<double>() + t["cov_mm2"][1][1].get<double>() + t["cov_mm2"][2][2].get<double>();
       EXPECT_NEAR(t["sd_mm"].get<double>(), std::sqrt(trace), 1e-12);
       EXPECT_GT(t["r95_mm"].get<double>(), t["sd_mm"].get<double>());  // √(7.8 λmax) > √(λ1+λ2+λ3)
       EXPECT_LT(t["r95_mm"].get<double>(), 2.0);
@@ -181,8 +182,8 @@ TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAnd
   EXPECT_DOUBLE_EQ(u["tracker_sigma_mm"].get<double>(), 0.1);
   EXPECT_DOUBLE_EQ(u["tip_sigma_mm"].get<double>(), kDefaultTipSigmaMm);
   // The noise model is the command line's.
-  const CliRun wider = RunLenient({"calibrate", session, "--tracker-sigma-mm", "0.2", "--tracker-sigma-deg", "0.2",
-                                  "--tip-sigma-mm", "0.4"});
+  const CliRun wider = RunLenient(
+      {"calibrate", session, "--tracker-sigma-mm", "0.2", "--tracker-sigma-deg", "0.2", "--tip-sigma-mm", "0.4"});
   ASSERT_EQ(wider.exit_code, kExitOk) << wider.err;
   const json w = json::parse(wider.out)["uncertainty"];
   EXPECT_DOUBLE_EQ(w["tip_sigma_mm"].get<double>(), 0.4);
@@ -225,7 +226,7 @@ TEST(CliTest, GivenASession_WhenCalibratingWithEachEstimator_ThenTheEstimatorAnd
   EXPECT_EQ(half.exit_code, kExitUsage);
   EXPECT_NE(half.err.find("give both"), std::string::npos) << half.err;
   EXPECT_EQ(RunLenient({"calibrate", session, "--estimator", "stepwise", "--robot-sigma-mm", "0.1", "--robot-sigma-deg",
-                       "0.1"})
+                        "0.1"})
                 .exit_code,
             kExitUsage);
   EXPECT_EQ(RunLenient({"calibrate", session, "--robot-sigma-deg", "-1", "--robot-sigma-mm", "0.1"}).exit_code,
@@ -283,8 +284,10 @@ TEST(CliTest, GivenEyeInHandSession_WhenRunningHandEyeWithEachSolver_ThenFlangeT
   Trace("req~hand-eye.eye-in-hand~1,req~hand-eye.shah~1,req~cli.commands~1");
   const ScratchDir dir;
   sim::GeneratedSession g = test::SmallSession();
-  const Pose flange_T_tracker = test::MakePose(test::RotationFromTenthsOfDegree(-900, 100, 300), Vec3(60.0, -35.0, 110.0));
-  const Pose base_T_marker = test::MakePose(test::RotationFromTenthsOfDegree(1700, 50, -400), Vec3(1500.0, 40.0, 300.0));
+  const Pose flange_T_tracker =
+      test::MakePose(test::RotationFromTenthsOfDegree(-900, 100, 300), Vec3(60.0, -35.0, 110.0));
+  const Pose base_T_marker =
+      test::MakePose(test::RotationFromTenthsOfDegree(1700, 50, -400), Vec3(1500.0, 40.0, 300.0));
   g.session.setup = HandEyeSetup::kEyeInHand;
   for (HandEyeStation& s : *g.session.hand_eye) {
     s.tracker_T_marker = (s.base_T_flange * flange_T_tracker).inverse(Eigen::Isometry) * base_T_marker;
@@ -384,16 +387,23 @@ TEST(CliTest, GivenPointArguments_WhenBuildingFrame_ThenFrameOrRefusal) {
     args.insert(args.end(), c.args.begin(), c.args.end());
     args.push_back("-o");
     args.push_back(dir.Path("frame.json"));
-    EXPECT_TRUE(Refused(RunLenient(args), dir, 0U, c.path, c.reason)) << c.args[1] << " " << c.args[3] << " " << c.args[5];
+    EXPECT_TRUE(Refused(RunLenient(args), dir, 0U, c.path, c.reason))
+        << c.args[1] << " " << c.args[3] << " " << c.args[5];
   }
 }
 
 // [utest->req~cli.commands~1] [utest->req~package.version~1]
 TEST(CliTest, GivenHelpFlag_WhenRunningAnySubcommand_ThenUsageOnStdoutAndExit0) {
   Trace("req~cli.commands~1,req~package.version~1");
-  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
-           {"--help"}, {"calibrate", "--help"}, {"pivot", "--help"}, {"hand-eye", "--help"},
-           {"frame", "--help"}, {"simulate-session", "--help"}, {"simulate", "--help"}, {"acquire", "--help"}, {"-h"}}) {
+  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{{"--help"},
+                                                                                    {"calibrate", "--help"},
+                                                                                    {"pivot", "--help"},
+                                                                                    {"hand-eye", "--help"},
+                                                                                    {"frame", "--help"},
+                                                                                    {"simulate-session", "--help"},
+                                                                                    {"simulate", "--help"},
+                                                                                    {"acquire", "--help"},
+                                                                                    {"-h"}}) {
     const CliRun run = RunLenient(args);
     EXPECT_EQ(run.exit_code, kExitOk) << args[0];
     EXPECT_NE(run.out.find("sawcal"), std::string::npos);
@@ -419,9 +429,14 @@ TEST(CliTest, GivenHelpFlag_WhenRunningAnySubcommand_ThenUsageOnStdoutAndExit0) 
 // [utest->req~cli.exit-codes~1]
 TEST(CliTest, GivenUsageMistakes_WhenRunning_ThenExit64AndNothingOnStdout) {
   Trace("req~cli.exit-codes~1");
-  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
-           {}, {"bake"}, {"calibrate"}, {"calibrate", "a.json", "--tspp", "magic"}, {"calibrate", "a.json", "--bogus"},
-           {"frame", "--p1", "1,2,3"}, {"simulate-session", "-o", "x.json"}}) {
+  for (const std::vector<std::string>& args :
+       std::vector<std::vector<std::string>>{{},
+                                             {"bake"},
+                                             {"calibrate"},
+                                             {"calibrate", "a.json", "--tspp", "magic"},
+                                             {"calibrate", "a.json", "--bogus"},
+                                             {"frame", "--p1", "1,2,3"},
+                                             {"simulate-session", "-o", "x.json"}}) {
     const CliRun run = RunLenient(args);
     EXPECT_EQ(run.exit_code, kExitUsage) << (args.empty() ? "<none>" : args[0]);
     EXPECT_TRUE(run.out.empty());
@@ -491,7 +506,8 @@ TEST(CliTest, GivenMissingSessionOrUnwritableResult_WhenRunning_ThenExit3) {
   EXPECT_EQ(dir.Files().size(), 1U);
   const CliRun sim = RunLenient({"simulate-session", "-o", dir.Path("none/s.json"), "--truth", dir.Path("t.json")});
   EXPECT_EQ(sim.exit_code, kExitIoError);
-  const CliRun sim_truth = RunLenient({"simulate-session", "-o", dir.Path("s.json"), "--truth", dir.Path("none/t.json")});
+  const CliRun sim_truth =
+      RunLenient({"simulate-session", "-o", dir.Path("s.json"), "--truth", dir.Path("none/t.json")});
   EXPECT_EQ(sim_truth.exit_code, kExitIoError);
 }
 
@@ -501,7 +517,7 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   const ScratchDir dir;
   const std::string out = dir.Path("runs/first");  // created when missing
   const CliRun run = RunLenient({"simulate", "--experiment", "all", "--trials", "1", "--seed", "5", "--out", out,
-                                "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "2"});
+                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "2"});
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_TRUE(run.err.empty()) << run.err;
   for (const char* name : {"table1", "table2", "fig6a", "fig6b", "fig7", "blade"}) {
@@ -525,7 +541,8 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   const auto noise = [&out](const char* name) {
     return nlohmann::json::parse(test::ReadFile(out + "/" + name + ".run.json")).at("noise").get<std::string>();
   };
-  EXPECT_EQ(noise("fig6a"), "paper model, d = 0.05, dr unit 1 deg, sigma_t 20 mm, on tracker poses only, probe noise x 1");
+  EXPECT_EQ(noise("fig6a"),
+            "paper model, d = 0.05, dr unit 1 deg, sigma_t 20 mm, on tracker poses only, probe noise x 1");
   EXPECT_EQ(noise("fig7").rfind("paper model, d swept,", 0), 0U) << noise("fig7");
   EXPECT_NE(noise("layout").find("the sigma column"), std::string::npos);
   // The efficiency experiment: the bound's row and one per estimator.
@@ -547,14 +564,14 @@ TEST(CliTest, GivenExperimentAll_WhenSimulating_ThenEachTableOnStdoutAndItsCsvAn
   // One experiment writes only its own files; the same seed gives the same CSV.
   const std::string second = dir.Path("second");
   const CliRun one = RunLenient({"simulate", "--experiment", "table2", "--trials", "1", "--seed", "5", "--out", second,
-                                "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "1"});
+                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--threads", "1"});
   ASSERT_EQ(one.exit_code, kExitOk) << one.err;
   EXPECT_EQ(test::ReadFile(second + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
   EXPECT_FALSE(test::FileExists(second + "/table1.csv"));
   // The noise options change the numbers.
   const std::string third = dir.Path("third");
   const CliRun rad = RunLenient({"simulate", "--experiment", "table2", "--trials", "1", "--seed", "5", "--out", third,
-                                "--hand-eye-stations", "10", "--tooth-stations", "6", "--dr-unit", "rad"});
+                                 "--hand-eye-stations", "10", "--tooth-stations", "6", "--dr-unit", "rad"});
   ASSERT_EQ(rad.exit_code, kExitOk) << rad.err;
   EXPECT_NE(test::ReadFile(third + "/table2.csv"), test::ReadFile(out + "/table2.csv"));
 }
@@ -602,10 +619,12 @@ TEST(CliTest, GivenManifoldNoiseWithOnlyARobotRotationSigma_WhenSimulating_ThenT
 TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles) {
   Trace("req~cli.simulate~2,req~cli.exit-codes~1");
   const ScratchDir dir;
-  for (const std::vector<std::string>& args : std::vector<std::vector<std::string>>{
-           {"simulate"}, {"simulate", "--experiment", "table9"}, {"simulate", "--experiment", "all", "--trials", "0"},
-           {"simulate", "--experiment", "fig7", "--dr-unit", "grad"},
-           {"simulate", "--experiment", "fig7", "--hand-eye-stations", "2"}}) {
+  for (const std::vector<std::string>& args :
+       std::vector<std::vector<std::string>>{{"simulate"},
+                                             {"simulate", "--experiment", "table9"},
+                                             {"simulate", "--experiment", "all", "--trials", "0"},
+                                             {"simulate", "--experiment", "fig7", "--dr-unit", "grad"},
+                                             {"simulate", "--experiment", "fig7", "--hand-eye-stations", "2"}}) {
     std::vector<std::string> with_out = args;
     with_out.insert(with_out.end(), {"--out", dir.Path("x")});
     const CliRun run = RunLenient(with_out);
@@ -623,11 +642,12 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
   // A result path taken by a folder: the write fails, exit 3 (every experiment's
   // files go through the one write in RunSimulation; two cheap ones stand for all,
   // one for each of the two files).
-  for (const auto& [name, taken_file] : {std::pair<std::string, std::string>{"table1", ".csv"}, {"blade", ".run.json"}}) {
+  for (const auto& [name, taken_file] :
+       {std::pair<std::string, std::string>{"table1", ".csv"}, {"blade", ".run.json"}}) {
     const std::string out = dir.Path("taken-" + name);
     std::filesystem::create_directories(out + "/" + name + taken_file);
     const CliRun taken = RunLenient({"simulate", "--experiment", name, "--trials", "1", "--out", out,
-                                    "--hand-eye-stations", "5", "--tooth-stations", "5"});
+                                     "--hand-eye-stations", "5", "--tooth-stations", "5"});
     EXPECT_EQ(taken.exit_code, kExitIoError) << name << ": " << taken.err;
   }
 }
@@ -636,8 +656,9 @@ TEST(CliTest, GivenBadSimulateArguments_WhenRunning_ThenExit64OrExit3AndNoFiles)
 TEST(CliTest, GivenTheOnManifoldModelWithRobotNoise_WhenSimulating_ThenTheHandEyeErrorGrows) {
   Trace("req~cli.simulate~2");
   const ScratchDir dir;
-  const std::vector<std::string> base = {"simulate", "--experiment", "table1", "--trials", "3", "--noise",
-                                         "manifold", "--hand-eye-stations", "10", "--tooth-stations", "5"};
+  const std::vector<std::string> base = {"simulate", "--experiment",     "table1",   "--trials",
+                                         "3",        "--noise",          "manifold", "--hand-eye-stations",
+                                         "10",       "--tooth-stations", "5"};
   std::vector<std::string> quiet = base;
   quiet.insert(quiet.end(), {"--out", dir.Path("a")});
   std::vector<std::string> noisy = base;
@@ -673,8 +694,8 @@ double TcpError(const std::string& result_path, const std::string& truth_path) {
 TEST(CliTest, GivenSimulatedDevices_WhenAcquiringThenCalibrating_ThenProgressShownAndTheSawPoseRecovered) {
   Trace("req~cli.acquire~1,req~acquire.workflow~1");
   const ScratchDir dir;
-  const CliRun run = RunLenient({"acquire", "--simulated", "--seed", "21", "-o", dir.Path("s.json"), "--truth",
-                                dir.Path("t.json")});
+  const CliRun run =
+      RunLenient({"acquire", "--simulated", "--seed", "21", "-o", dir.Path("s.json"), "--truth", dir.Path("t.json")});
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_NE(run.out.find("[hand-eye 1/30]"), std::string::npos);
   EXPECT_NE(run.out.find("[pivot]"), std::string::npos);
@@ -693,7 +714,7 @@ TEST(CliTest, GivenSimulatedDevices_WhenAcquiringThenCalibrating_ThenProgressSho
                   {"kind": "stale", "first_frame": 12, "last_frame": 14}],
       "arm": {"refuse_moves": [7]}, "operator": {"wobble_frames": 30}})");
   const CliRun faulty = RunLenient({"acquire", "--simulated", "--seed", "21", "--faults", faults, "-o",
-                                   dir.Path("f.json"), "--truth", dir.Path("ft.json")});
+                                    dir.Path("f.json"), "--truth", dir.Path("ft.json")});
   ASSERT_EQ(faulty.exit_code, kExitOk) << faulty.err;
   EXPECT_NE(faulty.out.find("marker not visible"), std::string::npos);
   EXPECT_NE(faulty.out.find("stale frame"), std::string::npos);
@@ -711,7 +732,8 @@ TEST(CliTest, GivenAPulledCable_WhenAcquiring_ThenExit4WithAValidPartialSessionA
   const ScratchDir dir;
   const std::string faults =
       dir.Write("faults.json", R"({"schema": "sawcal.faults.v1", "arm": {"disconnect_at_move": 20}})");
-  const CliRun lost = RunLenient({"acquire", "--simulated", "--seed", "23", "--faults", faults, "-o", dir.Path("s.json")});
+  const CliRun lost =
+      RunLenient({"acquire", "--simulated", "--seed", "23", "--faults", faults, "-o", dir.Path("s.json")});
   EXPECT_EQ(lost.exit_code, kExitDeviceFailure);
   EXPECT_EQ(lost.err.rfind("sawcal: error: acquisition stopped: arm: simulated arm disconnected", 0), 0U) << lost.err;
   const InputResult<Session> partial = ParseSession(test::ReadFile(dir.Path("s.json")));
@@ -730,19 +752,21 @@ TEST(CliTest, GivenBadAcquireInputs_WhenRunning_ThenTheDistinctExitCodeAndTheOff
   const ScratchDir dir;
   const CliRun no_sim = RunLenient({"acquire", "-o", dir.Path("s.json")});
   EXPECT_EQ(no_sim.exit_code, kExitUsage);
-  const std::string bad = dir.Write("bad.json", R"({"schema": "sawcal.faults.v1", "tracker": [{"kind": "melt", "first_frame": 1}]})");
+  const std::string bad =
+      dir.Write("bad.json", R"({"schema": "sawcal.faults.v1", "tracker": [{"kind": "melt", "first_frame": 1}]})");
   const CliRun refused = RunLenient({"acquire", "--simulated", "--faults", bad, "-o", dir.Path("s.json")});
   EXPECT_EQ(refused.exit_code, kExitInvalidInput);
   EXPECT_EQ(refused.err.rfind("sawcal: error: --faults tracker[0].kind: ", 0), 0U) << refused.err;
-  const CliRun missing = RunLenient({"acquire", "--simulated", "--faults", dir.Path("none.json"), "-o", dir.Path("s.json")});
+  const CliRun missing =
+      RunLenient({"acquire", "--simulated", "--faults", dir.Path("none.json"), "-o", dir.Path("s.json")});
   EXPECT_EQ(missing.exit_code, kExitIoError);
   EXPECT_FALSE(test::FileExists(dir.Path("s.json")));
   const std::string broken = dir.Write("broken.json", "{\"schema\": ");
   const CliRun resume_bad = RunLenient({"acquire", "--simulated", "-o", broken});
   EXPECT_EQ(resume_bad.exit_code, kExitInvalidInput);
   EXPECT_EQ(test::ReadFile(broken), "{\"schema\": ");  // left as it was
-  const CliRun truth_bad = RunLenient({"acquire", "--simulated", "-o", dir.Path("s2.json"), "--truth",
-                                      dir.Path("no/dir/t.json")});
+  const CliRun truth_bad =
+      RunLenient({"acquire", "--simulated", "-o", dir.Path("s2.json"), "--truth", dir.Path("no/dir/t.json")});
   EXPECT_EQ(truth_bad.exit_code, kExitIoError);
   const CliRun session_bad = RunLenient({"acquire", "--simulated", "-o", dir.Path("no/dir/s.json")});
   EXPECT_EQ(session_bad.exit_code, kExitIoError);
@@ -753,9 +777,19 @@ TEST(CliTest, GivenBadAcquireInputs_WhenRunning_ThenTheDistinctExitCodeAndTheOff
 TEST(CliTest, GivenSeed_WhenSimulatingSession_ThenDeterministicSessionThatCalibrates) {
   Trace("req~cli.commands~1,req~sim.session-generator~1");
   const ScratchDir dir;
-  const std::vector<std::string> base = {"simulate-session", "--seed", "42", "--hand-eye-stations", "12",
-                                         "--tooth-stations", "8", "--pivot-samples", "20",
-                                         "--tracker-sigma-mm", "0.05", "--tracker-sigma-deg", "0.05"};
+  const std::vector<std::string> base = {"simulate-session",
+                                         "--seed",
+                                         "42",
+                                         "--hand-eye-stations",
+                                         "12",
+                                         "--tooth-stations",
+                                         "8",
+                                         "--pivot-samples",
+                                         "20",
+                                         "--tracker-sigma-mm",
+                                         "0.05",
+                                         "--tracker-sigma-deg",
+                                         "0.05"};
   std::vector<std::string> first = base;
   first.insert(first.end(), {"-o", dir.Path("a.json"), "--truth", dir.Path("ta.json")});
   std::vector<std::string> second = base;

@@ -21,7 +21,7 @@ using test::ShellQuoted;
 using test::Trace;
 
 const std::vector<std::string>& Experiments() {
-  static const std::vector<std::string> names = {"table1", "table2", "fig6a",  "fig6b",   "fig7",
+  static const std::vector<std::string> names = {"table1", "table2",     "fig6a",  "fig6b",   "fig7",
                                                  "blade",  "efficiency", "layout", "outliers"};
   return names;
 }
@@ -94,8 +94,7 @@ TEST(PlotExperimentsTest, GivenASimulateRun_WhenPlotted_ThenEachExperimentHasAPn
     std::filesystem::copy_file(out + "/" + name + ".csv", again + "/" + name + ".csv");
     std::filesystem::copy_file(out + "/" + name + ".run.json", again + "/" + name + ".run.json");
   }
-  ASSERT_EQ(Plot(ShellQuoted(again) + " --only fig6a --only blade", dir), 0)
-      << test::ReadFile(dir.Path("stderr.txt"));
+  ASSERT_EQ(Plot(ShellQuoted(again) + " --only fig6a --only blade", dir), 0) << test::ReadFile(dir.Path("stderr.txt"));
   for (const char* name : {"fig6a", "blade"}) {
     EXPECT_EQ(test::ReadFile(again + "/" + name + ".svg"), test::ReadFile(out + "/" + name + ".svg")) << name;
     EXPECT_EQ(test::ReadFile(again + "/" + name + ".png"), test::ReadFile(out + "/" + name + ".png")) << name;

@@ -17,39 +17,43 @@ namespace sawcal {
 namespace {
 
 using test::CliRun;
-using test::RunShell;
-using test::ShellQuoted;
 using test::RunSawcal;
+using test::RunShell;
 using test::ScratchDir;
+using test::ShellQuoted;
 using test::Trace;
 
 int Report(const std::string& result, const std::string& html, const ScratchDir& dir) {
   // Run as an integrator would: the script itself, whose first line names Debian's Python (with matplotlib).
-  return RunShell(ShellQuoted(std::string(SAWCAL_SOURCE_DIR) + "/tools/sawcal-report") + " " + ShellQuoted(result) + " -o " +
-                 ShellQuoted(html),
-             dir);
+  return RunShell(ShellQuoted(std::string(SAWCAL_SOURCE_DIR) + "/tools/sawcal-report") + " " + ShellQuoted(result) +
+                      " -o " + ShellQuoted(html),
+                  dir);
 }
 
 /// The share of the top band of a browser screenshot of `html` that is the
 /// colour #rrggbb (within a small tolerance), read by Pillow.
 double ShareOfColourOnScreen(const std::string& html, const char* rgb, const ScratchDir& dir) {
   const std::string shot = dir.Path("shot.png");
-  const int rc = RunShell(ShellQuoted(SAWCAL_CHROMIUM) + " --headless --no-sandbox --disable-gpu --disable-dev-shm-usage "
-                                               "--hide-scrollbars --user-data-dir=" +
-                         ShellQuoted(dir.Path("profile")) + " --window-size=1280,900 --screenshot=" + ShellQuoted(shot) +
-                         " " + ShellQuoted("file://" + html),
-                     dir);
+  const int rc =
+      RunShell(ShellQuoted(SAWCAL_CHROMIUM) +
+                   " --headless --no-sandbox --disable-gpu --disable-dev-shm-usage "
+                   "--hide-scrollbars --user-data-dir=" +
+                   ShellQuoted(dir.Path("profile")) + " --window-size=1280,900 --screenshot=" + ShellQuoted(shot) +
+                   " " + ShellQuoted("file://" + html),
+               dir);
   if ((rc != 0) || !test::FileExists(shot)) {
     ADD_FAILURE() << "chromium exit " << rc << ": " << test::ReadFile(dir.Path("stderr.txt"));
     return 0.0;
   }
   const std::string script =
       "import sys\nfrom PIL import Image\nim = Image.open(sys.argv[1]).convert('RGB')\n"
-      "w, h = im.size\nband = im.crop((0, 0, w, min(h, 300)))\nc = tuple(int(sys.argv[2][i:i+2], 16) for i in (0, 2, 4))\n"
+      "w, h = im.size\nband = im.crop((0, 0, w, min(h, 300)))\nc = tuple(int(sys.argv[2][i:i+2], 16) for i in (0, 2, "
+      "4))\n"
       "px = list(band.getdata())\nn = sum(1 for p in px if all(abs(p[i] - c[i]) <= 12 for i in range(3)))\n"
       "print(n / len(px))\n";
   const std::string py = dir.Write("share.py", script);
-  if (RunShell(ShellQuoted(SAWCAL_DEBIAN_PYTHON) + " " + ShellQuoted(py) + " " + ShellQuoted(shot) + " " + rgb, dir) != 0) {
+  if (RunShell(ShellQuoted(SAWCAL_DEBIAN_PYTHON) + " " + ShellQuoted(py) + " " + ShellQuoted(shot) + " " + rgb, dir) !=
+      0) {
     ADD_FAILURE() << test::ReadFile(dir.Path("stderr.txt"));
     return 0.0;
   }
@@ -92,8 +96,8 @@ TEST(ReportTest, GivenACalibrationNotAccepted_WhenReported_ThenTheBrowserShowsTh
   EXPECT_NE(page.find("NOT ACCEPTED"), std::string::npos);
   EXPECT_NE(page.find("fails blade_normal_r95"), std::string::npos);
   // Every check, the pose, the session's hash, the version and the arguments.
-  for (const char* part : {"tcp_r95", "tooth_p3_r95", "fit_chi2_p", "pivot_samples", "flange_T_saw", "SHA-256",
-                           "0.1.0", "calibrate "}) {
+  for (const char* part :
+       {"tcp_r95", "tooth_p3_r95", "fit_chi2_p", "pivot_samples", "flange_T_saw", "SHA-256", "0.1.0", "calibrate "}) {
     EXPECT_NE(page.find(part), std::string::npos) << part;
   }
   EXPECT_NE(page.find(Sha256Hex(text)), std::string::npos);
@@ -190,9 +194,9 @@ TEST(ReportTest, GivenAFileThatIsNotAJudgedResult_WhenReported_ThenExit2OneLineA
     EXPECT_FALSE(test::FileExists(html));
   }
   // Text where a figure belongs is shown escaped, never as markup; a lone surrogate is no traceback.
-  const std::string injected = dir.Write(
-      "injected.json", edited("\"chi2\": ", "\"chi2\": \"<script>alert(1)</script>\", \"x\": ").replace(
-                           real.find("\"limits_source\": \"") + 18U, 0U, "\\ud800"));
+  const std::string injected =
+      dir.Write("injected.json", edited("\"chi2\": ", "\"chi2\": \"<script>alert(1)</script>\", \"x\": ")
+                                     .replace(real.find("\"limits_source\": \"") + 18U, 0U, "\\ud800"));
   ASSERT_EQ(Report(injected, html, dir), 0) << test::ReadFile(dir.Path("stderr.txt"));
   const std::string page = test::ReadFile(html);
   EXPECT_EQ(page.find("<script"), std::string::npos);

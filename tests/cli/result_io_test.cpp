@@ -29,7 +29,9 @@ Pose PoseOf(const json& rows) {
   return pose;
 }
 
-Vec3 PointOf(const json& xyz) { return Vec3(xyz.at(0U).get<double>(), xyz.at(1U).get<double>(), xyz.at(2U).get<double>()); }
+Vec3 PointOf(const json& xyz) {
+  return Vec3(xyz.at(0U).get<double>(), xyz.at(1U).get<double>(), xyz.at(2U).get<double>());
+}
 
 struct Written {
   std::string text;

@@ -13,8 +13,7 @@
 
 int main() {
   const char* check = "123456789";
-  const std::uint16_t crc =
-      sawcal::hw::Crc16(reinterpret_cast<const std::uint8_t*>(check), std::strlen(check));
+  const std::uint16_t crc = sawcal::hw::Crc16(reinterpret_cast<const std::uint8_t*>(check), std::strlen(check));
   if (crc != 0xBB3DU) {  // the CRC-16/ARC check value, which the NDI API's CRC is
     std::fprintf(stderr, "all_headers: CRC-16 of 123456789 is %04X, expected BB3D\n", crc);
     return 1;

@@ -35,8 +35,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "with_io: %s: %s\n", report.error().path.c_str(), report.error().reason.c_str());
     return 1;
   }
-  const sawcal::Verdict verdict =
-      sawcal::JudgeCalibration(*session, *report, options, sawcal::AcceptanceLimits{});
+  const sawcal::Verdict verdict = sawcal::JudgeCalibration(*session, *report, options, sawcal::AcceptanceLimits{});
   sawcal::Provenance provenance;
   provenance.sawcal_version = sawcal::kVersion;
   provenance.session_file = argv[1];

@@ -142,9 +142,9 @@ TEST(GeometryTest, GivenErrors_WhenDescribing_ThenReasonFigureAndLimitAppear) {
   EXPECT_EQ(with.index, 3U);
   const Error without = MakeError(ErrorCode::kNotFinite, "not finite");
   EXPECT_EQ(Describe(without), "not finite");
-  const ErrorCode all[] = {ErrorCode::kNotFinite,      ErrorCode::kNotOrthonormal, ErrorCode::kReflection,
-                           ErrorCode::kBadLastRow,     ErrorCode::kOutOfRange,     ErrorCode::kTooFewSamples,
-                           ErrorCode::kStaticMotion,   ErrorCode::kDegenerateAxes, ErrorCode::kCoincidentPoints,
+  const ErrorCode all[] = {ErrorCode::kNotFinite,       ErrorCode::kNotOrthonormal,  ErrorCode::kReflection,
+                           ErrorCode::kBadLastRow,      ErrorCode::kOutOfRange,      ErrorCode::kTooFewSamples,
+                           ErrorCode::kStaticMotion,    ErrorCode::kDegenerateAxes,  ErrorCode::kCoincidentPoints,
                            ErrorCode::kCollinearPoints, ErrorCode::kInvalidArgument, ErrorCode::kNotConverged,
                            ErrorCode::kUnobservable};
   std::set<std::string> names;

@@ -107,9 +107,12 @@ TEST(HandEyeTest, GivenRelativeMotionsNearHalfTurn_WhenSolving_ThenTruthRecovere
   std::vector<HandEyeStation> stations;
   const Vec3 t(500.0, 0.0, 400.0);
   stations.push_back(StationFor(MakePose(Mat3::Identity(), t)));
-  stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(ToRadians(179.5), Vec3::UnitX()).toRotationMatrix(), t + Vec3(50, 0, 0))));
-  stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(ToRadians(179.9), Vec3(0, 1, 1).normalized()).toRotationMatrix(), t + Vec3(0, 60, 0))));
-  stations.push_back(StationFor(MakePose(Eigen::AngleAxisd(3.14159265358979323846, Vec3::UnitZ()).toRotationMatrix(), t + Vec3(0, 0, 70))));
+  stations.push_back(
+      StationFor(MakePose(Eigen::AngleAxisd(ToRadians(179.5), Vec3::UnitX()).toRotationMatrix(), t + Vec3(50, 0, 0))));
+  stations.push_back(StationFor(MakePose(
+      Eigen::AngleAxisd(ToRadians(179.9), Vec3(0, 1, 1).normalized()).toRotationMatrix(), t + Vec3(0, 60, 0))));
+  stations.push_back(StationFor(
+      MakePose(Eigen::AngleAxisd(3.14159265358979323846, Vec3::UnitZ()).toRotationMatrix(), t + Vec3(0, 0, 70))));
   for (const HandEyeSolver solver : kAllHandEyeSolvers) {
     const Result<HandEyeResult> sut = SolveHandEye(stations, solver);
     ASSERT_TRUE(sut.has_value()) << Describe(sut.error());
@@ -196,7 +199,8 @@ TEST(HandEyeTest, GivenTranslationOnlyPairsUnderNoise_WhenSolvingWithEachSolver_
     for (const HandEyeSolver solver : kAllHandEyeSolvers) {
       const Result<HandEyeResult> sut = SolveHandEye(stations, solver, setup);
       ASSERT_TRUE(sut.has_value());
-      EXPECT_LT((sut->base_T_fixed.translation() - truth.translation()).norm(), 2.0)  // measured 0.12–0.92; the old sign rule: 14.5 (daniilidis)
+      EXPECT_LT((sut->base_T_fixed.translation() - truth.translation()).norm(),
+                2.0)  // measured 0.12–0.92; the old sign rule: 14.5 (daniilidis)
           << HandEyeSolverName(solver) << HandEyeSetupName(setup);
       EXPECT_LT(RotationAngle(sut->base_T_fixed.linear().transpose() * truth.linear()), ToRadians(0.2))
           << HandEyeSolverName(solver) << HandEyeSetupName(setup);
@@ -274,7 +278,8 @@ TEST(HandEyeTest, GivenTranslationOnlyMotion_WhenSolving_ThenStaticMotion) {
   Trace("req~hand-eye.observability~1");
   std::vector<HandEyeStation> stations;
   for (int i = 0; i < 8; ++i) {
-    stations.push_back(StationFor(MakePose(RotationFromTenthsOfDegree(100, 0, 0), Vec3(400.0 + 20 * i, 10.0 * i, 300.0))));
+    stations.push_back(
+        StationFor(MakePose(RotationFromTenthsOfDegree(100, 0, 0), Vec3(400.0 + 20 * i, 10.0 * i, 300.0))));
   }
   const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
   ASSERT_FALSE(sut.has_value());
@@ -287,7 +292,8 @@ TEST(HandEyeTest, GivenRotationsAboutParallelAxes_WhenSolving_ThenDegenerateAxes
   Trace("req~hand-eye.observability~1");
   std::vector<HandEyeStation> stations;
   for (int i = 0; i < 8; ++i) {
-    stations.push_back(StationFor(MakePose(RotationFromTenthsOfDegree(0, 0, 150 * i), Vec3(400.0 + 20 * i, 10.0 * i, 300.0 - 5 * i))));
+    stations.push_back(
+        StationFor(MakePose(RotationFromTenthsOfDegree(0, 0, 150 * i), Vec3(400.0 + 20 * i, 10.0 * i, 300.0 - 5 * i))));
   }
   const Result<HandEyeResult> sut = SolveHandEye(stations, HandEyeSolver::kParkMartin);
   ASSERT_FALSE(sut.has_value());
@@ -307,8 +313,8 @@ TEST(HandEyeTest, GivenStationsAboutOneAxisPlusASmallWobble_WhenSolving_ThenRefu
   std::vector<HandEyeStation> stations;
   for (int i = 0; i < 12; ++i) {
     const int wobble = (i % 2 == 0) ? 15 : -15;
-    HandEyeStation s = StationFor(
-        MakePose(RotationFromTenthsOfDegree(wobble, 0, 100 * i), Vec3(400.0 + 25.0 * i, -150.0 + 30.0 * i, 350.0 + 10.0 * (i % 3))));
+    HandEyeStation s = StationFor(MakePose(RotationFromTenthsOfDegree(wobble, 0, 100 * i),
+                                           Vec3(400.0 + 25.0 * i, -150.0 + 30.0 * i, 350.0 + 10.0 * (i % 3))));
     const Vec3 dr = rng.NormalVec(ToRadians(0.1));
     const Vec3 dt = rng.NormalVec(0.1);
     s.tracker_T_marker.linear() = s.tracker_T_marker.linear() * RotationExp(dr);

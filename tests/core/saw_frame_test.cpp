@@ -60,7 +60,8 @@ TEST(SawFrameTest, GivenCollinearPoints_WhenBuildingFrame_ThenCollinearWithHeigh
 // [utest->req~saw-frame.degenerate~1]
 TEST(SawFrameTest, GivenNonFinitePoint_WhenBuildingFrame_ThenNotFiniteWithIndex) {
   Trace("req~saw-frame.degenerate~1");
-  const Result<Pose> sut = SawFrameFromPoints(Vec3(0, 0, 0), Vec3(5, 0, 0), Vec3(0, std::numeric_limits<double>::infinity(), 0));
+  const Result<Pose> sut =
+      SawFrameFromPoints(Vec3(0, 0, 0), Vec3(5, 0, 0), Vec3(0, std::numeric_limits<double>::infinity(), 0));
   ASSERT_FALSE(sut.has_value());
   EXPECT_EQ(sut.error().code, ErrorCode::kNotFinite);
   EXPECT_EQ(sut.error().index, 2U);

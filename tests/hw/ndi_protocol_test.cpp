@@ -69,7 +69,8 @@ TEST(NdiProtocolTest, GivenTheExampleTxReply_WhenParsing_ThenPoseMissingToolStat
   const NdiToolReading& a = sut->tools[0];
   EXPECT_EQ(a.handle, 1U);
   EXPECT_EQ(a.state, ToolState::kValid);
-  EXPECT_TRUE(test::PosesNear(test::MakePose(Mat3::Identity(), Vec3(123.45, -20.1, -1500.0)), a.tracker_T_tool, 1e-9, 1e-12));
+  EXPECT_TRUE(
+      test::PosesNear(test::MakePose(Mat3::Identity(), Vec3(123.45, -20.1, -1500.0)), a.tracker_T_tool, 1e-9, 1e-12));
   EXPECT_NEAR(a.rms_error_mm, 0.0123, 1e-12);
   EXPECT_EQ(a.port_status, 0x31U);
   EXPECT_EQ(a.frame, 0xABCDU);
@@ -109,7 +110,8 @@ TEST(NdiProtocolTest, GivenTheExampleBxReply_WhenParsing_ThenPoseStatusAndFrame)
   EXPECT_EQ(a.handle, 1U);
   EXPECT_EQ(a.state, ToolState::kValid);
   // float32 on the wire: 123.45 is 123.449997, so compare to float precision.
-  EXPECT_TRUE(test::PosesNear(test::MakePose(Mat3::Identity(), Vec3(123.45, -20.1, -1500.0)), a.tracker_T_tool, 1e-4, 1e-7));
+  EXPECT_TRUE(
+      test::PosesNear(test::MakePose(Mat3::Identity(), Vec3(123.45, -20.1, -1500.0)), a.tracker_T_tool, 1e-4, 1e-7));
   EXPECT_NEAR(a.rms_error_mm, 0.0123, 1e-7);
   EXPECT_EQ(a.port_status, 0x31U);
   EXPECT_EQ(a.frame, 0xABCDU);
@@ -266,7 +268,8 @@ TEST(NdiProtocolTest, GivenCorruptedBxReplies_WhenParsing_ThenErrorWithOffsetAnd
   char crc[5];
   std::snprintf(crc, sizeof(crc), "%04X", CrcOfText(error_text));
   const std::string error_reply = error_text + crc + "\r";
-  const ProtocolResult<NdiTrackingReply> err = ParseBxReply(std::vector<std::uint8_t>(error_reply.begin(), error_reply.end()));
+  const ProtocolResult<NdiTrackingReply> err =
+      ParseBxReply(std::vector<std::uint8_t>(error_reply.begin(), error_reply.end()));
   ASSERT_FALSE(err.has_value());
   EXPECT_NE(err.error().reason.find("tracker replied ERROR0D"), std::string::npos);
 }

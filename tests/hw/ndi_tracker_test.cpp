@@ -3,9 +3,9 @@
 // "device" is a script (what arrives when, a silent line, a pulled cable).
 #include <chrono>
 #include <deque>
-#include <thread>
 #include <fstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -208,13 +208,24 @@ std::string TxReply(const std::string& body) {
 }
 
 // [utest->req~hw.ndi-tracker~1]
-TEST(NdiTrackerTest, GivenNoValidToolInTheReply_WhenReadingAFrame_ThenTheFrameNumberIsTheFirstSeenToolsAndNothingIsVisible) {
+TEST(NdiTrackerTest,
+     GivenNoValidToolInTheReply_WhenReadingAFrame_ThenTheFrameNumberIsTheFirstSeenToolsAndNothingIsVisible) {
   Trace("req~hw.ndi-tracker~1");
   {
     // A disabled port reports a frame number too, but not one of a measurement:
     // the frame is the missing tool's (0x2222), the first one the cameras looked for.
     ScriptedTransport link(6U);
-    link.Queue(TxReply("02" "01DISABLED" "00000031" "00001111" "\n" "02MISSING" "00000031" "00002222" "\n" "0000"));
+    link.Queue(
+        TxReply("02"
+                "01DISABLED"
+                "00000031"
+                "00001111"
+                "\n"
+                "02MISSING"
+                "00000031"
+                "00002222"
+                "\n"
+                "0000"));
     NdiTracker tracker(link, NdiReplyFormat::kText, kTools);
     const DeviceResult<TrackerFrame> sut = tracker.ReadFrame(kTimeout);
     ASSERT_TRUE(sut.has_value()) << sut.error().reason;
@@ -228,7 +239,15 @@ TEST(NdiTrackerTest, GivenNoValidToolInTheReply_WhenReadingAFrame_ThenTheFrameNu
   {
     // Only disabled and unoccupied ports: no frame number is taken from them.
     ScriptedTransport link(64U);
-    link.Queue(TxReply("02" "01DISABLED" "00000031" "00003333" "\n" "02UNOCCUPIED" "\n" "0000"));
+    link.Queue(
+        TxReply("02"
+                "01DISABLED"
+                "00000031"
+                "00003333"
+                "\n"
+                "02UNOCCUPIED"
+                "\n"
+                "0000"));
     NdiTracker tracker(link, NdiReplyFormat::kText, kTools);
     const DeviceResult<TrackerFrame> sut = tracker.ReadFrame(kTimeout);
     ASSERT_TRUE(sut.has_value()) << sut.error().reason;
@@ -240,7 +259,9 @@ TEST(NdiTrackerTest, GivenNoValidToolInTheReply_WhenReadingAFrame_ThenTheFrameNu
   {
     // No handle at all: both named tools are reported, neither visible.
     ScriptedTransport link(64U);
-    link.Queue(TxReply("00" "0000"));
+    link.Queue(
+        TxReply("00"
+                "0000"));
     NdiTracker tracker(link, NdiReplyFormat::kText, kTools);
     const DeviceResult<TrackerFrame> sut = tracker.ReadFrame(kTimeout);
     ASSERT_TRUE(sut.has_value()) << sut.error().reason;

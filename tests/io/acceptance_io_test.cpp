@@ -83,8 +83,7 @@ TEST(AcceptanceFileTest, GivenABadFile_WhenParsed_ThenItIsRefusedWithTheJsonPath
        "expected an object, found an array"},
       {"unknown check", with_limit(R"("tcp_r99": {"limit": 1, "unit": "mm"})"), "limits.tcp_r99", "unknown check"},
       {"a bare number", with_limit(R"("tcp_r95": 0.5)"), "limits.tcp_r95", "expected an object"},
-      {"wrong unit", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "m"})"), "limits.tcp_r95.unit",
-       "expected \"mm\""},
+      {"wrong unit", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "m"})"), "limits.tcp_r95.unit", "expected \"mm\""},
       {"no unit", with_limit(R"("blade_normal_r95": {"limit": 1})"), "limits.blade_normal_r95.unit",
        "expected \"deg\""},
       {"a unit that is not text", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": 1})"), "limits.tcp_r95.unit",
@@ -93,28 +92,27 @@ TEST(AcceptanceFileTest, GivenABadFile_WhenParsed_ThenItIsRefusedWithTheJsonPath
        "expected \"mm\""},
       {"negative limit", with_limit(R"("pivot_rms": {"limit": -0.5, "unit": "mm"})"), "limits.pivot_rms.limit",
        "from 0 to"},
-      {"a probability above 1", with_limit(R"("fit_chi2_p": {"limit": 1.5, "unit": "p"})"),
-       "limits.fit_chi2_p.limit", "from 0 to 1"},
+      {"a probability above 1", with_limit(R"("fit_chi2_p": {"limit": 1.5, "unit": "p"})"), "limits.fit_chi2_p.limit",
+       "from 0 to 1"},
       {"a fraction above 1", with_limit(R"("rejected_fraction": {"limit": 2, "unit": "fraction"})"),
        "limits.rejected_fraction.limit", "from 0 to 1"},
       {"a count not whole", with_limit(R"("pivot_samples": {"limit": 20.5, "unit": "count"})"),
        "limits.pivot_samples.limit", "whole number"},
-      {"a huge limit", with_limit(R"("tcp_r95": {"limit": 1e300, "unit": "mm"})"), "limits.tcp_r95.limit",
-       "from 0 to"},
-      {"a string limit", with_limit(R"("tcp_r95": {"limit": "0.5", "unit": "mm"})"), "limits.tcp_r95.limit",
-       "number"},
+      {"a huge limit", with_limit(R"("tcp_r95": {"limit": 1e300, "unit": "mm"})"), "limits.tcp_r95.limit", "from 0 to"},
+      {"a string limit", with_limit(R"("tcp_r95": {"limit": "0.5", "unit": "mm"})"), "limits.tcp_r95.limit", "number"},
       {"no limit", with_limit(R"("tcp_r95": {"unit": "mm"})"), "limits.tcp_r95.limit", "missing"},
       {"wrong bound", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "bound": "at_least"})"),
        "limits.tcp_r95.bound", "expected \"at_most\""},
       {"a bound that is not text", with_limit(R"("fit_chi2_p": {"limit": 0.01, "unit": "p", "bound": 1})"),
        "limits.fit_chi2_p.bound", "expected \"at_least\""},
-      {"a null bound", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "bound": null})"),
-       "limits.tcp_r95.bound", "expected \"at_most\""},
+      {"a null bound", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "bound": null})"), "limits.tcp_r95.bound",
+       "expected \"at_most\""},
       {"meaning not text", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "meaning": 3})"),
        "limits.tcp_r95.meaning", "expected a string"},
-      {"unknown entry key", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "max": 1})"),
-       "limits.tcp_r95.max", "unknown key"},
-      {"a duplicate check", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm"}, "tcp_r95": {"limit": 9, "unit": "mm"})"),
+      {"unknown entry key", with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm", "max": 1})"), "limits.tcp_r95.max",
+       "unknown key"},
+      {"a duplicate check",
+       with_limit(R"("tcp_r95": {"limit": 0.5, "unit": "mm"}, "tcp_r95": {"limit": 9, "unit": "mm"})"),
        "limits.tcp_r95", "more than once"},
       {"an empty key", with_limit(R"("": {"limit": 0.5, "unit": "mm"})"), "limits[\"\"]", "unknown check"},
   };
@@ -163,9 +161,12 @@ TEST(AcceptanceFileTest, GivenAVerdict_WhenAResultIsWritten_ThenAcceptedIsItsFir
   EXPECT_EQ(j["schema"], "sawcal.result.v1");
   EXPECT_EQ(j["acceptance"]["limits_source"], "site.json");
   ASSERT_EQ(j["acceptance"]["checks"].size(), 2U);
-  EXPECT_EQ(j["acceptance"]["checks"][0],
-            json({{"name", "tcp_r95"}, {"value", 0.25}, {"limit", 0.5}, {"unit", "mm"}, {"bound", "at_most"},
-                  {"passed", true}}));
+  EXPECT_EQ(j["acceptance"]["checks"][0], json({{"name", "tcp_r95"},
+                                                {"value", 0.25},
+                                                {"limit", 0.5},
+                                                {"unit", "mm"},
+                                                {"bound", "at_most"},
+                                                {"passed", true}}));
   EXPECT_TRUE(j["acceptance"]["checks"][1]["value"].is_null());
   EXPECT_EQ(j["acceptance"]["limits_sha256"], std::string(64U, 'b'));
   EXPECT_EQ(j["acceptance"]["limits_changed"], json({"tcp_r95"}));
@@ -203,8 +204,7 @@ TEST(AcceptanceFileTest, GivenTheStandardsTestVectors_WhenHashed_ThenSha256Match
   EXPECT_EQ(Sha256Hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
             "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
   EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
-  EXPECT_EQ(Sha256Hex(std::string(1000000U, 'a')),
-            "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+  EXPECT_EQ(Sha256Hex(std::string(1000000U, 'a')), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
   // Python's hashlib on the same bytes: 55 and 56 bytes straddle the one-block tail, 63 and 64 a whole block.
   const std::pair<std::size_t, const char*> lengths[] = {
       {55U, "d5e285683cd4efc02d021a5c62014694958901005d6f71e89e0989fac77e4072"},

@@ -108,6 +108,38 @@ TEST(SessionTest, GivenNonFiniteNumberValue_WhenReading_ThenRefusedWithPath) {
   EXPECT_EQ(io::TypeName(json::binary({1, 2})), std::string("an unsupported value"));
 }
 
+// [utest->req~session.refusals~1]
+TEST(SessionTest, GivenPointsAndPosesOfTheWrongShape_WhenReading_ThenTheReasonSaysWhatWasFound) {
+  Trace("req~session.refusals~1");
+  struct Case {
+    json value;
+    bool pose;          ///< read as a pose (else as a point)
+    const char* path;   ///< where the refusal is reported
+    const char* found;  ///< the end of its reason
+  };
+  const json row = json::array({1.0, 0.0, 0.0, 0.0});
+  const std::vector<Case> cases = {
+      {json(5.0), false, "p", "expected an array of 3 numbers, found a number"},
+      {json::array({1.0, 2.0}), false, "p", "expected an array of 3 numbers, found an array of 2"},
+      {json::array({1.0, 2.0, 3.0, 4.0}), false, "p", "expected an array of 3 numbers, found an array of 4"},
+      {json("x"), true, "T", "expected a 4x4 array of numbers, found a string"},
+      {json::array({row, row, row}), true, "T", "expected a 4x4 array of numbers, found an array of 3 rows"},
+      {json::array({row, row, row, row, row}), true, "T", "expected a 4x4 array of numbers, found an array of 5 rows"},
+      {json::array({row, json(true), row, row}), true, "T[1]", "expected a row of 4 numbers, found a boolean"},
+      {json::array({row, row, json::array({1.0, 2.0, 3.0}), row}), true, "T[2]",
+       "expected a row of 4 numbers, found an array of 3"},
+      {json::array({row, row, row, json::array({1.0, 2.0, 3.0, 4.0, 5.0})}), true, "T[3]",
+       "expected a row of 4 numbers, found an array of 5"},
+  };
+  ASSERT_EQ(cases.size(), 9U);
+  const auto error_of = [](const auto& read) { return read ? InputError{"", "read, not refused"} : read.error(); };
+  for (const Case& c : cases) {
+    const InputError e = c.pose ? error_of(io::ReadPose(c.value, "T")) : error_of(io::ReadPoint(c.value, "p"));
+    EXPECT_EQ(e.path, c.path) << c.value.dump();
+    EXPECT_EQ(e.reason, c.found) << c.value.dump();
+  }
+}
+
 // [utest->req~session.parse~1]
 TEST(SessionTest, GivenSessionWithProbeTipAndTipSamples_WhenSerializingAndParsing_ThenRoundTrip) {
   Trace("req~session.parse~1");
@@ -246,8 +278,8 @@ TEST(SessionTest, GivenDuplicateKeysOrANulByte_WhenParsing_ThenRefusedWithThePat
   dup_station.replace(full.find(station), station.size(), twice);
   // The second sample of p1 with tracker_T_probe twice: a path through an object in an array in an object.
   const std::string sample = j["teeth"]["p1"][1].dump();
-  const std::string sample_twice = "{\"tracker_T_probe\":" + j["teeth"]["p1"][1]["tracker_T_probe"].dump() + "," +
-                                   sample.substr(1U);
+  const std::string sample_twice =
+      "{\"tracker_T_probe\":" + j["teeth"]["p1"][1]["tracker_T_probe"].dump() + "," + sample.substr(1U);
   std::string dup_sample = full;
   dup_sample.replace(full.find(sample), sample.size(), sample_twice);
   struct Case {
@@ -468,8 +500,8 @@ TEST(SessionTest, GivenARecordingId_WhenSerializing_ThenEverySampleIsTaggedAndAM
       ++tagged;
     }
   }
-  EXPECT_EQ(tagged, s.hand_eye->size() + s.pivot->size() + (*s.teeth)[0].size() + (*s.teeth)[1].size() +
-                        (*s.teeth)[2].size());
+  EXPECT_EQ(tagged,
+            s.hand_eye->size() + s.pivot->size() + (*s.teeth)[0].size() + (*s.teeth)[1].size() + (*s.teeth)[2].size());
   // Without an id nothing is tagged (files written before the id existed).
   const json untagged = json::parse(SerializeSession(SmallSession().session));
   EXPECT_FALSE(untagged["hand_eye"][0].contains("recording"));
@@ -516,10 +548,10 @@ json WithExtraTeethAndFace() {
   json face_tip = j["teeth"]["p2"][0];
   face_tip.erase("tracker_T_probe");
   face_tip["tracker_p_tip"] = {1.0, 2.0, -1400.0};
-  j["blade_face"] = {{"offset_mm", -0.6},
-                     {"points", json::array({json::array({face_tip}),
-                                             json::array({j["teeth"]["p3"][0], j["teeth"]["p3"][1],
-                                                          j["teeth"]["p3"][2]})})}};
+  j["blade_face"] = {
+      {"offset_mm", -0.6},
+      {"points", json::array({json::array({face_tip}),
+                              json::array({j["teeth"]["p3"][0], j["teeth"]["p3"][1], j["teeth"]["p3"][2]})})}};
   return j;
 }
 
@@ -534,7 +566,8 @@ Session WithExtraTeethAndFaceSession(const std::string& recording_id) {
   RecordedToothSample tip = teeth[0][1];
   tip.tracker_T_probe.reset();
   tip.tracker_p_tip = Vec3(0.1 * 3.0, -1.0 / 3.0, -1500.0 + (1.0 / 7.0));
-  s.extra_teeth = {PointStations{teeth[0][0], tip}, PointStations{teeth[1][2]}, PointStations{teeth[2][3], teeth[2][4]}};
+  s.extra_teeth = {PointStations{teeth[0][0], tip}, PointStations{teeth[1][2]},
+                   PointStations{teeth[2][3], teeth[2][4]}};
   BladeFace face;
   face.offset_mm = -0.1 * 7.0;
   face.points = {PointStations{tip}, PointStations{teeth[1][0], teeth[1][1], teeth[1][2]}};
@@ -727,8 +760,10 @@ TEST(SessionTest, GivenBadTeethBeyondP3_WhenParsing_ThenRefusedWithThePathAndThe
        "expected a number, found a string"},
       {[](json& d) { d["teeth"]["p4"][1]["tracker_T_probe"][1][3] = nullptr; }, "teeth.p4[1].tracker_T_probe[1][3]",
        "expected a number, found null"},
-      {[](json& d) { d["teeth"]["p4"][0]["tracker_p_tip"] = {1.0, 2.0, 3.0}; }, "teeth.p4[0]",
-       "give tracker_T_probe or tracker_p_tip, not both"},
+      {[](json& d) {
+         d["teeth"]["p4"][0]["tracker_p_tip"] = {1.0, 2.0, 3.0};
+       },
+       "teeth.p4[0]", "give tracker_T_probe or tracker_p_tip, not both"},
       {[](json& d) { d["teeth"]["p4"][1] = 5; }, "teeth.p4[1]", "expected an object, found a number"},
       // Extra teeth need p1 to p3.
       {[](json& d) { d["teeth"].erase("p2"); }, "teeth.p2", "missing"},
@@ -755,8 +790,10 @@ TEST(SessionTest, GivenABadBladeFace_WhenParsing_ThenRefusedWithThePathAndTheRul
        "a blade face needs the session's teeth (p1 to p3): its points mean something only in the saw frame"},
       {[](json& d) { d["blade_face"] = json::array(); }, "blade_face", "expected an object, found an array"},
       {[](json& d) { d["blade_face"].erase("points"); }, "blade_face.points", "missing"},
-      {[](json& d) { d["blade_face"]["points"] = {{"a", 1}}; }, "blade_face.points",
-       "expected an array, found an object"},
+      {[](json& d) {
+         d["blade_face"]["points"] = {{"a", 1}};
+       },
+       "blade_face.points", "expected an array, found an object"},
       {[](json& d) { d["blade_face"]["points"] = json::array(); }, "blade_face.points",
        "no points: a blade face needs at least one"},
       {[](json& d) {
@@ -781,9 +818,13 @@ TEST(SessionTest, GivenABadBladeFace_WhenParsing_ThenRefusedWithThePathAndTheRul
        "-1000.0 mm from the blade's mid-plane, more than the limit of 10.0 mm"},
       {[](json& d) { d["blade_face"]["points"][1][2]["tracker_T_probe"][1][3] = "1"; },
        "blade_face.points[1][2].tracker_T_probe[1][3]", "expected a number, found a string"},
-      {[](json& d) { d["blade_face"]["points"][1][0]["base_T_flange"][2] = {1.0, 2.0}; },
+      {[](json& d) {
+         d["blade_face"]["points"][1][0]["base_T_flange"][2] = {1.0, 2.0};
+       },
        "blade_face.points[1][0].base_T_flange[2]", "expected a row of 4 numbers, found an array of 2"},
-      {[](json& d) { d["blade_face"]["points"][0][0]["tracker_p_tip"] = {1.0, 2.0}; },
+      {[](json& d) {
+         d["blade_face"]["points"][0][0]["tracker_p_tip"] = {1.0, 2.0};
+       },
        "blade_face.points[0][0].tracker_p_tip", "expected an array of 3 numbers, found an array of 2"},
       {[](json& d) { d["blade_face"]["points"][0][0].erase("tracker_p_tip"); }, "blade_face.points[0][0]",
        "missing tracker_T_probe or tracker_p_tip"},
@@ -814,7 +855,8 @@ TEST(SessionTest, GivenABadBladeFace_WhenParsing_ThenRefusedWithThePathAndTheRul
 }
 
 // [utest->req~session.extra-teeth~1] [utest->req~session.blade-face~1]
-TEST(SessionTest, GivenARecordingId_WhenWritingAndReadingExtraTeethAndAFace_ThenEverySampleIsTaggedAndAnUntaggedOneRefused) {
+TEST(SessionTest,
+     GivenARecordingId_WhenWritingAndReadingExtraTeethAndAFace_ThenEverySampleIsTaggedAndAnUntaggedOneRefused) {
   Trace("req~session.extra-teeth~1,req~session.blade-face~1");
   const Session s = WithExtraTeethAndFaceSession("0123456789abcdef");
   const std::string text = SerializeSession(s);

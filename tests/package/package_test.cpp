@@ -95,8 +95,8 @@ TEST(PackageTest, GivenTheTopLevelProject_WhenItsVersionIsRead_ThenTheGeneratedH
   const std::size_t from = at + key.size();
   const std::string declared = cmake.substr(from, cmake.find(' ', from) - from);
   EXPECT_EQ(declared, kVersion);
-  EXPECT_EQ(std::string(kVersion), std::to_string(kVersionMajor) + "." + std::to_string(kVersionMinor) + "." +
-                                       std::to_string(kVersionPatch));
+  EXPECT_EQ(std::string(kVersion),
+            std::to_string(kVersionMajor) + "." + std::to_string(kVersionMinor) + "." + std::to_string(kVersionPatch));
   // The changelog and the citation name the same version.
   EXPECT_NE(Slurp(fs::path(SAWCAL_SOURCE_DIR) / "CITATION.cff").find(std::string("version: ") + kVersion),
             std::string::npos);
@@ -122,8 +122,8 @@ TEST(PackageTest, GivenTheSchemas_WhenEveryKindOfFileSawcalWritesIsValidated_The
   test::Trace("req~package.schemas~1");
   const test::ScratchDir dir;
   const std::string command = std::string("'") + SAWCAL_DEBIAN_PYTHON + "' '" + SAWCAL_SOURCE_DIR +
-                              "/tools/validate_schemas.py' '" + SAWCAL_EXECUTABLE + "' '" + dir.Path("out") +
-                              "' >'" + dir.Path("stdout.txt") + "' 2>'" + dir.Path("stderr.txt") + "'";
+                              "/tools/validate_schemas.py' '" + SAWCAL_EXECUTABLE + "' '" + dir.Path("out") + "' >'" +
+                              dir.Path("stdout.txt") + "' 2>'" + dir.Path("stderr.txt") + "'";
   const int status = std::system(command.c_str());
   const std::string out = Slurp(dir.Path("stdout.txt"));
   ASSERT_TRUE(WIFEXITED(status)) << command;
@@ -135,7 +135,7 @@ TEST(PackageTest, GivenTheSchemas_WhenEveryKindOfFileSawcalWritesIsValidated_The
   EXPECT_EQ(LinesWith(out, "schemas: OK faults "), 2U) << out;  // 1 written, 1 refused
   EXPECT_EQ(LinesWith(out, "examples/session.json"), 1U) << out;
   EXPECT_EQ(LinesWith(out, "examples/truth.json"), 1U) << out;
-  EXPECT_EQ(LinesWith(out, "schemas: OK result "), 10U) << out;  // 7 written, 3 refused
+  EXPECT_EQ(LinesWith(out, "schemas: OK result "), 10U) << out;     // 7 written, 3 refused
   EXPECT_EQ(LinesWith(out, "schemas: OK acceptance "), 2U) << out;  // 1 printed, 1 refused
   // the example, simulated, acquired, one with an extra key; 2 refused
   EXPECT_EQ(LinesWith(out, "schemas: OK session "), 6U) << out;

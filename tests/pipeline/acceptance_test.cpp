@@ -8,8 +8,8 @@
 
 #include "sawcal/acceptance.hpp"
 #include "sawcal/joint.hpp"
-#include "sawcal/statistics.hpp"
 #include "sawcal/sim/session_generator.hpp"
+#include "sawcal/statistics.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {
@@ -62,11 +62,10 @@ TEST(AcceptanceTest, GivenAJointCalibration_WhenJudged_ThenEveryCheckCarriesTheR
   ASSERT_TRUE(r) << r.error().reason;
   ASSERT_TRUE(r->joint);
   const Verdict v = JudgeCalibration(g.session, *r, options, AcceptanceLimits{});
-  const std::vector<std::string> expected = {"tcp_r95",          "tooth_p1_r95",     "tooth_p2_r95",
-                                             "tooth_p3_r95",     "blade_normal_r95", "fit_chi2_p",
-                                             "pivot_rms",        "pivot_samples",    "hand_eye_stations",
-                                             "tooth_p1_stations", "tooth_p2_stations", "tooth_p3_stations",
-                                             "rejected_fraction"};
+  const std::vector<std::string> expected = {
+      "tcp_r95",           "tooth_p1_r95",      "tooth_p2_r95",     "tooth_p3_r95",      "blade_normal_r95",
+      "fit_chi2_p",        "pivot_rms",         "pivot_samples",    "hand_eye_stations", "tooth_p1_stations",
+      "tooth_p2_stations", "tooth_p3_stations", "rejected_fraction"};
   ASSERT_EQ(v.checks.size(), expected.size());
   for (std::size_t i = 0U; i < expected.size(); ++i) {
     EXPECT_EQ(v.checks[i].name, expected[i]);
@@ -113,10 +112,10 @@ TEST(AcceptanceTest, GivenEachLimitSetToItsFigure_WhenJudged_ThenItPassesThereAn
   const Verdict figures = JudgeCalibration(g.session, *r, options, Lenient());
   ASSERT_TRUE(figures.accepted);
   EXPECT_DOUBLE_EQ(*FindCheck(figures, "fit_chi2_p")->value, r->stepwise_uncertainty->chi2_p);
-  const char* const keys[] = {"tcp_r95", "tooth_r95", "blade_normal_r95", "fit_chi2_p", "pivot_rms",
-                              "hand_eye_stations", "pivot_samples", "tooth_stations"};
-  const char* named[] = {"tcp_r95", "tooth_p1_r95", "blade_normal_r95", "fit_chi2_p", "pivot_rms",
-                               "hand_eye_stations", "pivot_samples", "tooth_p1_stations"};
+  const char* const keys[] = {"tcp_r95",   "tooth_r95",         "blade_normal_r95", "fit_chi2_p",
+                              "pivot_rms", "hand_eye_stations", "pivot_samples",    "tooth_stations"};
+  const char* named[] = {"tcp_r95",   "tooth_p1_r95",      "blade_normal_r95", "fit_chi2_p",
+                         "pivot_rms", "hand_eye_stations", "pivot_samples",    "tooth_p1_stations"};
   for (std::size_t i = 0U; i < 8U; ++i) {
     SCOPED_TRACE(keys[i]);
     AcceptanceLimits limits = Lenient();
@@ -163,8 +162,8 @@ TEST(AcceptanceTest, GivenNoPropagatedUncertainty_WhenJudged_ThenTheRadiiAreNotC
   ASSERT_FALSE(r->stepwise_uncertainty);
   const Verdict v = JudgeCalibration(g.session, *r, options, Lenient());
   EXPECT_FALSE(v.accepted);
-  EXPECT_EQ(Failed(v), (std::vector<std::string>{"tcp_r95", "tooth_p1_r95", "tooth_p2_r95", "tooth_p3_r95",
-                                                 "blade_normal_r95"}));
+  EXPECT_EQ(Failed(v),
+            (std::vector<std::string>{"tcp_r95", "tooth_p1_r95", "tooth_p2_r95", "tooth_p3_r95", "blade_normal_r95"}));
   EXPECT_FALSE(FindCheck(v, "tcp_r95")->value);
   EXPECT_EQ(DescribeFailedCheck(*FindCheck(v, "tcp_r95")), "tcp_r95: not computed (limit 1e+06)");
   // The fit is the closed-form hand–eye's gross-error check: residuals a few times the noise.
@@ -288,8 +287,8 @@ TEST(AcceptanceTest, GivenThreePointsAndTheirSigma_WhenJudged_ThenTheirSpacingDe
   // A larger σ fails the radii as well.
   const Result<Pose> frame = SawFrameFromPoints(wide[0], wide[1], wide[2]);
   const Verdict loose = JudgeFrame(wide, *frame, 0.5, AcceptanceLimits{});
-  EXPECT_EQ(Failed(loose), (std::vector<std::string>{"tcp_r95", "tooth_p1_r95", "tooth_p2_r95", "tooth_p3_r95",
-                                                     "blade_normal_r95"}));
+  EXPECT_EQ(Failed(loose),
+            (std::vector<std::string>{"tcp_r95", "tooth_p1_r95", "tooth_p2_r95", "tooth_p3_r95", "blade_normal_r95"}));
 }
 
 TEST(AcceptanceTest, GivenAFailedCheck_WhenDescribed_ThenItNamesValueUnitAndLimit) {

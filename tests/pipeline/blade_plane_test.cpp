@@ -20,9 +20,9 @@ namespace sawcal {
 namespace {
 
 using test::PointsNear;
-using test::WithFacePointOff;
 using test::PosesNear;
 using test::Trace;
+using test::WithFacePointOff;
 
 struct Layout {
   std::size_t extra_teeth{0U};

@@ -28,26 +28,26 @@ TEST(CalibrationTest, GivenNoiseFreeSession_WhenCalibrating_ThenEveryOutputEqual
     o.tooth_tip_in_tracker = (seed % 2U) == 0U;
     const sim::GeneratedSession g = sim::GenerateSession(o);
     for (const ToothMethod m : {ToothMethod::kDirect, ToothMethod::kElimination}) {
-     for (const Estimator estimator : {Estimator::kStepwise, Estimator::kJoint}) {
-      CalibrationOptions options;
-      options.tspp = m;
-      options.estimator = estimator;
-      const InputResult<CalibrationReport> sut = Calibrate(g.session, options);
-      ASSERT_TRUE(sut.has_value()) << sut.error().path << ": " << sut.error().reason;
-      EXPECT_EQ(sut->estimator, estimator);
-      EXPECT_EQ(sut->joint.has_value(), estimator == Estimator::kJoint);
-      EXPECT_TRUE(PosesNear(g.truth.base_T_tracker, sut->hand_eye.result.base_T_fixed, 1e-6, 1e-6));
-      EXPECT_TRUE(PosesNear(g.truth.flange_T_marker, sut->hand_eye.result.flange_T_mounted, 1e-6, 1e-6));
-      EXPECT_TRUE(PointsNear(g.truth.probe_p_tip, sut->probe_tip, 1e-6));
-      ASSERT_TRUE(sut->pivot.has_value());
-      EXPECT_TRUE(PointsNear(g.truth.tracker_p_pivot, sut->pivot->result.tracker_p_pivot, 1e-6));
-      for (std::size_t k = 0; k < 3; ++k) {
-        EXPECT_TRUE(PointsNear(g.truth.flange_p[k], sut->teeth[k].result.flange_p, 1e-6)) << k;
-        EXPECT_LT(sut->teeth[k].result.metric_mm, 1e-6);
+      for (const Estimator estimator : {Estimator::kStepwise, Estimator::kJoint}) {
+        CalibrationOptions options;
+        options.tspp = m;
+        options.estimator = estimator;
+        const InputResult<CalibrationReport> sut = Calibrate(g.session, options);
+        ASSERT_TRUE(sut.has_value()) << sut.error().path << ": " << sut.error().reason;
+        EXPECT_EQ(sut->estimator, estimator);
+        EXPECT_EQ(sut->joint.has_value(), estimator == Estimator::kJoint);
+        EXPECT_TRUE(PosesNear(g.truth.base_T_tracker, sut->hand_eye.result.base_T_fixed, 1e-6, 1e-6));
+        EXPECT_TRUE(PosesNear(g.truth.flange_T_marker, sut->hand_eye.result.flange_T_mounted, 1e-6, 1e-6));
+        EXPECT_TRUE(PointsNear(g.truth.probe_p_tip, sut->probe_tip, 1e-6));
+        ASSERT_TRUE(sut->pivot.has_value());
+        EXPECT_TRUE(PointsNear(g.truth.tracker_p_pivot, sut->pivot->result.tracker_p_pivot, 1e-6));
+        for (std::size_t k = 0; k < 3; ++k) {
+          EXPECT_TRUE(PointsNear(g.truth.flange_p[k], sut->teeth[k].result.flange_p, 1e-6)) << k;
+          EXPECT_LT(sut->teeth[k].result.metric_mm, 1e-6);
+        }
+        EXPECT_TRUE(PosesNear(g.truth.flange_T_saw, sut->flange_T_saw, 1e-6, 1e-6));
+        EXPECT_EQ(sut->probe_tip_source, (estimator == Estimator::kJoint) ? "joint" : "pivot");
       }
-      EXPECT_TRUE(PosesNear(g.truth.flange_T_saw, sut->flange_T_saw, 1e-6, 1e-6));
-      EXPECT_EQ(sut->probe_tip_source, (estimator == Estimator::kJoint) ? "joint" : "pivot");
-     }
     }
   }
 }

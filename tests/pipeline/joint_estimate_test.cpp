@@ -106,8 +106,8 @@ TEST(JointEstimateTest, GivenTrackerNoise_WhenEstimatingJointly_ThenTheErrorsAre
     // 9 × 9 covariance to the normal vector n(p1, p2, p3) by central
     // differences; a saw-frame rotation δ moves n by R (δ × e_y) = R (−δz, 0, δx).
     for (std::size_t k = 0U; k < 3U; ++k) {
-      const Mat3 block = j.covariance.teeth.block<3, 3>(static_cast<Eigen::Index>(3U * k),
-                                                        static_cast<Eigen::Index>(3U * k));
+      const Mat3 block =
+          j.covariance.teeth.block<3, 3>(static_cast<Eigen::Index>(3U * k), static_cast<Eigen::Index>(3U * k));
       EXPECT_EQ(block, j.covariance.flange_p[k]);
     }
     Eigen::Matrix<double, 3, 9> dn = Eigen::Matrix<double, 3, 9>::Zero();
@@ -117,7 +117,8 @@ TEST(JointEstimateTest, GivenTrackerNoise_WhenEstimatingJointly_ThenTheErrorsAre
       plus[static_cast<std::size_t>(i / 3)][i % 3] += 1e-5;
       minus[static_cast<std::size_t>(i / 3)][i % 3] -= 1e-5;
       dn.col(i) = (SawFrameFromPoints(plus[0], plus[1], plus[2])->linear().col(1) -
-                  SawFrameFromPoints(minus[0], minus[1], minus[2])->linear().col(1)) / 2e-5;
+                   SawFrameFromPoints(minus[0], minus[1], minus[2])->linear().col(1)) /
+                  2e-5;
     }
     Eigen::Matrix<double, 3, 2> m;
     m << 0.0, -1.0, 0.0, 0.0, 1.0, 0.0;
@@ -271,7 +272,8 @@ Direct FromSession(const sim::GeneratedSession& g) {
 }
 
 // [utest->req~joint.robot-noise~1]
-TEST(JointEstimateTest, GivenTheRobotPoseManifolds_WhenPerturbingAndTakingTheDifference_ThenRotationOnTheRightAndTranslationAdded) {
+TEST(JointEstimateTest,
+     GivenTheRobotPoseManifolds_WhenPerturbingAndTakingTheDifference_ThenRotationOnTheRightAndTranslationAdded) {
   Trace("req~joint.robot-noise~1");
   const Eigen::Quaterniond q(Eigen::AngleAxisd(0.4, Eigen::Vector3d(0.3, -1.0, 0.2).normalized()));
   const Eigen::Quaterniond r(Eigen::AngleAxisd(1.1, Eigen::Vector3d(1.0, 0.5, 0.5).normalized()));
@@ -385,8 +387,8 @@ TEST(JointEstimateTest, GivenUnusableProblems_WhenEstimatingJointly_ThenEachIsRe
   }
   // One iteration from a start 5° and 20 mm off does not converge.
   Direct far = d;
-  far.initial.base_T_tracker = far.initial.base_T_tracker *
-                               test::MakePose(test::RotationFromTenthsOfDegree(50, 0, 0), Vec3(20.0, 0.0, 0.0));
+  far.initial.base_T_tracker =
+      far.initial.base_T_tracker * test::MakePose(test::RotationFromTenthsOfDegree(50, 0, 0), Vec3(20.0, 0.0, 0.0));
   JointOptions once;
   once.max_iterations = 1;
   const Result<JointResult> stopped = EstimateJoint(far.Data(), far.initial, once);
@@ -559,10 +561,10 @@ TEST(StatisticsTest, GivenKnownQuantiles_WhenTakingTheChiSquareTail_ThenTheirLev
     double dof;
     double p;
   };
-  for (const Case& c : {Case{3.841458820694124, 1.0, 0.05}, Case{5.991464547107979, 2.0, 0.05},
-                        Case{kChiSquare95Dof3, 3.0, 0.05}, Case{kChiSquare95Dof6, 6.0, 0.05},
-                        Case{6.634896601021214, 1.0, 0.01}, Case{23.209251158954356, 10.0, 0.01},
-                        Case{0.554298076728276, 5.0, 0.99}, Case{124.34211340400407, 100.0, 0.05}, Case{2.0, 2.0, std::exp(-1.0)}}) {
+  for (const Case& c :
+       {Case{3.841458820694124, 1.0, 0.05}, Case{5.991464547107979, 2.0, 0.05}, Case{kChiSquare95Dof3, 3.0, 0.05},
+        Case{kChiSquare95Dof6, 6.0, 0.05}, Case{6.634896601021214, 1.0, 0.01}, Case{23.209251158954356, 10.0, 0.01},
+        Case{0.554298076728276, 5.0, 0.99}, Case{124.34211340400407, 100.0, 0.05}, Case{2.0, 2.0, std::exp(-1.0)}}) {
     EXPECT_NEAR(ChiSquareUpperTail(c.x, c.dof), c.p, 1e-6 * std::max(c.p, 1e-3)) << c.x << " " << c.dof;
   }
   EXPECT_NEAR(ChiSquareUpperTail(500.0, 500.0), 0.4916, 1e-3);  // Wilson–Hilferty: 0.4916

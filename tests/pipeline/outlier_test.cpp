@@ -107,8 +107,7 @@ TEST(OutlierTestTest, GivenBadPointFitInput_WhenTested_ThenEachIsRefused) {
   PivotRows rows = RowsOf(*g.session.pivot, g.truth.probe_p_tip);
   std::vector<SampleTest> tests(rows.rotation.size());
   std::vector<SampleTest> short_out(2U);
-  EXPECT_EQ(PointFitTests(rows.rotation, rows.y, rows.covariance, short_out).error().code,
-            ErrorCode::kInvalidArgument);
+  EXPECT_EQ(PointFitTests(rows.rotation, rows.y, rows.covariance, short_out).error().code, ErrorCode::kInvalidArgument);
   const std::vector<Mat3> two(rows.rotation.begin(), rows.rotation.begin() + 2);
   const std::vector<Vec3> two_y(rows.y.begin(), rows.y.begin() + 2);
   const std::vector<Mat3> two_c(rows.covariance.begin(), rows.covariance.begin() + 2);
@@ -204,7 +203,8 @@ void ExpectFound(sim::OutlierKind kind, Estimator estimator, std::uint64_t seed)
   }
 }
 
-TEST(OutlierRejectionTest, GivenEachKindOfGrossError_WhenCalibratedByEitherEstimator_ThenExactlyThePlantedSamplesAreRejected) {
+TEST(OutlierRejectionTest,
+     GivenEachKindOfGrossError_WhenCalibratedByEitherEstimator_ThenExactlyThePlantedSamplesAreRejected) {
   // [utest->req~outlier.reject~1] [utest->req~outlier.experiment~1]
   Trace("req~outlier.reject~1,req~outlier.experiment~1");
   for (const sim::OutlierKind kind : sim::kAllOutlierKinds) {
@@ -214,7 +214,8 @@ TEST(OutlierRejectionTest, GivenEachKindOfGrossError_WhenCalibratedByEitherEstim
   }
 }
 
-TEST(OutlierRejectionTest, GivenTheHandEyeAndPivotCommands_WhenAGrossSampleIsPresent_ThenEachRejectsItAndReportsEverySample) {
+TEST(OutlierRejectionTest,
+     GivenTheHandEyeAndPivotCommands_WhenAGrossSampleIsPresent_ThenEachRejectsItAndReportsEverySample) {
   // [utest->req~outlier.reject~1] [utest->req~outlier.result~1]
   Trace("req~outlier.reject~1,req~outlier.result~1");
   sim::GeneratedSession g = Noisy(8U);
@@ -279,7 +280,8 @@ TEST(OutlierRejectionTest, GivenASectionFullOfGrossErrors_WhenRejecting_ThenItSt
   EXPECT_EQ(pivot->result.samples, kMinPivotSamples);
 }
 
-TEST(OutlierRejectionTest, GivenDataTwiceAsNoisyAsTheModel_WhenRejecting_ThenTheSectionScaleKeepsSoundSamplesAndStillFindsAGrossOne) {
+TEST(OutlierRejectionTest,
+     GivenDataTwiceAsNoisyAsTheModel_WhenRejecting_ThenTheSectionScaleKeepsSoundSamplesAndStillFindsAGrossOne) {
   // [utest->req~outlier.test~1] [utest->req~outlier.reject~1]
   Trace("req~outlier.test~1,req~outlier.reject~1");
   sim::GeneratorOptions g;
@@ -371,7 +373,8 @@ TEST(OutlierExperimentTest, GivenAFewSeededSessions_WhenRun_ThenEveryRowIsScored
   EXPECT_EQ(r[4].failures, 0U);
 }
 
-TEST(OutlierExperimentTest, GivenToothSamplesAsTipsInTheTracker_WhenPlantingSlips_ThenEachTipMovesTwoToFiveMillimetres) {
+TEST(OutlierExperimentTest,
+     GivenToothSamplesAsTipsInTheTracker_WhenPlantingSlips_ThenEachTipMovesTwoToFiveMillimetres) {
   // [utest->req~outlier.experiment~1]
   Trace("req~outlier.experiment~1");
   sim::GeneratorOptions g;

@@ -94,7 +94,8 @@ TEST(StepwiseUncertaintyTest, GivenANoisyPivot_WhenPropagating_ThenTheTipCovaria
 }
 
 // [utest->req~stepwise.uncertainty~1]
-TEST(StepwiseUncertaintyTest, GivenNoisyToothSamples_WhenPropagatingEachMethod_ThenCovarianceAndDerivativesMatchTheSolver) {
+TEST(StepwiseUncertaintyTest,
+     GivenNoisyToothSamples_WhenPropagatingEachMethod_ThenCovarianceAndDerivativesMatchTheSolver) {
   Trace("req~stepwise.uncertainty~1");
   const sim::GeneratedSession g = Noisy(12U);
   const std::vector<RecordedToothSample>& recorded = (*g.session.teeth)[0];
@@ -153,7 +154,8 @@ TEST(StepwiseUncertaintyTest, GivenNoisyToothSamples_WhenPropagatingEachMethod_T
 }
 
 // [utest->req~stepwise.uncertainty~1]
-TEST(StepwiseUncertaintyTest, GivenIsotropicTipsAndExactEarlierSteps_WhenCountingDegreesOfFreedom_ThenTheMeanMatchedCountIsExact) {
+TEST(StepwiseUncertaintyTest,
+     GivenIsotropicTipsAndExactEarlierSteps_WhenCountingDegreesOfFreedom_ThenTheMeanMatchedCountIsExact) {
   Trace("req~stepwise.uncertainty~1");
   // With isotropic tip noise the unweighted fit is the weighted one, so the
   // mean of χ² is exactly residuals − unknowns: 3n − 3 (direct), 3n − 6 (elimination).
@@ -165,15 +167,15 @@ TEST(StepwiseUncertaintyTest, GivenIsotropicTipsAndExactEarlierSteps_WhenCountin
   for (const ToothMethod method : {ToothMethod::kDirect, ToothMethod::kElimination}) {
     const Result<ToothResult> tooth = CalibrateToothPoint(samples, g.truth.base_T_tracker, method);
     ASSERT_TRUE(tooth.has_value());
-    const Result<PointPropagation> p = PropagateTooth(samples, cov, gain, g.truth.base_T_tracker, *tooth,
-                                                      Mat3::Zero(), Eigen::Matrix<double, 6, 6>::Zero());
+    const Result<PointPropagation> p = PropagateTooth(samples, cov, gain, g.truth.base_T_tracker, *tooth, Mat3::Zero(),
+                                                      Eigen::Matrix<double, 6, 6>::Zero());
     ASSERT_TRUE(p.has_value());
     EXPECT_NEAR(p->dof, 3.0 * n - ((method == ToothMethod::kDirect) ? 3.0 : 6.0), 1e-9) << ToothMethodName(method);
     EXPECT_EQ(p->d_probe_tip, Mat3::Zero());
     // Uncertainty in the earlier steps leaves part of itself in the residuals: more degrees of freedom.
-    const Result<PointPropagation> q = PropagateTooth(samples, cov, gain, g.truth.base_T_tracker, *tooth,
-                                                      0.01 * Mat3::Identity(),
-                                                      1e-6 * Eigen::Matrix<double, 6, 6>::Identity());
+    const Result<PointPropagation> q =
+        PropagateTooth(samples, cov, gain, g.truth.base_T_tracker, *tooth, 0.01 * Mat3::Identity(),
+                       1e-6 * Eigen::Matrix<double, 6, 6>::Identity());
     ASSERT_TRUE(q.has_value());
     EXPECT_GT(q->dof, p->dof + 0.1) << ToothMethodName(method);
     EXPECT_EQ(q->covariance, p->covariance);
@@ -181,7 +183,8 @@ TEST(StepwiseUncertaintyTest, GivenIsotropicTipsAndExactEarlierSteps_WhenCountin
 }
 
 // [utest->req~stepwise.uncertainty~1]
-TEST(StepwiseUncertaintyTest, GivenHandEyeStations_WhenInvertingTheirInformation_ThenItIsTheRefinementsFirstOrderSpread) {
+TEST(StepwiseUncertaintyTest,
+     GivenHandEyeStations_WhenInvertingTheirInformation_ThenItIsTheRefinementsFirstOrderSpread) {
   Trace("req~stepwise.uncertainty~1");
   const sim::GeneratedSession g = Noisy(14U, 12U);
   const std::vector<HandEyeStation>& stations = *g.session.hand_eye;
@@ -253,8 +256,7 @@ TEST(StepwiseUncertaintyTest, GivenBadArguments_WhenPropagating_ThenEachIsRefuse
                 .code,
             ErrorCode::kTooFewSamples);
   std::vector<ToothSample> unmoved(4U, samples[0]);
-  EXPECT_EQ(PropagateTooth(unmoved, Span<const Mat3>(cov.data(), 4U), Span<const Mat3>(gain.data(), 4U), x, tr, z3,
-                           z6)
+  EXPECT_EQ(PropagateTooth(unmoved, Span<const Mat3>(cov.data(), 4U), Span<const Mat3>(gain.data(), 4U), x, tr, z3, z6)
                 .error()
                 .code,
             ErrorCode::kDegenerateAxes);
@@ -290,7 +292,8 @@ TEST(StepwiseUncertaintyTest, GivenAProbeAtAKnownPose_WhenModellingItsTip_ThenTh
 }
 
 // [utest->req~stepwise.uncertainty~1]
-TEST(StepwiseUncertaintyTest, GivenSessionsWithAKnownTipOrTipSamples_WhenCalibratingStepwise_ThenTheTipTermIsChainedOrAbsent) {
+TEST(StepwiseUncertaintyTest,
+     GivenSessionsWithAKnownTipOrTipSamples_WhenCalibratingStepwise_ThenTheTipTermIsChainedOrAbsent) {
   Trace("req~stepwise.uncertainty~1");
   CalibrationOptions options;
   options.estimator = Estimator::kStepwise;

@@ -66,8 +66,10 @@ TEST(HandEyeRefineTest, GivenTrackerNoise_WhenRefining_ThenMarkedlyBetterAndNeve
     cost_sum += summary.final_cost;
     closed_sq += std::pow(PoseError(n.g.truth.base_T_tracker, closed->base_T_fixed), 2);
     refined_sq += std::pow(PoseError(n.g.truth.base_T_tracker, sut->base_T_fixed), 2);
-    closed_rot_sq += std::pow(RotationAngle(n.g.truth.base_T_tracker.linear().transpose() * closed->base_T_fixed.linear()), 2);
-    refined_rot_sq += std::pow(RotationAngle(n.g.truth.base_T_tracker.linear().transpose() * sut->base_T_fixed.linear()), 2);
+    closed_rot_sq +=
+        std::pow(RotationAngle(n.g.truth.base_T_tracker.linear().transpose() * closed->base_T_fixed.linear()), 2);
+    refined_rot_sq +=
+        std::pow(RotationAngle(n.g.truth.base_T_tracker.linear().transpose() * sut->base_T_fixed.linear()), 2);
   }
   const double closed_rms = std::sqrt(closed_sq / trials);
   const double refined_rms = std::sqrt(refined_sq / trials);

@@ -101,10 +101,10 @@ TEST(ArmModelTest, GivenMarkerPoses_WhenCheckingVisibility_ThenConeAndDistanceDe
 
 /// A tracker 1.8 m in front of the robot at 0.9 m height, looking back at it
 /// (its z axis towards the base), and a marker on the flange whose z axis is the flange's.
-const Pose kBaseTTracker = MakePose(
-    (Eigen::AngleAxisd(ToRadians(-90.0), Vec3::UnitZ()) * Eigen::AngleAxisd(ToRadians(-90.0), Vec3::UnitY()))
-        .toRotationMatrix(),
-    Vec3(1800.0, 0.0, 900.0));
+const Pose kBaseTTracker =
+    MakePose((Eigen::AngleAxisd(ToRadians(-90.0), Vec3::UnitZ()) * Eigen::AngleAxisd(ToRadians(-90.0), Vec3::UnitY()))
+                 .toRotationMatrix(),
+             Vec3(1800.0, 0.0, 900.0));
 const Pose kFlangeTMarker = MakePose(RotationFromTenthsOfDegree(0, 0, 300), Vec3(0.0, 40.0, 60.0));
 
 // [utest->req~sim.arm-model~1]

@@ -1,7 +1,7 @@
 // Tests of the paper's simulation experiments: noise models, trial worlds on the
 // arm model, the Monte Carlo runner, the tables and CSV, the blade sensitivity.
-#include "sawcal/sim/efficiency.hpp"
 #include "sawcal/sim/experiment.hpp"
+#include "sawcal/sim/efficiency.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -55,7 +55,8 @@ Moments Measure(const std::vector<Vec3>& v) {
 const Pose kPose = MakePose(RotationFromTenthsOfDegree(300, -450, 1200), Vec3(100.0, -1200.0, 1500.0));
 
 // [utest->req~sim.experiment-noise~1]
-TEST(ExperimentNoiseTest, GivenThePaperModel_WhenPerturbingManyTimes_ThenRotationVectorAndTranslationHaveDTimesUnitSigma) {
+TEST(ExperimentNoiseTest,
+     GivenThePaperModel_WhenPerturbingManyTimes_ThenRotationVectorAndTranslationHaveDTimesUnitSigma) {
   Trace("req~sim.experiment-noise~1");
   for (const double unit : {ToRadians(1.0), 1.0}) {
     ExperimentNoise noise;
@@ -128,7 +129,8 @@ TEST(ExperimentNoiseTest, GivenGainZero_WhenPerturbing_ThenThePoseIsUnchanged) {
 }
 
 // [utest->req~sim.experiment-world~1]
-TEST(ExperimentWorldTest, GivenASeed_WhenGeneratingATrial_ThenStationsAreReachableVisibleInRangeAndConsistentWithTruth) {
+TEST(ExperimentWorldTest,
+     GivenASeed_WhenGeneratingATrial_ThenStationsAreReachableVisibleInRangeAndConsistentWithTruth) {
   Trace("req~sim.experiment-world~1");
   WorldOptions options;
   const Result<Trial> trial = GenerateTrial(options, 42U);
@@ -139,8 +141,8 @@ TEST(ExperimentWorldTest, GivenASeed_WhenGeneratingATrial_ThenStationsAreReachab
   for (const TrialStation& s : trial->hand_eye) {
     EXPECT_GT(s.base_T_flange.translation().z(), options.min_height_mm);
     EXPECT_TRUE(MarkerVisible(s.tracker_T_measured, options.cone));
-    EXPECT_TRUE(test::PosesNear(tracker_T_base * s.base_T_flange * truth.flange_T_marker, s.tracker_T_measured,
-                                1e-9, 1e-12));
+    EXPECT_TRUE(
+        test::PosesNear(tracker_T_base * s.base_T_flange * truth.flange_T_marker, s.tracker_T_measured, 1e-9, 1e-12));
   }
   for (std::size_t k = 0U; k < 3U; ++k) {
     ASSERT_EQ(trial->teeth[k].size(), options.tooth_stations);
@@ -250,9 +252,9 @@ TEST(ExperimentTest, GivenEachExperiment_WhenRunSmall_ThenItHasOneRowPerConfigur
     std::istringstream lines(csv);
     std::string header;
     std::getline(lines, header);
-    for (const char* column : {"solver", "refined", "tspp", "variable", "value", "eq17_mean_mm", "eq17_sd_mm",
-                               "tooth_error_mean_mm", "tooth_error_sd_mm", "normal_error_mean_deg",
-                               "normal_error_sd_deg", "estimator"}) {
+    for (const char* column :
+         {"solver", "refined", "tspp", "variable", "value", "eq17_mean_mm", "eq17_sd_mm", "tooth_error_mean_mm",
+          "tooth_error_sd_mm", "normal_error_mean_deg", "normal_error_sd_deg", "estimator"}) {
       EXPECT_NE(header.find(column), std::string::npos) << column;
     }
     std::size_t count = 0U;
@@ -511,7 +513,8 @@ TEST(BladeSensitivityTest, GivenNoiseLargerThanTheTriangle_WhenRebuilding_ThenDe
 }
 
 // [utest->req~sim.blade-sensitivity~1]
-TEST(BladeSensitivityTest, GivenPointNoiseAndTriangleSizes_WhenRebuildingTheFrame_ThenRmsMatchesTheFirstOrderPrediction) {
+TEST(BladeSensitivityTest,
+     GivenPointNoiseAndTriangleSizes_WhenRebuildingTheFrame_ThenRmsMatchesTheFirstOrderPrediction) {
   Trace("req~sim.blade-sensitivity~1");
   const std::vector<BladeRow> rows = RunBladeSensitivity({1.0, 4.0, 20.0}, {0.05, 0.2}, 20000U, 5U);
   ASSERT_EQ(rows.size(), 6U);
@@ -571,7 +574,8 @@ TEST(EfficiencyTest, GivenAFewSessions_WhenRunningTheEfficiencyExperiment_ThenTh
 }
 
 // [utest->req~sim.experiments~1]
-TEST(ExperimentTest, GivenNoRowsOrCellsWiderThanTheirColumns_WhenPrintingAFigureTable_ThenTheHeaderSaysValueAndNoCellIsCut) {
+TEST(ExperimentTest,
+     GivenNoRowsOrCellsWiderThanTheirColumns_WhenPrintingAFigureTable_ThenTheHeaderSaysValueAndNoCellIsCut) {
   Trace("req~sim.experiments~1");
   // A sweep with no rows (every trial failed): the blocks and their headers, over 0 trials.
   ExperimentResult empty;

@@ -44,8 +44,8 @@ TEST(SimArmTest, GivenReachablePoses_WhenSolvingInverseKinematics_ThenTheirFlang
   tight.links[0].min_rad = -0.1;
   tight.links[0].max_rad = 0.1;
   const Pose needs_base_turn = *ForwardKinematics(arm, JointVector{{1.0, 0.2, -1.0, 0.3, 1.2, -0.5}});
-  EXPECT_FALSE(InverseKinematics(tight, needs_base_turn, JointVector{{0.0, 0.2, -1.0, 0.3, 1.2, -0.5}}, 2U, rng)
-                   .has_value());
+  EXPECT_FALSE(
+      InverseKinematics(tight, needs_base_turn, JointVector{{0.0, 0.2, -1.0, 0.3, 1.2, -0.5}}, 2U, rng).has_value());
 }
 
 // [utest->req~sim.arm~1]
@@ -99,13 +99,13 @@ TEST(SimArmTest, GivenAFaultScript_WhenMoving_ThenTheRefusedMoveAndTheDisconnect
   SimulatedArm sut(arm, o);
   const Pose a = *ForwardKinematics(arm, JointVector{{0.4, 0.2, -1.0, 0.3, 1.2, -0.5}});
   const Pose b = *ForwardKinematics(arm, JointVector{{-0.3, 0.4, -1.3, 0.1, 1.0, 0.6}});
-  EXPECT_TRUE(sut.MoveTo(a, hw::Timeout{1000}).has_value());   // move 0
+  EXPECT_TRUE(sut.MoveTo(a, hw::Timeout{1000}).has_value());                // move 0
   const hw::DeviceResult<bool> refused = sut.MoveTo(b, hw::Timeout{1000});  // move 1
   ASSERT_FALSE(refused.has_value());
   EXPECT_EQ(refused.error().kind, hw::DeviceErrorKind::kDevice);
   EXPECT_EQ(refused.error().reason, "move 1 refused by the controller");
   EXPECT_TRUE(PosesNear(a, sut.ReadFlange(hw::Timeout{10})->base_T_flange, 1e-6, 1e-9));  // still at a
-  EXPECT_TRUE(sut.MoveTo(b, hw::Timeout{1000}).has_value());  // move 2
+  EXPECT_TRUE(sut.MoveTo(b, hw::Timeout{1000}).has_value());                              // move 2
   const Pose at_b = sut.ReadFlange(hw::Timeout{10})->base_T_flange;
   EXPECT_TRUE(PosesNear(b, at_b, 1e-6, 1e-9)) << at_b.matrix() << "\n" << b.matrix();
   // From move 3 on the arm is gone: every call fails with kDisconnected.

@@ -55,8 +55,9 @@ TEST(SimTrackerTest, GivenManyFrames_WhenReading_ThenNoiseHasTheModelsMeanAndSig
   SimulatedTracker b(o);
   a.SetTruePose("marker", kFacing);
   b.SetTruePose("marker", kFacing);
-  EXPECT_TRUE(a.ReadFrame(hw::Timeout{10})->tools[0].tracker_T_tool.isApprox(
-      b.ReadFrame(hw::Timeout{10})->tools[0].tracker_T_tool, 0.0));
+  EXPECT_TRUE(a.ReadFrame(hw::Timeout{10})
+                  ->tools[0]
+                  .tracker_T_tool.isApprox(b.ReadFrame(hw::Timeout{10})->tools[0].tracker_T_tool, 0.0));
 }
 
 // [utest->req~sim.tracker~1]

@@ -43,7 +43,8 @@ TEST(BladePlaneTargetTest, GivenTheRecommendedLayout_WhenEstimatingJointly_ThenT
 }
 
 // [utest->req~blade-plane.outliers~1]
-TEST(BladePlaneOutlierStatisticalTest, GivenTwoHundredSessionsOfTheRecommendedLayout_WhenOnePointIsOffTheFace_ThenItIsFoundAndSoundOnesKept) {
+TEST(BladePlaneOutlierStatisticalTest,
+     GivenTwoHundredSessionsOfTheRecommendedLayout_WhenOnePointIsOffTheFace_ThenItIsFoundAndSoundOnesKept) {
   Trace("req~blade-plane.outliers~1");
   constexpr std::size_t kSessions = 200U;
   CalibrationOptions options;

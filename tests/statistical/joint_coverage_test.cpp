@@ -115,7 +115,8 @@ TEST(JointCoverageTest, GivenFiveHundredSessionsAtTheModelsNoise_WhenEstimatingJ
 }
 
 // [utest->req~joint.coverage~1]
-TEST(JointCoverageTest, GivenDataTwiceAndHalfAsNoisyAsTheModel_WhenEstimatingJointly_ThenTheVarianceFactorFindsItAndScales) {
+TEST(JointCoverageTest,
+     GivenDataTwiceAndHalfAsNoisyAsTheModel_WhenEstimatingJointly_ThenTheVarianceFactorFindsItAndScales) {
   Trace("req~joint.coverage~1");
   const int sessions = 200;
   const Coverage twice = Simulate(sessions, 20000U, 2.0);

@@ -32,13 +32,15 @@ void ExpectClaim(Estimator estimator, std::size_t sessions) {
   }
 }
 
-TEST(OutlierRejectionStatisticalTest, GivenHundredsOfSessionsWithPlantedGrossErrors_WhenTheJointEstimateRejects_ThenTheClaimHolds) {
+TEST(OutlierRejectionStatisticalTest,
+     GivenHundredsOfSessionsWithPlantedGrossErrors_WhenTheJointEstimateRejects_ThenTheClaimHolds) {
   // [utest->req~outlier.reject~1] [utest->req~outlier.experiment~1]
   test::Trace("req~outlier.reject~1,req~outlier.experiment~1");
   ExpectClaim(Estimator::kJoint, 200U);
 }
 
-TEST(OutlierRejectionStatisticalTest, GivenHundredsOfSessionsWithPlantedGrossErrors_WhenTheStepwiseEstimateRejects_ThenTheClaimHolds) {
+TEST(OutlierRejectionStatisticalTest,
+     GivenHundredsOfSessionsWithPlantedGrossErrors_WhenTheStepwiseEstimateRejects_ThenTheClaimHolds) {
   // [utest->req~outlier.reject~1] [utest->req~outlier.experiment~1]
   test::Trace("req~outlier.reject~1,req~outlier.experiment~1");
   ExpectClaim(Estimator::kStepwise, 200U);

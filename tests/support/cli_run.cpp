@@ -19,10 +19,13 @@ const std::string& LenientAcceptance() {
     std::string limits;
     for (const AcceptanceLimit& l : AcceptanceLimits{}.limits) {
       limits += std::string(limits.empty() ? "" : ", ") + "\"" + l.key + "\": {\"limit\": " +
-                ((l.bound == Bound::kAtLeast) ? "0" : ((std::string(l.unit) == "p") || (std::string(l.unit) == "fraction")) ? "1" : "1e6") + ", \"unit\": \"" + l.unit + "\"}";
+                ((l.bound == Bound::kAtLeast)                                            ? "0"
+                 : ((std::string(l.unit) == "p") || (std::string(l.unit) == "fraction")) ? "1"
+                                                                                         : "1e6") +
+                ", \"unit\": \"" + l.unit + "\"}";
     }
-    return dir.Write("lenient.json", std::string("{\"schema\": \"") + kAcceptanceSchema + "\", \"limits\": {" +
-                                         limits + "}}");
+    return dir.Write("lenient.json",
+                     std::string("{\"schema\": \"") + kAcceptanceSchema + "\", \"limits\": {" + limits + "}}");
   }();
   return path;
 }
@@ -36,9 +39,8 @@ std::string ShellQuoted(const std::string& s) {
 }
 
 int RunShell(const std::string& command, const ScratchDir& dir) {
-  const int status = std::system((command + " >" + ShellQuoted(dir.Path("stdout.txt")) + " 2>" +
-                                  ShellQuoted(dir.Path("stderr.txt")))
-                                     .c_str());
+  const int status = std::system(
+      (command + " >" + ShellQuoted(dir.Path("stdout.txt")) + " 2>" + ShellQuoted(dir.Path("stderr.txt"))).c_str());
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 

@@ -70,45 +70,94 @@ inline std::vector<BadCase> ParserBadCases() {
   const std::string full = SmallSessionJson().dump();
   c.push_back({"truncated", full.substr(0, full.size() / 2), "$", "unexpected end of input"});
   c.push_back({"deep nesting", std::string(100000, '[') + std::string(100000, ']'), "$", "nested 100000 levels deep"});
-  c.push_back({"number overflow", R"({"schema":"sawcal.session.v1","units":"mm","probe_tip":[1e999,0,0]})", "$", "number overflow"});
+  c.push_back({"number overflow", R"({"schema":"sawcal.session.v1","units":"mm","probe_tip":[1e999,0,0]})", "$",
+               "number overflow"});
   c.push_back({"root array", "[1,2,3]", "$", "expected an object, found an array"});
   c.push_back({"no schema", Mutated([](nlohmann::json& j) { j.erase("schema"); }), "schema", "missing"});
-  c.push_back({"schema type", Mutated([](nlohmann::json& j) { j["schema"] = 1; }), "schema", "expected a string, found a number"});
-  c.push_back({"wrong schema", Mutated([](nlohmann::json& j) { j["schema"] = "sawcal.session.v0"; }), "schema", "unsupported schema 'sawcal.session.v0'"});
+  c.push_back({"schema type", Mutated([](nlohmann::json& j) { j["schema"] = 1; }), "schema",
+               "expected a string, found a number"});
+  c.push_back({"wrong schema", Mutated([](nlohmann::json& j) { j["schema"] = "sawcal.session.v0"; }), "schema",
+               "unsupported schema 'sawcal.session.v0'"});
   c.push_back({"wrong units", Mutated([](nlohmann::json& j) { j["units"] = "m"; }), "units", "unsupported units 'm'"});
   c.push_back({"no units", Mutated([](nlohmann::json& j) { j.erase("units"); }), "units", "missing"});
-  c.push_back({"setup", Mutated([](nlohmann::json& j) { j["setup"] = "eye-on-elbow"; }), "setup", "unsupported setup 'eye-on-elbow', expected 'eye-to-hand' or 'eye-in-hand'"});
-  c.push_back({"setup type", Mutated([](nlohmann::json& j) { j["setup"] = nullptr; }), "setup", "expected a string, found null"});
-  c.push_back({"hand_eye object", Mutated([](nlohmann::json& j) { j["hand_eye"] = nlohmann::json::object(); }), "hand_eye", "expected an array, found an object"});
-  c.push_back({"station not object", Mutated([](nlohmann::json& j) { j["hand_eye"][2] = 5; }), "hand_eye[2]", "expected an object, found a number"});
-  c.push_back({"station missing pose", Mutated([](nlohmann::json& j) { j["hand_eye"][1].erase("tracker_T_marker"); }), "hand_eye[1].tracker_T_marker", "missing"});
-  c.push_back({"station missing flange", Mutated([](nlohmann::json& j) { j["hand_eye"][1].erase("base_T_flange"); }), "hand_eye[1].base_T_flange", "missing"});
-  c.push_back({"3 rows", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["base_T_flange"].erase(3); }), "hand_eye[0].base_T_flange", "found an array of 3 rows"});
-  c.push_back({"matrix string", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["base_T_flange"] = "identity"; }), "hand_eye[0].base_T_flange", "found a string"});
-  c.push_back({"short row", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["base_T_flange"][1].erase(0); }), "hand_eye[0].base_T_flange[1]", "expected a row of 4 numbers, found an array of 3"});
-  c.push_back({"row not array", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["base_T_flange"][1] = true; }), "hand_eye[0].base_T_flange[1]", "found a boolean"});
-  c.push_back({"null element", Mutated([](nlohmann::json& j) { j["hand_eye"][3]["tracker_T_marker"][0][1] = nullptr; }), "hand_eye[3].tracker_T_marker[0][1]", "expected a number, found null"});
-  c.push_back({"string element", Mutated([](nlohmann::json& j) { j["pivot"][2]["tracker_T_probe"][2][2] = "0.5"; }), "pivot[2].tracker_T_probe[2][2]", "found a string"});
-  c.push_back({"not orthonormal", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["tracker_T_marker"][0][0] = 1.5; }), "hand_eye[0].tracker_T_marker", "not orthonormal"});
-  c.push_back({"reflection", Mutated([](nlohmann::json& j) { for (std::size_t i = 0; i < 3; ++i) { j["pivot"][1]["tracker_T_probe"][i][2] = -j["pivot"][1]["tracker_T_probe"][i][2].get<double>(); } }), "pivot[1].tracker_T_probe", "reflection"});
-  c.push_back({"last row", Mutated([](nlohmann::json& j) { j["teeth"]["p3"][4]["base_T_flange"][3][3] = 0.0; }), "teeth.p3[4].base_T_flange", "last row is not 0 0 0 1"});
-  c.push_back({"out of range", Mutated([](nlohmann::json& j) { j["hand_eye"][5]["base_T_flange"][0][3] = 25000.0; }), "hand_eye[5].base_T_flange", "outside the physical range (mm) (found 25000"});
-  c.push_back({"pivot not array", Mutated([](nlohmann::json& j) { j["pivot"] = 3; }), "pivot", "expected an array, found a number"});
-  c.push_back({"pivot item", Mutated([](nlohmann::json& j) { j["pivot"][0] = nlohmann::json::array(); }), "pivot[0]", "expected an object, found an array"});
-  c.push_back({"pivot missing", Mutated([](nlohmann::json& j) { j["pivot"][0].erase("tracker_T_probe"); }), "pivot[0].tracker_T_probe", "missing"});
-  c.push_back({"tip shape", Mutated([](nlohmann::json& j) { j["probe_tip"] = {1.0, 2.0}; }), "probe_tip", "expected an array of 3 numbers, found an array of 2"});
+  c.push_back({"setup", Mutated([](nlohmann::json& j) { j["setup"] = "eye-on-elbow"; }), "setup",
+               "unsupported setup 'eye-on-elbow', expected 'eye-to-hand' or 'eye-in-hand'"});
+  c.push_back({"setup type", Mutated([](nlohmann::json& j) { j["setup"] = nullptr; }), "setup",
+               "expected a string, found null"});
+  c.push_back({"hand_eye object", Mutated([](nlohmann::json& j) { j["hand_eye"] = nlohmann::json::object(); }),
+               "hand_eye", "expected an array, found an object"});
+  c.push_back({"station not object", Mutated([](nlohmann::json& j) { j["hand_eye"][2] = 5; }), "hand_eye[2]",
+               "expected an object, found a number"});
+  c.push_back({"station missing pose", Mutated([](nlohmann::json& j) { j["hand_eye"][1].erase("tracker_T_marker"); }),
+               "hand_eye[1].tracker_T_marker", "missing"});
+  c.push_back({"station missing flange", Mutated([](nlohmann::json& j) { j["hand_eye"][1].erase("base_T_flange"); }),
+               "hand_eye[1].base_T_flange", "missing"});
+  c.push_back({"3 rows", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["base_T_flange"].erase(3); }),
+               "hand_eye[0].base_T_flange", "found an array of 3 rows"});
+  c.push_back({"matrix string", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["base_T_flange"] = "identity"; }),
+               "hand_eye[0].base_T_flange", "found a string"});
+  c.push_back({"short row", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["base_T_flange"][1].erase(0); }),
+               "hand_eye[0].base_T_flange[1]", "expected a row of 4 numbers, found an array of 3"});
+  c.push_back({"row not array", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["base_T_flange"][1] = true; }),
+               "hand_eye[0].base_T_flange[1]", "found a boolean"});
+  c.push_back({"null element", Mutated([](nlohmann::json& j) { j["hand_eye"][3]["tracker_T_marker"][0][1] = nullptr; }),
+               "hand_eye[3].tracker_T_marker[0][1]", "expected a number, found null"});
+  c.push_back({"string element", Mutated([](nlohmann::json& j) { j["pivot"][2]["tracker_T_probe"][2][2] = "0.5"; }),
+               "pivot[2].tracker_T_probe[2][2]", "found a string"});
+  c.push_back({"not orthonormal", Mutated([](nlohmann::json& j) { j["hand_eye"][0]["tracker_T_marker"][0][0] = 1.5; }),
+               "hand_eye[0].tracker_T_marker", "not orthonormal"});
+  c.push_back({"reflection", Mutated([](nlohmann::json& j) {
+                 for (std::size_t i = 0; i < 3; ++i) {
+                   j["pivot"][1]["tracker_T_probe"][i][2] = -j["pivot"][1]["tracker_T_probe"][i][2].get<double>();
+                 }
+               }),
+               "pivot[1].tracker_T_probe", "reflection"});
+  c.push_back({"last row", Mutated([](nlohmann::json& j) { j["teeth"]["p3"][4]["base_T_flange"][3][3] = 0.0; }),
+               "teeth.p3[4].base_T_flange", "last row is not 0 0 0 1"});
+  c.push_back({"out of range", Mutated([](nlohmann::json& j) { j["hand_eye"][5]["base_T_flange"][0][3] = 25000.0; }),
+               "hand_eye[5].base_T_flange", "outside the physical range (mm) (found 25000"});
+  c.push_back({"pivot not array", Mutated([](nlohmann::json& j) { j["pivot"] = 3; }), "pivot",
+               "expected an array, found a number"});
+  c.push_back({"pivot item", Mutated([](nlohmann::json& j) { j["pivot"][0] = nlohmann::json::array(); }), "pivot[0]",
+               "expected an object, found an array"});
+  c.push_back({"pivot missing", Mutated([](nlohmann::json& j) { j["pivot"][0].erase("tracker_T_probe"); }),
+               "pivot[0].tracker_T_probe", "missing"});
+  c.push_back({"tip shape", Mutated([](nlohmann::json& j) {
+                 j["probe_tip"] = {1.0, 2.0};
+               }),
+               "probe_tip", "expected an array of 3 numbers, found an array of 2"});
   c.push_back({"tip type", Mutated([](nlohmann::json& j) { j["probe_tip"] = "x"; }), "probe_tip", "found a string"});
-  c.push_back({"tip element", Mutated([](nlohmann::json& j) { j["probe_tip"] = {1.0, nullptr, 2.0}; }), "probe_tip[1]", "found null"});
-  c.push_back({"tip range", Mutated([](nlohmann::json& j) { j["probe_tip"] = {1.0, 2.0, -2e4}; }), "probe_tip", "outside the physical range"});
-  c.push_back({"teeth array", Mutated([](nlohmann::json& j) { j["teeth"] = nlohmann::json::array(); }), "teeth", "expected an object, found an array"});
+  c.push_back({"tip element", Mutated([](nlohmann::json& j) {
+                 j["probe_tip"] = {1.0, nullptr, 2.0};
+               }),
+               "probe_tip[1]", "found null"});
+  c.push_back({"tip range", Mutated([](nlohmann::json& j) {
+                 j["probe_tip"] = {1.0, 2.0, -2e4};
+               }),
+               "probe_tip", "outside the physical range"});
+  c.push_back({"teeth array", Mutated([](nlohmann::json& j) { j["teeth"] = nlohmann::json::array(); }), "teeth",
+               "expected an object, found an array"});
   c.push_back({"teeth p2 missing", Mutated([](nlohmann::json& j) { j["teeth"].erase("p2"); }), "teeth.p2", "missing"});
-  c.push_back({"teeth p3 type", Mutated([](nlohmann::json& j) { j["teeth"]["p3"] = nlohmann::json::object(); }), "teeth.p3", "expected an array, found an object"});
-  c.push_back({"tooth item", Mutated([](nlohmann::json& j) { j["teeth"]["p1"][0] = "sample"; }), "teeth.p1[0]", "expected an object, found a string"});
-  c.push_back({"tooth both", Mutated([](nlohmann::json& j) { j["teeth"]["p1"][1]["tracker_p_tip"] = {1, 2, 3}; }), "teeth.p1[1]", "not both"});
-  c.push_back({"tooth neither", Mutated([](nlohmann::json& j) { j["teeth"]["p1"][1].erase("tracker_T_probe"); }), "teeth.p1[1]", "missing tracker_T_probe or tracker_p_tip"});
-  c.push_back({"tooth flange", Mutated([](nlohmann::json& j) { j["teeth"]["p2"][1].erase("base_T_flange"); }), "teeth.p2[1].base_T_flange", "missing"});
-  c.push_back({"tooth probe", Mutated([](nlohmann::json& j) { j["teeth"]["p2"][1]["tracker_T_probe"] = nlohmann::json::array(); }), "teeth.p2[1].tracker_T_probe", "found an array of 0 rows"});
-  c.push_back({"tooth tip", Mutated([](nlohmann::json& j) { j["teeth"]["p2"][1].erase("tracker_T_probe"); j["teeth"]["p2"][1]["tracker_p_tip"] = {1, 2}; }), "teeth.p2[1].tracker_p_tip", "array of 3 numbers"});
+  c.push_back({"teeth p3 type", Mutated([](nlohmann::json& j) { j["teeth"]["p3"] = nlohmann::json::object(); }),
+               "teeth.p3", "expected an array, found an object"});
+  c.push_back({"tooth item", Mutated([](nlohmann::json& j) { j["teeth"]["p1"][0] = "sample"; }), "teeth.p1[0]",
+               "expected an object, found a string"});
+  c.push_back({"tooth both", Mutated([](nlohmann::json& j) {
+                 j["teeth"]["p1"][1]["tracker_p_tip"] = {1, 2, 3};
+               }),
+               "teeth.p1[1]", "not both"});
+  c.push_back({"tooth neither", Mutated([](nlohmann::json& j) { j["teeth"]["p1"][1].erase("tracker_T_probe"); }),
+               "teeth.p1[1]", "missing tracker_T_probe or tracker_p_tip"});
+  c.push_back({"tooth flange", Mutated([](nlohmann::json& j) { j["teeth"]["p2"][1].erase("base_T_flange"); }),
+               "teeth.p2[1].base_T_flange", "missing"});
+  c.push_back({"tooth probe",
+               Mutated([](nlohmann::json& j) { j["teeth"]["p2"][1]["tracker_T_probe"] = nlohmann::json::array(); }),
+               "teeth.p2[1].tracker_T_probe", "found an array of 0 rows"});
+  c.push_back({"tooth tip", Mutated([](nlohmann::json& j) {
+                 j["teeth"]["p2"][1].erase("tracker_T_probe");
+                 j["teeth"]["p2"][1]["tracker_p_tip"] = {1, 2};
+               }),
+               "teeth.p2[1].tracker_p_tip", "array of 3 numbers"});
   return c;
 }
 
@@ -183,8 +232,9 @@ inline std::vector<BadCase> PipelineBadCases() {
   const Vec3 p3 = g.truth.flange_p[2];
   c.push_back({"coincident teeth", WithToothPoints(g, {p1, p1 + Vec3(0.1, 0.0, 0.0), p3}).dump(), "teeth",
                "saw points coincide"});
-  c.push_back({"collinear teeth", WithToothPoints(g, {0.5 * (p1 + p3) + Vec3(0.0, 0.0, 0.1), p1 + 2.0 * (p1 - p3), p3}).dump(),
-               "teeth", "saw points are collinear"});
+  c.push_back({"collinear teeth",
+               WithToothPoints(g, {0.5 * (p1 + p3) + Vec3(0.0, 0.0, 0.1), p1 + 2.0 * (p1 - p3), p3}).dump(), "teeth",
+               "saw points are collinear"});
   return c;
 }
 

@@ -7,16 +7,12 @@
 #include <random>
 #include <sstream>
 
-
 namespace sawcal {
 namespace test {
 
-void Trace(const char* requirement_ids) {
-  ::testing::Test::RecordProperty("requirements", requirement_ids);
-}
+void Trace(const char* requirement_ids) { ::testing::Test::RecordProperty("requirements", requirement_ids); }
 
-::testing::AssertionResult PosesNear(const Pose& expected, const Pose& actual, double tol_mm,
-                                     double tol_rad) {
+::testing::AssertionResult PosesNear(const Pose& expected, const Pose& actual, double tol_mm, double tol_rad) {
   const double dt = (expected.translation() - actual.translation()).norm();
   const double dr = RotationAngle(expected.linear().transpose() * actual.linear());
   if ((dt <= tol_mm) && (dr <= tol_rad)) {
@@ -38,8 +34,8 @@ void Trace(const char* requirement_ids) {
   }
   std::ostringstream os;
   os.precision(12);
-  os << "points differ by " << d << " mm (tol " << tol_mm << "): expected " << expected.transpose()
-     << ", actual " << actual.transpose();
+  os << "points differ by " << d << " mm (tol " << tol_mm << "): expected " << expected.transpose() << ", actual "
+     << actual.transpose();
   return ::testing::AssertionFailure() << os.str();
 }
 
@@ -89,7 +85,6 @@ Mat3 RotationFromTenthsOfDegree(int rx, int ry, int rz) {
           Eigen::AngleAxisd(k * rx, Vec3::UnitX()))
       .toRotationMatrix();
 }
-
 
 }  // namespace test
 }  // namespace sawcal

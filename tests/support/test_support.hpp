@@ -19,8 +19,7 @@ namespace test {
 void Trace(const char* requirement_ids);
 
 /// Poses equal within tol_mm on translation and tol_rad on rotation angle.
-::testing::AssertionResult PosesNear(const Pose& expected, const Pose& actual, double tol_mm,
-                                     double tol_rad);
+::testing::AssertionResult PosesNear(const Pose& expected, const Pose& actual, double tol_mm, double tol_rad);
 /// Points equal within tol_mm (Euclidean distance).
 ::testing::AssertionResult PointsNear(const Vec3& expected, const Vec3& actual, double tol_mm);
 

@@ -118,7 +118,7 @@ struct PlanOptions {
   std::size_t hand_eye_stations{45U};  ///< planned (more than needed: some are refused)
   double hand_eye_max_angle_rad{0.6};  ///< ≈ 34°, about axes spread over the sphere
   double hand_eye_max_offset_mm{120.0};
-  std::size_t tooth_stations{24U};  ///< planned per tooth
+  std::size_t tooth_stations{24U};   ///< planned per tooth
   double tooth_max_angle_rad{0.45};  ///< ≈ 26°
   double tooth_max_offset_mm{60.0};
   std::size_t face_points{0U};   ///< fixed face points, tooth_stations planned each

@@ -56,7 +56,7 @@ struct ArmModel {
 
 struct VisibilityCone {
   double half_angle_rad{ToRadians(60.0)};
-  double min_distance_mm{950.0};   ///< Polaris-class volume: about 0.95–2.4 m
+  double min_distance_mm{950.0};  ///< Polaris-class volume: about 0.95–2.4 m
   double max_distance_mm{2400.0};
 };
 

@@ -63,13 +63,13 @@ enum class NoiseKind : std::uint8_t { kPaper, kManifold };
 
 struct ExperimentNoise {
   NoiseKind kind{NoiseKind::kPaper};
-  double gain{0.05};                  ///< d
+  double gain{0.05};                                   ///< d
   double rotation_unit_rad{0.0174532925199432957692};  ///< u: one degree (paper model)
-  double translation_sigma_mm{20.0};  ///< σ_t of Δt (paper model)
-  NoiseModel manifold{};              ///< σ at d = 0.05 (on-manifold model)
-  bool hand_eye_tracker{true};        ///< noise on tracker_T_marker
-  double tooth_scale{1.0};            ///< the probe poses' noise relative to the marker's (0: none)
-  bool robot{false};                  ///< noise on base_T_flange (paper model: same d)
+  double translation_sigma_mm{20.0};                   ///< σ_t of Δt (paper model)
+  NoiseModel manifold{};                               ///< σ at d = 0.05 (on-manifold model)
+  bool hand_eye_tracker{true};                         ///< noise on tracker_T_marker
+  double tooth_scale{1.0};                             ///< the probe poses' noise relative to the marker's (0: none)
+  bool robot{false};                                   ///< noise on base_T_flange (paper model: same d)
 };
 
 /// Applies the model to one tracker (robot = false) or robot pose.
@@ -118,12 +118,12 @@ struct Trial {
 
 /// One configuration's outcome in one trial.
 struct Outcome {
-  bool ok{false};          ///< every step succeeded
-  bool hand_eye_ok{false};  ///< the hand–eye step succeeded (table1)
+  bool ok{false};                     ///< every step succeeded
+  bool hand_eye_ok{false};            ///< the hand–eye step succeeded (table1)
   double hand_eye_rotation_deg{0.0};  ///< base_T_tracker rotation error
   double hand_eye_translation_mm{0.0};
-  double eq17_mm{0.0};         ///< the paper's metric (printed divisor), mean over the teeth
-  double tooth_error_mm{0.0};  ///< |flange_p − truth|, mean over the teeth
+  double eq17_mm{0.0};           ///< the paper's metric (printed divisor), mean over the teeth
+  double tooth_error_mm{0.0};    ///< |flange_p − truth|, mean over the teeth
   double normal_error_deg{0.0};  ///< blade normal (flange_T_saw y axis) vs truth
 };
 
@@ -154,12 +154,11 @@ struct Configuration {
 /// the given station counts, in that order.
 // [impl->req~sim.experiments~1] [impl->req~sim.experiment-joint~1]
 [[nodiscard]] std::vector<Outcome> EvaluateTrial(const Trial& trial, std::size_t hand_eye_stations,
-                                                 std::size_t tooth_stations, const ExperimentNoise& noise,
-                                                 bool joint);
+                                                 std::size_t tooth_stations, const ExperimentNoise& noise, bool joint);
 
 enum class Experiment : std::uint8_t { kTable1, kTable2, kFig6a, kFig6b, kFig7 };
-constexpr std::array<Experiment, 5> kAllExperiments = {Experiment::kTable1, Experiment::kTable2,
-                                                       Experiment::kFig6a, Experiment::kFig6b, Experiment::kFig7};
+constexpr std::array<Experiment, 5> kAllExperiments = {Experiment::kTable1, Experiment::kTable2, Experiment::kFig6a,
+                                                       Experiment::kFig6b, Experiment::kFig7};
 [[nodiscard]] const char* ExperimentName(Experiment e) noexcept;
 
 struct ExperimentOptions {
@@ -217,8 +216,8 @@ struct ExperimentResult {
 /// {"schema": "sawcal.simulate-run.v1", "experiment", "trials", "seed", "noise"}
 /// (`trials`: the Monte Carlo count of each row of the CSV).
 // [impl->req~sim.plots~2]
-[[nodiscard]] std::string RunDescriptionJson(const std::string& experiment, std::size_t trials,
-                                             std::uint64_t seed, const std::string& noise);
+[[nodiscard]] std::string RunDescriptionJson(const std::string& experiment, std::size_t trials, std::uint64_t seed,
+                                             const std::string& noise);
 
 /// Blade-normal sensitivity: the three tooth points of a triangle p1 = 0,
 /// p2 = (a, 0, −h), p3 = (−b, 0, −h), scaled by `scale`, perturbed by isotropic

@@ -15,9 +15,9 @@ namespace sawcal::sim {
 
 struct FaultScript {
   std::vector<TrackerFault> tracker;
-  std::vector<std::size_t> refuse_moves;       ///< 0-based MoveTo indices the arm refuses
-  std::optional<std::size_t> disconnect_at;    ///< the arm is lost from this MoveTo on
-  std::size_t wobble_frames{12U};              ///< frames the probe takes to settle on a tooth
+  std::vector<std::size_t> refuse_moves;     ///< 0-based MoveTo indices the arm refuses
+  std::optional<std::size_t> disconnect_at;  ///< the arm is lost from this MoveTo on
+  std::size_t wobble_frames{12U};            ///< frames the probe takes to settle on a tooth
 };
 
 }  // namespace sawcal::sim

@@ -25,8 +25,8 @@
 namespace sawcal::sim {
 
 struct LayoutOptions {
-  std::size_t sessions{100U};  ///< per layout and σ
-  std::uint64_t seed{2026U};   ///< the first session's seed; the others follow
+  std::size_t sessions{100U};                  ///< per layout and σ
+  std::uint64_t seed{2026U};                   ///< the first session's seed; the others follow
   std::vector<double> sigmas{0.05, 0.1, 0.2};  ///< tracker σ, mm and deg alike
   /// The layouts to run, by name ("3 teeth", "3 teeth + 6 face", …; empty: all, in order).
   std::vector<std::string> layouts;

@@ -66,10 +66,10 @@ struct OutlierRow {
   std::string kind;
   double fraction{0.0};
   std::size_t sessions{0U};
-  std::size_t failures{0U};   ///< sessions Calibrate refused
+  std::size_t failures{0U};  ///< sessions Calibrate refused
   std::size_t planted{0U};
-  std::size_t found{0U};      ///< planted samples rejected
-  std::size_t sound{0U};      ///< sound samples in the sessions
+  std::size_t found{0U};  ///< planted samples rejected
+  std::size_t sound{0U};  ///< sound samples in the sessions
   std::size_t false_rejections{0U};
   /// RMS over the sessions and teeth of the tooth-point error, with the gross
   /// errors and the rejection, over the same with the same sessions sound
@@ -77,7 +77,7 @@ struct OutlierRow {
   double tooth_error_ratio{0.0};
   double tooth_error_ratio_unscreened{0.0};
   std::size_t unscreened_failures{0U};  ///< sessions refused without the rejection
-  std::size_t accepted{0U};  ///< sessions whose rejected_fraction stays within 0.10
+  std::size_t accepted{0U};             ///< sessions whose rejected_fraction stays within 0.10
 };
 
 // [impl->req~outlier.experiment~1]

@@ -75,8 +75,8 @@ struct GeneratorOptions {
   std::size_t hand_eye_stations{30U};
   std::size_t pivot_samples{60U};
   std::size_t tooth_stations{15U};
-  double station_tilt_rad{0.6};  ///< ≈ 34°
-  double pivot_tilt_rad{0.5};    ///< ≈ 29°
+  double station_tilt_rad{0.6};      ///< ≈ 34°
+  double pivot_tilt_rad{0.5};        ///< ≈ 29°
   bool tooth_tip_in_tracker{false};  ///< write tracker_p_tip instead of tracker_T_probe
   bool include_pivot{true};          ///< else write probe_tip (the true tip)
   NoiseModel noise;

@@ -19,8 +19,8 @@
 
 #include "sawcal/hw/arm.hpp"
 #include "sawcal/sim/arm_model.hpp"
-#include "sawcal/sim/virtual_clock.hpp"
 #include "sawcal/sim/session_generator.hpp"
+#include "sawcal/sim/virtual_clock.hpp"
 
 namespace sawcal::sim {
 
@@ -31,8 +31,8 @@ struct SimArmOptions {
   JointVector start{{0.0, 0.3, -1.2, 0.2, 1.5, 0.0}};
   std::chrono::microseconds period{8000};
   std::chrono::microseconds move_time{std::chrono::seconds(2)};
-  std::vector<std::size_t> refuse_moves;      ///< indices of MoveTo calls the arm refuses
-  std::optional<std::size_t> disconnect_at;   ///< the MoveTo with this index and every call after it: kDisconnected
+  std::vector<std::size_t> refuse_moves;     ///< indices of MoveTo calls the arm refuses
+  std::optional<std::size_t> disconnect_at;  ///< the MoveTo with this index and every call after it: kDisconnected
   /// Shared world time (sim_world.hpp), or none: then the arm keeps its own clock.
   /// With it, a move advances the shared clock by `move_time` and a read is
   /// stamped with the shared time without advancing it.

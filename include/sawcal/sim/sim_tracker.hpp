@@ -28,8 +28,8 @@
 
 #include "sawcal/hw/tracker.hpp"
 #include "sawcal/sim/arm_model.hpp"
-#include "sawcal/sim/virtual_clock.hpp"
 #include "sawcal/sim/session_generator.hpp"
+#include "sawcal/sim/virtual_clock.hpp"
 
 namespace sawcal::sim {
 
