@@ -9,7 +9,7 @@
 #                                    tools/run-example.sh)
 #   bash tools/install-deps.sh       (or "all") the above and every tool the checks
 #                                    use: test frameworks, Clang and its sanitizer
-#                                    runtime, lcov, clang-tidy, cppcheck, Chromium
+#                                    runtime, lcov, clang-tidy, clang-format, cppcheck, Chromium
 #                                    (the report's screenshot test), git, and
 #                                    dpkg-dev and pkg-config (tools/package.sh),
 #                                    python3-jsonschema (tools/validate_schemas.py),
@@ -23,7 +23,7 @@ run_packages=(
 )
 check_packages=(
   git libgtest-dev libgmock-dev librapidcheck-dev libbenchmark-dev
-  lcov clang clang-tidy cppcheck libclang-rt-14-dev chromium
+  lcov clang clang-tidy clang-format cppcheck libclang-rt-14-dev chromium
   dpkg-dev pkg-config python3-jsonschema graphviz
 )
 case "$set_name" in

@@ -110,8 +110,8 @@ TOOLS = [
      "verified": "Figures only; no gate depends on it."},
     {"name": "lcov", "packages": ["lcov"], "purpose": "Line, function and branch coverage.",
      "verified": "tools/coverage_gate.py's self-test; 100 % lines and functions gated."},
-    {"name": "clang-tidy and cppcheck", "packages": ["clang-tidy-14", "cppcheck"],
-     "purpose": "Static analysis (the coding standard's machine-checked rules).",
+    {"name": "clang-tidy, clang-format and cppcheck", "packages": ["clang-tidy-14", "clang-format-14", "cppcheck"],
+     "purpose": "Static analysis and the layout check (the coding standard's machine-checked rules).",
      "verified": "Zero findings gated; the deviations are recorded in requirements/coding-standard.md."},
     {"name": "Python and its modules", "packages": ["python3", "python3-matplotlib", "python3-jsonschema"],
      "purpose": "The evidence tools (trace, coverage gate, schema validation, this list) and "

@@ -5,7 +5,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 echo "== clang-format"
-# shellcheck disable=SC2046
+mkdir -p build
+if ! command -v clang-format > /dev/null; then
+  echo "static-analysis: clang-format is not installed (bash tools/install-deps.sh installs it)" >&2
+  exit 1
+fi
 if ! git ls-files -z '*.cpp' '*.hpp' '*.h' | xargs -0 clang-format --dry-run --Werror 2> build/clang-format.log; then
   head -40 build/clang-format.log >&2
   echo "static-analysis: a file is not laid out as .clang-format says (run clang-format -i on it)" >&2
