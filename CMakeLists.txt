@@ -140,9 +140,10 @@ target_link_libraries(sawcal_io PUBLIC sawcal_pipeline PRIVATE nlohmann_json::nl
 sawcal_library(hw src/hw/ndi_protocol.cpp src/hw/ndi_tracker.cpp)
 target_link_libraries(sawcal_hw PUBLIC sawcal_core)
 
-# Guided acquisition: the state machine and workflow over the hw interfaces.
+# Guided acquisition: the state machine and workflow over the hw interfaces and
+# the SessionSink interface (session.hpp; io's SessionFile implements it).
 sawcal_library(acquire src/acquire/acquisition.cpp)
-target_link_libraries(sawcal_acquire PUBLIC sawcal_hw sawcal_io)
+target_link_libraries(sawcal_acquire PUBLIC sawcal_hw)
 
 # Everything above, as one target.
 add_library(sawcal_sawcal INTERFACE)

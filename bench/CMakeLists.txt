@@ -14,7 +14,7 @@ find_library(SAWCAL_OPENCV_CALIB3D opencv_calib3d)
 find_library(SAWCAL_OPENCV_CORE opencv_core)
 
 add_executable(sawcal_bench hand_eye_bench.cpp simulation_bench.cpp)
-target_link_libraries(sawcal_bench PRIVATE sawcal_refine sawcal_sim sawcal_experiment sawcal_acquire
+target_link_libraries(sawcal_bench PRIVATE sawcal_refine sawcal_sim sawcal_experiment sawcal_acquire sawcal_io
   benchmark::benchmark sawcal_warnings)
 if(SAWCAL_OPENCV_INCLUDE AND SAWCAL_OPENCV_CALIB3D AND SAWCAL_OPENCV_CORE)
   message(STATUS "sawcal: OpenCV calib3d found, side-by-side benchmark and comparison built")

@@ -10,6 +10,7 @@
 #include <benchmark/benchmark.h>
 
 #include "sawcal/acquire/acquisition.hpp"
+#include "sawcal/io.hpp"
 #include "sawcal/sim/experiment.hpp"
 #include "sawcal/sim/sim_world.hpp"
 
@@ -44,12 +45,12 @@ void BM_Acquire(benchmark::State& state) {
     w.seed = 3U;
     auto world = sim::SimulatedWorld::Create(w);
     acquire::AcquisitionOptions o;
-    o.session_path = path;
+    SessionFile file(path);
     o.tracker_latency = w.tracker_latency;
     const acquire::StationPlan plan = acquire::PlanStations((*world)->Home(), acquire::PlanOptions{});
     state.ResumeTiming();
     benchmark::DoNotOptimize(
-        acquire::Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(), plan, o, Session{}));
+        acquire::Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(), file, plan, o, Session{}));
   }
   std::filesystem::remove(path);
 }

@@ -8,8 +8,10 @@ include(GoogleTest)
 # (sawcal_sim: its random numbers and pose noise, the session generator, the
 # simulated world) makes the inputs of the core, refine, pipeline, io and acquire
 # tests, and the experiments library (sawcal_experiment) the planted outliers and
-# the joint truth of the pipeline tests; what such a fixture links (sim: hw, json;
-# experiment: pipeline, refine, sim) is not checked in that binary. The hw binary
+# the joint truth of the pipeline tests, and the I/O library (sawcal_io) the
+# SessionFile the acquire tests store sessions in and the reader they check it
+# with; what such a fixture links (sim: hw, json; experiment: pipeline, refine,
+# sim; io: pipeline, json) is not checked in that binary. The hw binary
 # links nothing else. Tests that run the command line are in the CLI's binary,
 # whatever layer their subject is in.
 #
@@ -74,7 +76,7 @@ sawcal_layer_tests(sawcal_io_tests 1 LIBS sawcal_io sawcal_sim nlohmann_json::nl
 sawcal_layer_tests(sawcal_sim_tests 2 LIBS sawcal_sim sawcal_experiment nlohmann_json::nlohmann_json SOURCES
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
   sim/experiment_test.cpp sim/fault_script_test.cpp sim/layout_experiment_test.cpp)
-sawcal_layer_tests(sawcal_acquire_tests 1 LIBS sawcal_acquire sawcal_sim SOURCES
+sawcal_layer_tests(sawcal_acquire_tests 1 LIBS sawcal_acquire sawcal_sim sawcal_io SOURCES
   acquire/acquisition_test.cpp)
 sawcal_layer_tests(sawcal_cli_tests 3 LIBS sawcal_test_cli sawcal_sim nlohmann_json::nlohmann_json SOURCES
   cli/cli_test.cpp cli/cli_hardening_test.cpp cli/cli_acceptance_test.cpp cli/report_test.cpp

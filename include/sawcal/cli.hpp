@@ -31,6 +31,9 @@
 #include <string>
 #include <vector>
 
+#include "sawcal/acquire/acquisition.hpp"
+#include "sawcal/session.hpp"
+
 namespace sawcal {
 
 constexpr int kExitOk = 0;
@@ -44,6 +47,19 @@ constexpr int kExitDeviceFailure = 4;
 // [impl->req~accept.exit~1]
 constexpr int kExitNotAccepted = 5;
 constexpr int kExitUsage = 64;
+
+/// The exit code of a refusal at the I/O boundary, from its kind (never from
+/// its message): kExitInvalidInput for content that is wrong, kExitIoError for a
+/// file that could not be read or written.
+// [impl->req~cli.exit-codes~1]
+[[nodiscard]] int ExitCodeOf(InputErrorKind kind) noexcept;
+
+/// The exit code of an acquisition that failed, from its kind: kExitIoError
+/// when the session could not be written, kExitInvalidInput when the session on
+/// file is another recording's, kExitDeviceFailure otherwise (a device lost, a
+/// plan exhausted, the pivot criteria unmet, an internal error).
+// [impl->req~cli.exit-codes~1]
+[[nodiscard]] int ExitCodeOf(acquire::AcquisitionErrorKind kind) noexcept;
 
 /// `frame`: the per-axis σ of each point when --point-sigma-mm is not given.
 constexpr double kDefaultFramePointSigmaMm = 0.1;

@@ -9,6 +9,7 @@
 #include <istream>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sawcal/acceptance.hpp"
@@ -46,10 +47,25 @@ namespace sawcal {
 /// followed or reused; a target name of NAME_MAX bytes works), given the mode of
 /// the file it replaces (or 0666 less the umask), written, flushed, then renamed
 /// over `path`. On failure nothing is left at `path` (an existing file there is
-/// untouched), the temporary file is removed, and the reason is returned.
-/// Callers check beforehand that `path` is a regular file or a new name.
+/// untouched), the temporary file is removed, and the refusal is returned: kind
+/// kUnwritable, path "$", the reason naming the file. Callers check beforehand
+/// that `path` is a regular file or a new name.
 // [impl->req~cli.atomic-output~2]
-[[nodiscard]] std::optional<std::string> WriteFileAtomically(const std::string& path, const std::string& text);
+[[nodiscard]] InputResult<void> WriteFileAtomically(const std::string& path, const std::string& text);
+
+/// The session store of a recording on disk: each Store writes the whole
+/// session (SerializeSession) to `path` with WriteFileAtomically, so the file
+/// is always the last session stored, or what was there before.
+// [impl->req~acquire.session-sink~1]
+class SessionFile final : public SessionSink {
+ public:
+  explicit SessionFile(std::string path) : path_(std::move(path)) {}
+  [[nodiscard]] InputResult<void> Store(const Session& session) override;
+  [[nodiscard]] const std::string& Path() const noexcept { return path_; }
+
+ private:
+  std::string path_;
+};
 
 /// Installs handlers for SIGINT, SIGTERM and SIGHUP that remove the temporary
 /// file of a WriteFileAtomically in progress, then end the process with the

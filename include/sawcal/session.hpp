@@ -74,15 +74,18 @@ constexpr std::size_t kMaxBladePoints = 64U;
 constexpr std::size_t kMaxJsonValues = 2000000U;
 
 /// What kind of refusal an InputError is; the command line's exit code follows
-/// from it (cli.hpp: kExitInvalidInput, kExitIoError), never from the message.
+/// from it (cli.hpp: kExitInvalidInput for kInvalid, kExitIoError for the
+/// others), never from the message.
 enum class InputErrorKind : std::uint8_t {
   kInvalid,     ///< the content is wrong (a value, a key, a size over a limit)
   kUnreadable,  ///< the file or stream could not be opened or read
+  kUnwritable,  ///< the file could not be written (a session store, a result)
 };
 
-/// A refusal at the I/O boundary: the JSON path of the offending value
-/// ("hand_eye[3].tracker_T_marker[0][1]", "$" for the whole file), the reason,
-/// and its kind.
+/// A refusal at the I/O boundary, the one error type of reading and writing
+/// files: the JSON path of the offending value ("hand_eye[3].tracker_T_marker[0][1]",
+/// "$" for the whole file), the reason (naming the file where the kind is
+/// kUnreadable or kUnwritable), and its kind.
 struct InputError {
   std::string path;
   std::string reason;
@@ -140,6 +143,24 @@ struct Session {
   /// Points on the cutting edge beyond p1–p3: p4, p5, … in order (empty: none).
   std::vector<PointStations> extra_teeth;
   std::optional<BladeFace> blade_face;
+};
+
+/// Where a session is kept while it is recorded: acquire::Acquire stores the
+/// whole session after each accepted sample. io's SessionFile keeps it in a
+/// file written atomically; a test may keep it in memory. The interface only:
+/// the acquisition depends on it, not on the I/O layer.
+class SessionSink {
+ public:
+  SessionSink() = default;
+  SessionSink(const SessionSink&) = delete;
+  SessionSink& operator=(const SessionSink&) = delete;
+  SessionSink(SessionSink&&) = delete;
+  SessionSink& operator=(SessionSink&&) = delete;
+  virtual ~SessionSink() = default;
+  /// Stores `session` in full, replacing what was stored. A refusal (kind
+  /// kUnwritable, the reason naming where it was to go) leaves what was stored
+  /// before as it was.
+  [[nodiscard]] virtual InputResult<void> Store(const Session& session) = 0;
 };
 
 }  // namespace sawcal

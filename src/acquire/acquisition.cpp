@@ -7,36 +7,115 @@
 #include <tuple>
 #include <utility>
 
-#include "sawcal/io.hpp"
 #include "sawcal/pivot.hpp"
 
 namespace sawcal::acquire {
 namespace {
 
+// ----------------------------------------------------- transition table ----
+
 constexpr std::size_t kInvalid = kStateCount;  // marks an invalid transition
 
-// kTable[state][event]: the next state, or kInvalid. Rows follow State, columns Event:
-// Start, Arrived, MoveRefused, SampleAccepted, SampleRejected, StationSkipped,
-// HandEyeComplete, PivotComplete, ToothComplete, AllTeethComplete, Fault, Abort.
-constexpr std::size_t I = kInvalid;
-constexpr std::size_t kMovHe = 1U;
-constexpr std::size_t kSamHe = 2U;
-constexpr std::size_t kPiv = 3U;
-constexpr std::size_t kMovT = 4U;
-constexpr std::size_t kSamT = 5U;
-constexpr std::size_t kDone = 6U;
-constexpr std::size_t kFail = 7U;
-constexpr std::array<std::array<std::size_t, kEventCount>, kStateCount> kTable = {{
-    // Start  Arrived MoveRef Accept  Reject  Skip    HeDone  PivDone TthDone AllDone Fault   Abort
-    {kMovHe, I, I, I, I, I, kPiv, I, I, I, kFail, kFail},              // Idle
-    {I, kSamHe, kMovHe, I, I, I, I, I, I, I, kFail, kFail},            // MovingHandEye
-    {I, I, I, kMovHe, kSamHe, kMovHe, kPiv, I, I, I, kFail, kFail},    // SamplingHandEye
-    {I, I, I, kPiv, kPiv, I, I, kMovT, I, I, kFail, kFail},            // Pivot
-    {I, kSamT, kMovT, I, I, I, I, I, kMovT, kDone, kFail, kFail},      // MovingTooth
-    {I, I, I, kMovT, kSamT, kMovT, I, I, kMovT, kDone, kFail, kFail},  // SamplingTooth
-    {I, I, I, I, I, I, I, I, I, I, I, I},                              // Done
-    {I, I, I, I, I, I, I, I, I, I, I, I},                              // Failed
+struct Transition {
+  State from;
+  Event on;
+  State to;
+};
+
+/// Every valid transition but kFault and kAbort, which lead from every state
+/// that is not terminal to kFailed (BuildTable adds them).
+constexpr std::array<Transition, 22> kTransitions = {{
+    {State::kIdle, Event::kStart, State::kMovingHandEye},
+    {State::kIdle, Event::kHandEyeComplete, State::kPivot},  // resumed past the hand–eye stations
+    {State::kMovingHandEye, Event::kArrived, State::kSamplingHandEye},
+    {State::kMovingHandEye, Event::kMoveRefused, State::kMovingHandEye},
+    {State::kMovingHandEye, Event::kStationSkipped, State::kMovingHandEye},  // the arm did not settle
+    {State::kSamplingHandEye, Event::kSampleAccepted, State::kMovingHandEye},
+    {State::kSamplingHandEye, Event::kSampleRejected, State::kSamplingHandEye},
+    {State::kSamplingHandEye, Event::kStationSkipped, State::kMovingHandEye},
+    {State::kSamplingHandEye, Event::kHandEyeComplete, State::kPivot},
+    {State::kPivot, Event::kSampleAccepted, State::kPivot},
+    {State::kPivot, Event::kSampleRejected, State::kPivot},
+    {State::kPivot, Event::kPivotComplete, State::kMovingTooth},
+    {State::kMovingTooth, Event::kArrived, State::kSamplingTooth},
+    {State::kMovingTooth, Event::kMoveRefused, State::kMovingTooth},
+    {State::kMovingTooth, Event::kStationSkipped, State::kMovingTooth},  // the arm did not settle
+    {State::kMovingTooth, Event::kToothComplete, State::kMovingTooth},   // resumed past a point
+    {State::kMovingTooth, Event::kAllTeethComplete, State::kDone},       // resumed past the last point
+    {State::kSamplingTooth, Event::kSampleAccepted, State::kMovingTooth},
+    {State::kSamplingTooth, Event::kSampleRejected, State::kSamplingTooth},
+    {State::kSamplingTooth, Event::kStationSkipped, State::kMovingTooth},
+    {State::kSamplingTooth, Event::kToothComplete, State::kMovingTooth},
+    {State::kSamplingTooth, Event::kAllTeethComplete, State::kDone},
 }};
+
+constexpr std::size_t Index(State s) noexcept { return static_cast<std::size_t>(s); }
+constexpr std::size_t Index(Event e) noexcept { return static_cast<std::size_t>(e); }
+
+/// kTable.next[state][event]: the next state's index, or kInvalid; and what
+/// the compile-time checks below need to know of how it was built.
+struct Table {
+  std::array<std::array<std::size_t, kEventCount>, kStateCount> next{};
+  bool each_pair_once{true};  ///< no state × event pair was set twice
+  bool terminal_rows_empty{true};
+  std::size_t valid{0U};
+};
+
+constexpr Table BuildTable() noexcept {
+  Table t;
+  for (std::size_t s = 0U; s < kStateCount; ++s) {
+    for (std::size_t e = 0U; e < kEventCount; ++e) {
+      t.next[s][e] = kInvalid;
+    }
+  }
+  const auto set = [&t](State from, Event on, State to) {
+    std::size_t& cell = t.next[Index(from)][Index(on)];
+    t.each_pair_once = t.each_pair_once && (cell == kInvalid);
+    t.terminal_rows_empty = t.terminal_rows_empty && !IsTerminal(from);
+    cell = Index(to);
+    ++t.valid;
+  };
+  for (const Transition& tr : kTransitions) {
+    set(tr.from, tr.on, tr.to);
+  }
+  for (std::size_t s = 0U; s < kStateCount; ++s) {
+    const auto state = static_cast<State>(s);
+    if (!IsTerminal(state)) {
+      set(state, Event::kFault, State::kFailed);
+      set(state, Event::kAbort, State::kFailed);
+    }
+  }
+  return t;
+}
+
+constexpr Table kTable = BuildTable();
+
+/// Whether every state can reach done: reachability by repeated relaxation
+/// (kStateCount rounds suffice).
+constexpr bool EveryStateReachesDone(const Table& t) noexcept {
+  std::array<bool, kStateCount> reaches{};
+  reaches[Index(State::kDone)] = true;
+  for (std::size_t round = 0U; round < kStateCount; ++round) {
+    for (std::size_t s = 0U; s < kStateCount; ++s) {
+      for (std::size_t e = 0U; e < kEventCount; ++e) {
+        const std::size_t n = t.next[s][e];
+        reaches[s] = reaches[s] || ((n != kInvalid) && reaches[n]);
+      }
+    }
+  }
+  bool all = true;
+  for (std::size_t s = 0U; s < kStateCount; ++s) {
+    all = all && (reaches[s] || (static_cast<State>(s) == State::kFailed));
+  }
+  return all;
+}
+
+static_assert(kTable.each_pair_once, "a state x event pair is listed twice");
+static_assert(kTable.terminal_rows_empty, "done and failed are terminal: no transition leaves them");
+static_assert(kTable.valid == kTransitions.size() + 2U * (kStateCount - 2U), "fault and abort from every live state");
+static_assert(EveryStateReachesDone(kTable), "every state but failed can reach done");
+
+// -------------------------------------------------------------- helpers ----
 
 double AngleDeg(const Pose& a, const Pose& b) { return ToDegrees(RotationAngle(a.linear().transpose() * b.linear())); }
 
@@ -44,55 +123,111 @@ bool Near(const Pose& a, const Pose& b, double mm, double deg) {
   return ((a.translation() - b.translation()).norm() <= mm) && (AngleDeg(a, b) <= deg);
 }
 
-/// One run of the workflow: the devices, the state machine, the session so far.
+/// A planned station counts as recorded when a sample on file was taken within
+/// 1 mm and 1° of it (resume).
+constexpr double kRecordedMm = 1.0;
+constexpr double kRecordedDeg = 1.0;
+
+template <typename Sample>
+bool Recorded(const std::vector<Sample>& samples, const Pose& station) {
+  return std::any_of(samples.begin(), samples.end(),
+                     [&station](const Sample& s) { return Near(s.base_T_flange, station, kRecordedMm, kRecordedDeg); });
+}
+
+/// A phase of planned stations: its name in logs ("hand-eye", "tooth p2",
+/// "face touch 3"), how many stations it needs, the event that completes it,
+/// and the operator's prompts before each move and after each arrival (the
+/// hand–eye phase prompts once, before its first station).
+struct Phase {
+  std::string name;
+  std::size_t needed{0U};
+  Event complete{Event::kToothComplete};
+  std::optional<hw::Prompt> moving;
+  std::optional<hw::Prompt> sampling;
+};
+
+/// What sampling at one station came to: a sample taken (recorded by the
+/// sampler) with the detail its accept line shows, or none with the reason the
+/// station is skipped.
+struct Sampled {
+  bool taken{false};
+  std::string detail;
+};
+
+/// One run of the workflow: the devices, the session store, the state machine
+/// and the session so far. The machine's state is the run's one record of how
+/// it stands: whatever ends the run (a lost device, an exhausted plan, unmet
+/// pivot criteria, a session the sink refuses, an event the table refuses)
+/// leaves the machine in kFailed, and every phase stops there.
 class Run {
  public:
-  Run(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, const AcquisitionOptions& options,
+  Run(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, SessionSink& sink, const AcquisitionOptions& options,
       const Session& resume)
-      : arm_(arm), tracker_(tracker), person_(person), options_(options) {
+      : arm_(arm), tracker_(tracker), person_(person), sink_(sink), options_(options) {
     report_.session = resume;  // Acquire has checked its setup and recording
   }
 
   AcquisitionReport Execute(const StationPlan& plan) {
-    const std::size_t he_done = HandEyeCount();
+    const std::size_t he_done = report_.session.hand_eye ? report_.session.hand_eye->size() : 0U;
     if (he_done >= options_.hand_eye_stations) {
       Fire(Event::kHandEyeComplete, "resumed: " + std::to_string(he_done) + " hand-eye stations on file");
     } else {
       Fire(Event::kStart, "");
-      if (!HandEye(plan.hand_eye)) {
-        return Finish();
-      }
+      HandEye(plan.hand_eye);
     }
-    if (!Pivot()) {
-      return Finish();
+    if (!Failed()) {
+      Pivot();
     }
-    Teeth(plan);
-    return Finish();
+    if (!Failed()) {
+      Teeth(plan);
+    }
+    report_.final_state = machine_.Current();
+    return report_;
   }
 
  private:
   // ------------------------------------------------------------ helpers ----
+  [[nodiscard]] bool Failed() const noexcept { return machine_.Current() == State::kFailed; }
+
   void Say(const std::string& line) {
     if (options_.progress) {
       options_.progress(line);
     }
   }
 
+  /// Fires `e` through the machine and logs the transition; an event the table
+  /// refuses has put the machine in kFailed, and the run ends with the reason.
   void Fire(Event e, const std::string& why) {
     const State before = machine_.Current();
     const bool ok = machine_.Fire(e);
-    // Every event the workflow fires is valid by construction; the table test
-    // checks the table itself, and this records the path taken.
-    report_.transitions.push_back(std::string(StateName(before)) + " --" + EventName(e) + "--> " +
-                                  StateName(machine_.Current()) + (ok ? "" : " (refused)"));
+    std::string transition =
+        std::string(StateName(before)) + " --" + EventName(e) + "--> " + StateName(machine_.Current());
+    if (!ok) {  // LCOV_EXCL_START unreachable: every event is fired where the table allows it
+      transition += " (refused)";
+      if (!report_.error) {  // the first failure is the one reported
+        report_.error = AcquisitionError{AcquisitionErrorKind::kInvalidTransition, std::string(),
+                                         std::string("internal error: event '") + EventName(e) +
+                                             "' is not valid in state '" + StateName(before) + "'"};
+      }
+    }  // LCOV_EXCL_STOP
+    report_.transitions.push_back(std::move(transition));
     if (!why.empty()) {
       Say(why);
     }
   }
 
-  void Fail(const std::string& error) {
-    report_.error = error;
-    Fire(Event::kFault, "stopped: " + error);
+  void Fail(AcquisitionErrorKind kind, const std::string& reason) {
+    report_.error = AcquisitionError{kind, std::string(), reason};
+    Fire(Event::kFault, "stopped: " + reason);
+  }
+
+  /// Whether a device error ends the run (the link is gone); if so the run has failed.
+  bool Lost(const char* device, const hw::DeviceError& e) {
+    if (e.kind != hw::DeviceErrorKind::kDisconnected) {
+      return false;
+    }
+    Fail(AcquisitionErrorKind::kDeviceLost, std::string(device) + ": " + e.reason);
+    return true;
   }
 
   void Reject(const std::string& phase, std::size_t station, const std::string& reason) {
@@ -100,42 +235,28 @@ class Run {
     Fire(Event::kSampleRejected, "  " + phase + " station " + std::to_string(station) + ": refused: " + reason);
   }
 
-  bool Save() {
-    const std::optional<std::string> failure =
-        WriteFileAtomically(options_.session_path, SerializeSession(report_.session));
-    if (failure) {
-      report_.write_failed = true;
-      Fail(*failure);
+  /// Stores the session so far; a refusal ends the run.
+  bool Store() {
+    const InputResult<void> stored = sink_.Store(report_.session);
+    if (!stored) {
+      Fail(AcquisitionErrorKind::kSessionUnwritable, stored.error().reason);
       return false;
     }
     ++report_.writes;
     return true;
   }
 
-  AcquisitionReport Finish() {
-    report_.final_state = machine_.Current();
-    return report_;
-  }
-
-  std::size_t HandEyeCount() const { return report_.session.hand_eye ? report_.session.hand_eye->size() : 0U; }
-
-  /// A device error that ends the run (the link is gone), or nothing.
-  static bool Lost(const hw::DeviceError& e) { return e.kind == hw::DeviceErrorKind::kDisconnected; }
-
   /// Moves to a station and waits until the arm has settled; the arrival read.
-  /// Returns nothing when the station is to be skipped (refused, logged) or the
-  /// run has failed (lost_ set).
+  /// Returns nothing when the station is to be skipped (refused or not
+  /// settled, logged) or the run has failed.
   std::optional<hw::FlangeSample> MoveAndSettle(const Pose& target, const std::string& phase, std::size_t station) {
-    const hw::DeviceResult<bool> moved = arm_.MoveTo(target, options_.move_timeout);
+    const std::string where = "  " + phase + " station " + std::to_string(station) + ": ";
+    const hw::DeviceResult<void> moved = arm_.MoveTo(target, options_.move_timeout);
     if (!moved) {
-      if (Lost(moved.error())) {
-        lost_ = true;
-        Fail("arm: " + moved.error().reason);
-        return std::nullopt;
+      if (!Lost("arm", moved.error())) {
+        report_.rejections.push_back(Rejection{phase, station, "move refused: " + moved.error().reason});
+        Fire(Event::kMoveRefused, where + "move refused: " + moved.error().reason);
       }
-      report_.rejections.push_back(Rejection{phase, station, "move refused: " + moved.error().reason});
-      Fire(Event::kMoveRefused,
-           "  " + phase + " station " + std::to_string(station) + ": move refused: " + moved.error().reason);
       return std::nullopt;
     }
     std::optional<hw::FlangeSample> previous;
@@ -143,10 +264,7 @@ class Run {
       const hw::DeviceResult<hw::ArmStatus> status = arm_.Status(options_.timeout);
       const hw::DeviceResult<hw::FlangeSample> read = arm_.ReadFlange(options_.timeout);
       if (!status || !read) {
-        const hw::DeviceError& e = !status ? status.error() : read.error();
-        if (Lost(e)) {
-          lost_ = true;
-          Fail("arm: " + e.reason);
+        if (Lost("arm", !status ? status.error() : read.error())) {
           return std::nullopt;
         }
         continue;
@@ -159,136 +277,157 @@ class Run {
       previous = *read;
     }
     report_.rejections.push_back(Rejection{phase, station, "the arm did not settle"});
-    Fire(Event::kArrived, "");
-    Fire(Event::kStationSkipped, "  " + phase + " station " + std::to_string(station) + ": the arm did not settle");
+    Fire(Event::kStationSkipped, where + "the arm did not settle");
     return std::nullopt;
   }
 
-  /// The pose of `tool` in a fresh, valid frame, or the reason it is refused.
-  /// Sets lost_ when the tracker is gone.
-  std::optional<std::pair<hw::TrackerFrame, Pose>> ToolFrame(const std::string& tool, std::string& reason) {
+  /// The frame and the pose of `tool` in it when the frame is fresh and valid,
+  /// or the reason it is refused (the run has failed when the tracker is gone).
+  tl::expected<std::pair<hw::TrackerFrame, Pose>, std::string> ToolFrame(const std::string& tool) {
     const hw::DeviceResult<hw::TrackerFrame> frame = tracker_.ReadFrame(options_.timeout);
     if (!frame) {
-      if (Lost(frame.error())) {
-        lost_ = true;
-        Fail("tracker: " + frame.error().reason);
-      }
-      reason = "tracker: " + frame.error().reason;
-      return std::nullopt;
+      (void)Lost("tracker", frame.error());
+      return tl::make_unexpected("tracker: " + frame.error().reason);
     }
     if (last_frame_ && (frame->frame_number <= *last_frame_)) {
-      reason = "stale frame (frame number " + std::to_string(frame->frame_number) + " already seen)";
-      return std::nullopt;
+      return tl::make_unexpected("stale frame (frame number " + std::to_string(frame->frame_number) + " already seen)");
     }
     last_frame_ = frame->frame_number;
     const auto it = std::find_if(frame->tools.begin(), frame->tools.end(),
                                  [&tool](const hw::ToolPose& t) { return t.name == tool; });
     if ((it == frame->tools.end()) || !it->visible) {
-      reason = tool + " not visible (frame " + std::to_string(frame->frame_number) + ")";
-      return std::nullopt;
+      return tl::make_unexpected(tool + " not visible (frame " + std::to_string(frame->frame_number) + ")");
     }
     const Result<Pose> valid = ValidatePose(it->tracker_T_tool.matrix());
     if (!valid) {
-      reason = tool + " pose invalid: " + Describe(valid.error());
-      return std::nullopt;
+      return tl::make_unexpected(tool + " pose invalid: " + Describe(valid.error()));
     }
     if (!(it->quality_mm <= options_.max_quality_mm)) {
-      reason = tool + " quality " + std::to_string(it->quality_mm) + " mm above the limit " +
-               std::to_string(options_.max_quality_mm) + " mm";
-      return std::nullopt;
+      return tl::make_unexpected(tool + " quality " + std::to_string(it->quality_mm) + " mm above the limit " +
+                                 std::to_string(options_.max_quality_mm) + " mm");
     }
     return std::make_pair(*frame, *valid);
   }
 
-  /// Whether the frame's measurement time is within the skew of the flange read.
-  bool Paired(const hw::TrackerFrame& frame, const hw::FlangeSample& flange, std::string& reason) const {
+  /// Whether the frame's measurement time is within the skew of the flange
+  /// read, or why not.
+  tl::expected<void, std::string> Paired(const hw::TrackerFrame& frame, const hw::FlangeSample& flange) const {
     const auto measured = frame.received - options_.tracker_latency;
     const auto skew = (measured > flange.stamp) ? (measured - flange.stamp) : (flange.stamp - measured);
     if (skew > options_.max_pair_skew) {
       const std::chrono::duration<double, std::milli> apart = skew;
       const std::chrono::duration<double, std::milli> limit = options_.max_pair_skew;
-      reason = "robot and tracker readings " + std::to_string(apart.count()) + " ms apart (limit " +
-               std::to_string(limit.count()) + " ms)";
-      return false;
+      return tl::make_unexpected("robot and tracker readings " + std::to_string(apart.count()) + " ms apart (limit " +
+                                 std::to_string(limit.count()) + " ms)");
     }
-    return true;
+    return {};
+  }
+
+  /// The station loop every phase of stations shares: the planned stations in
+  /// order, each not yet recorded moved to and settled at, then sampled by
+  /// `sample(station, arrival)`; each sample taken is stored, and the phase
+  /// completes with `phase.complete` once `phase.needed` are recorded. A
+  /// station the sampler gives up on is skipped with its reason; a plan that
+  /// runs out first ends the run.
+  template <typename Sample, typename Sampler>
+  void Stations(const Phase& phase, const std::vector<Pose>& plan, const std::vector<Sample>& samples,
+                Sampler&& sample) {
+    for (std::size_t i = 0U; i < plan.size(); ++i) {
+      if (Recorded(samples, plan[i])) {
+        continue;
+      }
+      if (phase.moving) {
+        person_.Show(*phase.moving);
+      }
+      const std::optional<hw::FlangeSample> arrival = MoveAndSettle(plan[i], phase.name, i);
+      if (Failed()) {
+        return;
+      }
+      if (!arrival) {
+        continue;  // move refused or not settled: logged, the next station
+      }
+      if (phase.sampling) {
+        person_.Show(*phase.sampling);
+      }
+      const Sampled got = sample(i, *arrival);
+      if (Failed()) {
+        return;
+      }
+      if (!got.taken) {
+        report_.rejections.push_back(Rejection{phase.name, i, got.detail});
+        Fire(Event::kStationSkipped, "  " + phase.name + " station " + std::to_string(i) + ": skipped: " + got.detail);
+        continue;
+      }
+      if (!Store()) {
+        return;
+      }
+      const std::string line = "[" + phase.name + " " + std::to_string(samples.size()) + "/" +
+                               std::to_string(phase.needed) + "] station " + std::to_string(i) + " accepted (" +
+                               got.detail + ")";
+      if (samples.size() >= phase.needed) {
+        Fire(phase.complete, line);
+        return;
+      }
+      Fire(Event::kSampleAccepted, line);
+    }
+    Fail(AcquisitionErrorKind::kPlanExhausted, phase.name + " plan exhausted: " + std::to_string(samples.size()) +
+                                                   " of " + std::to_string(phase.needed) + " stations recorded");
   }
 
   // ----------------------------------------------------------- hand–eye ----
-  bool HandEye(const std::vector<Pose>& plan) {
+  void HandEye(const std::vector<Pose>& plan) {
     person_.Show(hw::Prompt{hw::Instruction::kPutProbeAway, 0U, "put the probe away: hand-eye stations"});
     if (!report_.session.hand_eye) {
       report_.session.hand_eye = std::vector<HandEyeStation>{};
     }
     std::vector<HandEyeStation>& stations = *report_.session.hand_eye;
-    for (std::size_t i = 0U; i < plan.size(); ++i) {
-      const bool recorded = std::any_of(stations.begin(), stations.end(), [&](const HandEyeStation& s) {
-        return Near(s.base_T_flange, plan[i], 1.0, 1.0);
-      });
-      if (recorded) {
+    const Phase phase{"hand-eye", options_.hand_eye_stations, Event::kHandEyeComplete, std::nullopt, std::nullopt};
+    Stations(phase, plan, stations, [this, &stations](std::size_t i, const hw::FlangeSample& /*arrival*/) {
+      return SampleMarker(i, stations);
+    });
+  }
+
+  /// A hand–eye sample at station i: a flange read paired with an acceptable
+  /// marker frame, within attempts_per_station tries.
+  Sampled SampleMarker(std::size_t i, std::vector<HandEyeStation>& stations) {
+    std::string last_reason;
+    for (std::size_t a = 0U; a < options_.attempts_per_station; ++a) {
+      const hw::DeviceResult<hw::FlangeSample> flange = arm_.ReadFlange(options_.timeout);
+      if (!flange) {
+        if (Lost("arm", flange.error())) {
+          return Sampled{};
+        }
+        last_reason = "arm: " + flange.error().reason;
+        Reject("hand-eye", i, last_reason);
         continue;
       }
-      const std::optional<hw::FlangeSample> arrival = MoveAndSettle(plan[i], "hand-eye", i);
-      if (lost_) {
-        return false;
+      const auto tool = ToolFrame(options_.marker_tool);
+      if (Failed()) {
+        return Sampled{};
       }
-      if (!arrival) {
-        continue;  // MoveRefused / StationSkipped fired; still MovingHandEye
+      const tl::expected<void, std::string> paired =
+          tool ? Paired(tool->first, *flange) : tl::expected<void, std::string>(tl::make_unexpected(tool.error()));
+      if (!paired) {
+        last_reason = paired.error();
+        Reject("hand-eye", i, last_reason);
+        continue;
       }
-      bool taken = false;
-      for (std::size_t a = 0U; (a < options_.attempts_per_station) && !taken; ++a) {
-        const hw::DeviceResult<hw::FlangeSample> flange = arm_.ReadFlange(options_.timeout);
-        if (!flange) {
-          if (Lost(flange.error())) {
-            lost_ = true;
-            Fail("arm: " + flange.error().reason);
-            return false;
-          }
-          Reject("hand-eye", i, "arm: " + flange.error().reason);
-          continue;
-        }
-        std::string reason;
-        const auto tool = ToolFrame(options_.marker_tool, reason);
-        if (lost_) {
-          return false;
-        }
-        if (!tool || !Paired(tool->first, *flange, reason)) {
-          Reject("hand-eye", i, reason);
-          continue;
-        }
-        stations.push_back(HandEyeStation{flange->base_T_flange, tool->second});
-        taken = true;
-        if (!Save()) {
-          return false;
-        }
-        const std::string line = "[hand-eye " + std::to_string(stations.size()) + "/" +
-                                 std::to_string(options_.hand_eye_stations) + "] station " + std::to_string(i) +
-                                 " accepted (frame " + std::to_string(tool->first.frame_number) + ")";
-        if (stations.size() >= options_.hand_eye_stations) {
-          Fire(Event::kHandEyeComplete, line);
-          return true;
-        }
-        Fire(Event::kSampleAccepted, line);
-      }
-      if (!taken) {
-        Fire(Event::kStationSkipped, "  hand-eye station " + std::to_string(i) + ": skipped after " +
-                                         std::to_string(options_.attempts_per_station) + " refused frames");
-      }
+      stations.push_back(HandEyeStation{flange->base_T_flange, tool->second});
+      return Sampled{true, "frame " + std::to_string(tool->first.frame_number)};
     }
-    Fail("hand-eye plan exhausted: " + std::to_string(stations.size()) + " of " +
-         std::to_string(options_.hand_eye_stations) + " stations recorded");
-    return false;
+    return Sampled{false, "no acceptable frame in " + std::to_string(options_.attempts_per_station) +
+                              " attempts (last: " + last_reason + ")"};
   }
 
   // -------------------------------------------------------------- pivot ----
-  bool Pivot() {
+  void Pivot() {
     if (report_.session.pivot) {
       const Result<PivotResult> done = CalibratePivot(*report_.session.pivot);
       if (done && PivotGood(*done)) {
         tip_ = done->probe_p_tip;
         Fire(Event::kPivotComplete,
              "resumed: pivot on file (" + std::to_string(report_.session.pivot->size()) + " samples)");
-        return true;
+        return;
       }
     } else {
       report_.session.pivot = std::vector<Pose>{};
@@ -296,21 +435,20 @@ class Run {
     person_.Show(hw::Prompt{hw::Instruction::kPivot, 0U, "seat the probe in the dimple and tilt it around"});
     std::vector<Pose>& samples = *report_.session.pivot;
     for (std::size_t f = 0U; f < options_.pivot_max_frames; ++f) {
-      std::string reason;
-      const auto tool = ToolFrame(options_.probe_tool, reason);
-      if (lost_) {
-        return false;
+      const auto tool = ToolFrame(options_.probe_tool);
+      if (Failed()) {
+        return;
       }
       if (!tool) {
-        Reject("pivot", samples.size(), reason);
+        Reject("pivot", samples.size(), tool.error());
         continue;
       }
       if (!samples.empty() && (AngleDeg(samples.back(), tool->second) < options_.pivot_min_step_deg)) {
         continue;  // not a new sample: the probe has hardly turned since the last one
       }
       samples.push_back(tool->second);
-      if (!Save()) {
-        return false;
+      if (!Store()) {
+        return;
       }
       if ((samples.size() >= options_.pivot_min_samples) && (samples.size() % options_.pivot_check_every == 0U)) {
         const Result<PivotResult> r = CalibratePivot(samples);
@@ -319,14 +457,14 @@ class Run {
           Fire(Event::kPivotComplete, "[pivot] " + std::to_string(samples.size()) + " samples, spread " +
                                           std::to_string(ToDegrees(r->rotation_spread_rad)) + " deg, RMS " +
                                           std::to_string(r->rms_error_mm) + " mm: done");
-          return true;
+          return;
         }
       }
       Fire(Event::kSampleAccepted, "");
     }
-    Fail("pivot criteria not met within " + std::to_string(options_.pivot_max_frames) + " frames (" +
-         std::to_string(samples.size()) + " samples)");
-    return false;
+    Fail(AcquisitionErrorKind::kCriteriaNotMet, "pivot criteria not met within " +
+                                                    std::to_string(options_.pivot_max_frames) + " frames (" +
+                                                    std::to_string(samples.size()) + " samples)");
   }
 
   bool PivotGood(const PivotResult& r) const {
@@ -355,7 +493,8 @@ class Run {
       std::string phase = "tooth p" + std::to_string(k + 1U);
       const bool last = (k == 2U) && (face_total == 0U);
       const Point point{hw::Instruction::kTouchTooth, k, std::move(phase), options_.tooth_stations, last};
-      if (!Touch(point, plan.teeth[k], (*report_.session.teeth)[k])) {
+      Touch(point, plan.teeth[k], (*report_.session.teeth)[k]);
+      if (Failed()) {
         return;
       }
     }
@@ -376,7 +515,8 @@ class Run {
         points.emplace_back();
       }
       const std::vector<Pose> none;
-      if (!Touch(point, (m < plan.face.size()) ? plan.face[m] : none, points[m])) {
+      Touch(point, (m < plan.face.size()) ? plan.face[m] : none, points[m]);
+      if (Failed()) {
         if (points.back().empty()) {
           points.pop_back();
         }
@@ -390,132 +530,97 @@ class Run {
   }
 
   /// A point's stations, or nothing more when they are on file (resume).
-  bool Touch(const Point& point, const std::vector<Pose>& plan, std::vector<RecordedToothSample>& samples) {
+  void Touch(const Point& point, const std::vector<Pose>& plan, std::vector<RecordedToothSample>& samples) {
+    const Event complete = point.last ? Event::kAllTeethComplete : Event::kToothComplete;
     if (samples.size() >= point.needed) {
-      Fire(point.last ? Event::kAllTeethComplete : Event::kToothComplete,
-           "resumed: " + point.phase + " on file (" + std::to_string(samples.size()) + " stations)");
-      return true;
+      Fire(complete, "resumed: " + point.phase + " on file (" + std::to_string(samples.size()) + " stations)");
+      return;
     }
-    return Tooth(point, plan, samples);
+    // The prompts built in statements of their own: gcov counts the first line of a braced
+    // initialiser that builds them as never executed (as for the phase name in Teeth).
+    const hw::Prompt moving{hw::Instruction::kPutProbeAway, point.index, "arm moving"};
+    const hw::Prompt touching{point.instruction, point.index, "hold the probe tip still on " + point.phase};
+    const Phase phase{point.phase, point.needed, complete, moving, touching};
+    Stations(phase, plan, samples, [this, &point, &samples](std::size_t i, const hw::FlangeSample& arrival) {
+      return SampleTip(point, i, arrival, samples);
+    });
   }
 
-  bool Tooth(const Point& point, const std::vector<Pose>& plan, std::vector<RecordedToothSample>& samples) {
+  /// A touch sample at station i: the mean tip over a still window, paired
+  /// with a flange read that agrees with the arrival read, within
+  /// tooth_max_frames frames.
+  Sampled SampleTip(const Point& point, std::size_t i, const hw::FlangeSample& arrival,
+                    std::vector<RecordedToothSample>& samples) {
     const std::string& phase = point.phase;
-    for (std::size_t i = 0U; i < plan.size(); ++i) {
-      const bool recorded = std::any_of(samples.begin(), samples.end(), [&](const RecordedToothSample& s) {
-        return Near(s.base_T_flange, plan[i], 1.0, 1.0);
-      });
-      if (recorded) {
+    StillnessWindow window(options_.still_frames);
+    std::string last_reason = "probe not still (RMS spread above the limit)";
+    for (std::size_t f = 0U; f < options_.tooth_max_frames; ++f) {
+      const auto tool = ToolFrame(options_.probe_tool);
+      if (Failed()) {
+        return Sampled{};
+      }
+      if (!tool) {
+        window.Clear();
+        last_reason = tool.error();
+        Reject(phase, i, last_reason);
         continue;
       }
-      person_.Show(hw::Prompt{hw::Instruction::kPutProbeAway, point.index, "arm moving"});
-      const std::optional<hw::FlangeSample> arrival = MoveAndSettle(plan[i], phase, i);
-      if (lost_) {
-        return false;
-      }
-      if (!arrival) {
+      window.Add(tool->second * tip_);
+      if (!window.Full()) {
         continue;
       }
-      person_.Show(hw::Prompt{point.instruction, point.index, "hold the probe tip still on " + phase});
-      std::vector<Vec3> window;
-      bool taken = false;
-      std::string last_reason = "probe not still (RMS spread above the limit)";
-      for (std::size_t f = 0U; (f < options_.tooth_max_frames) && !taken; ++f) {
-        std::string reason;
-        const auto tool = ToolFrame(options_.probe_tool, reason);
-        if (lost_) {
-          return false;
-        }
-        if (!tool) {
-          window.clear();
-          Reject(phase, i, reason);
-          last_reason = reason;
-          continue;
-        }
-        window.push_back(tool->second * tip_);
-        if (window.size() > options_.still_frames) {
-          window.erase(window.begin());
-        }
-        if (window.size() < options_.still_frames) {
-          continue;
-        }
-        // A slow drift hides in the spread of a window; the fitted motion shows it.
-        const Stillness still = MeasureStillness(window);
-        const double spread = still.spread_mm;
-        const Vec3 mean = still.mean;
-        if ((spread > options_.still_mm) || (still.drift_mm > options_.still_drift_mm)) {
-          last_reason = "probe not still: moved " + std::to_string(still.drift_mm) + " mm across " +
-                        std::to_string(window.size()) + " frames (limit " + std::to_string(options_.still_drift_mm) +
-                        "), RMS spread " + std::to_string(spread) + " mm (limit " + std::to_string(options_.still_mm) +
-                        ")";
-          continue;  // still moving: wait (refused only if it never comes to rest)
-        }
-        const hw::DeviceResult<hw::FlangeSample> flange = arm_.ReadFlange(options_.timeout);
-        if (!flange) {
-          if (Lost(flange.error())) {
-            lost_ = true;
-            Fail("arm: " + flange.error().reason);
-            return false;
-          }
-          Reject(phase, i, "arm: " + flange.error().reason);
-          window.clear();
-          continue;
-        }
-        if (!Near(flange->base_T_flange, arrival->base_T_flange, options_.settle_mm, options_.settle_deg)) {
-          last_reason = (point.instruction == hw::Instruction::kTouchFace)
-                            ? "the arm moved while the face point was probed"
-                            : "the arm moved while the tooth was probed";
-          Reject(phase, i, last_reason);
-          window.clear();
-          continue;
-        }
-        if (!Paired(tool->first, *flange, reason)) {
-          last_reason = reason;
-          Reject(phase, i, reason);
-          window.clear();
-          continue;
-        }
-        RecordedToothSample s;
-        s.base_T_flange = flange->base_T_flange;
-        s.tracker_p_tip = mean;
-        samples.push_back(s);
-        taken = true;
-        if (!Save()) {
-          return false;
-        }
-        const std::string line = "[" + phase + " " + std::to_string(samples.size()) + "/" +
-                                 std::to_string(point.needed) + "] station " + std::to_string(i) +
-                                 " accepted (still within " + std::to_string(spread) + " mm)";
-        if (samples.size() >= point.needed) {
-          Fire(point.last ? Event::kAllTeethComplete : Event::kToothComplete, line);
-          return true;
-        }
-        Fire(Event::kSampleAccepted, line);
+      // A slow drift hides in the spread of a window; the fitted motion shows it.
+      const Stillness still = window.Measure();
+      if ((still.spread_mm > options_.still_mm) || (still.drift_mm > options_.still_drift_mm)) {
+        last_reason = "probe not still: moved " + std::to_string(still.drift_mm) + " mm across " +
+                      std::to_string(window.Size()) + " frames (limit " + std::to_string(options_.still_drift_mm) +
+                      "), RMS spread " + std::to_string(still.spread_mm) + " mm (limit " +
+                      std::to_string(options_.still_mm) + ")";
+        continue;  // still moving: wait (refused only if it never comes to rest)
       }
-      if (!taken) {
-        const std::string why = "no still probe within " + std::to_string(options_.tooth_max_frames) +
-                                " frames (last: " + last_reason + ")";
-        report_.rejections.push_back(Rejection{phase, i, why});
-        std::string line = "  " + phase;
-        line += " station " + std::to_string(i) + ": skipped: ";
-        line += why;
-        Fire(Event::kStationSkipped, line);
+      const hw::DeviceResult<hw::FlangeSample> flange = arm_.ReadFlange(options_.timeout);
+      if (!flange) {
+        if (Lost("arm", flange.error())) {
+          return Sampled{};
+        }
+        Reject(phase, i, "arm: " + flange.error().reason);
+        window.Clear();
+        continue;
       }
+      if (!Near(flange->base_T_flange, arrival.base_T_flange, options_.settle_mm, options_.settle_deg)) {
+        last_reason = (point.instruction == hw::Instruction::kTouchFace)
+                          ? "the arm moved while the face point was probed"
+                          : "the arm moved while the tooth was probed";
+        Reject(phase, i, last_reason);
+        window.Clear();
+        continue;
+      }
+      const tl::expected<void, std::string> paired = Paired(tool->first, *flange);
+      if (!paired) {
+        last_reason = paired.error();
+        Reject(phase, i, last_reason);
+        window.Clear();
+        continue;
+      }
+      RecordedToothSample s;
+      s.base_T_flange = flange->base_T_flange;
+      s.tracker_p_tip = still.mean;
+      samples.push_back(s);
+      return Sampled{true, "still within " + std::to_string(still.spread_mm) + " mm"};
     }
-    Fail(phase + " plan exhausted: " + std::to_string(samples.size()) + " of " + std::to_string(point.needed) +
-         " stations recorded");
-    return false;
+    return Sampled{false, "no still probe within " + std::to_string(options_.tooth_max_frames) +
+                              " frames (last: " + last_reason + ")"};
   }
 
   hw::Arm& arm_;
   hw::Tracker& tracker_;
   hw::Operator& person_;
+  SessionSink& sink_;
   const AcquisitionOptions& options_;
   StateMachine machine_;
   AcquisitionReport report_;
   std::optional<std::uint32_t> last_frame_;
   Vec3 tip_{Vec3::Zero()};
-  bool lost_{false};
 };
 
 /// Radical inverse of `index` in base kBase (one coordinate of a Halton
@@ -612,13 +717,13 @@ const char* EventName(Event e) noexcept {
 }
 
 std::optional<State> Next(State s, Event e) noexcept {
-  // [impl->req~acquire.state-machine~1]
-  const auto si = static_cast<std::size_t>(s);
-  const auto ei = static_cast<std::size_t>(e);
+  // [impl->req~acquire.state-machine~2]
+  const std::size_t si = Index(s);
+  const std::size_t ei = Index(e);
   if ((si >= kStateCount) || (ei >= kEventCount)) {
     return std::nullopt;
   }
-  const std::size_t next = kTable[si][ei];
+  const std::size_t next = kTable.next[si][ei];
   if (next == kInvalid) {
     return std::nullopt;
   }
@@ -626,8 +731,12 @@ std::optional<State> Next(State s, Event e) noexcept {
 }
 
 bool StateMachine::Fire(Event e) noexcept {
+  // [impl->req~acquire.state-machine~2]
   const std::optional<State> next = Next(state_, e);
   if (!next) {
+    if (!IsTerminal(state_)) {
+      state_ = State::kFailed;
+    }
     return false;
   }
   state_ = *next;
@@ -657,6 +766,18 @@ Stillness MeasureStillness(const std::vector<Vec3>& window) {
   out.spread_mm = std::sqrt(sq / n);
   out.drift_mm = (tp / tt).norm() * (n - 1.0);
   return out;
+}
+
+StillnessWindow::StillnessWindow(std::size_t frames) : frames_(std::max<std::size_t>(frames, 2U)) {
+  tips_.reserve(frames_ + 1U);
+}
+
+void StillnessWindow::Add(const Vec3& tip) {
+  // [impl->req~acquire.stillness~1]
+  tips_.push_back(tip);
+  if (tips_.size() > frames_) {
+    tips_.erase(tips_.begin());
+  }
 }
 
 StationPlan PlanStations(const Pose& home, const PlanOptions& options) {
@@ -710,7 +831,7 @@ std::string RecordingIdOf(const Recording& recording, std::uint64_t nonce) {
   return id;
 }
 
-std::optional<InputError> CheckResume(const Session& resume, const Recording& current) {
+InputResult<void> CheckResume(const Session& resume, const Recording& current) {
   // [impl->req~acquire.recording~1]
   bool samples = (resume.hand_eye && !resume.hand_eye->empty()) || (resume.pivot && !resume.pivot->empty());
   if (resume.teeth) {
@@ -720,18 +841,19 @@ std::optional<InputError> CheckResume(const Session& resume, const Recording& cu
   }
   samples = samples || !resume.extra_teeth.empty() || resume.blade_face.has_value();
   if (!samples && !resume.recording) {
-    return std::nullopt;  // nothing recorded yet
+    return {};  // nothing recorded yet
   }
   const std::string fresh = " (start a new session file, or connect what it was recorded with)";
   if (resume.setup != HandEyeSetup::kEyeToHand) {
-    return InputError{"setup", std::string("the session on file is '") + HandEyeSetupName(resume.setup) +
-                                   "'; acquire records 'eye-to-hand' sessions" + fresh};
+    return tl::make_unexpected(InputError{"setup", std::string("the session on file is '") +
+                                                       HandEyeSetupName(resume.setup) +
+                                                       "'; acquire records 'eye-to-hand' sessions" + fresh});
   }
   if (!resume.recording) {
-    return InputError{"recording",
-                      "missing: the session on file does not say what it was recorded with, so it "
-                      "cannot be resumed" +
-                          fresh};
+    return tl::make_unexpected(InputError{"recording",
+                                          "missing: the session on file does not say what it was recorded with, so it "
+                                          "cannot be resumed" +
+                                              fresh});
   }
   const Recording& r = *resume.recording;
   const std::array<std::tuple<const char*, const std::string*, const std::string*>, 6> fields = {
@@ -744,25 +866,25 @@ std::optional<InputError> CheckResume(const Session& resume, const Recording& cu
       {"recording.probe_tool", &r.probe_tool, &current.probe_tool}};
   for (const auto& [path, on_file, now] : fields) {
     if (*on_file != *now) {
-      return InputError{path, "on file '" + *on_file + "', now '" + *now +
-                                  "': the session belongs to another "
-                                  "recording" +
-                                  fresh};
+      return tl::make_unexpected(InputError{path, "on file '" + *on_file + "', now '" + *now +
+                                                      "': the session belongs to another "
+                                                      "recording" +
+                                                      fresh});
     }
   }
-  return std::nullopt;
+  return {};
 }
 
-AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, const StationPlan& plan,
-                          const AcquisitionOptions& options, const Session& resume) {
-  // [impl->req~acquire.workflow~1] [impl->req~acquire.recording~1]
+AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, SessionSink& sink,
+                          const StationPlan& plan, const AcquisitionOptions& options, const Session& resume) {
+  // [impl->req~acquire.workflow~1] [impl->req~acquire.recording~1] [impl->req~acquire.session-sink~1]
   const Recording current = RecordingOf(arm, tracker, options);
-  const std::optional<InputError> refused = CheckResume(resume, current);
-  if (refused) {
+  const InputResult<void> resumable = CheckResume(resume, current);
+  if (!resumable) {
     AcquisitionReport report;
     report.final_state = State::kFailed;
-    report.error = refused->path + ": " + refused->reason;
-    report.resume_refused = refused;
+    report.error =
+        AcquisitionError{AcquisitionErrorKind::kResumeRefused, resumable.error().path, resumable.error().reason};
     report.session = resume;
     return report;
   }
@@ -772,7 +894,7 @@ AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& pers
   // carried an id stays untagged, so old and new samples agree); a new one gets
   // its own id.
   start.recording->id = resume.recording ? resume.recording->id : RecordingIdOf(current, options.recording_nonce);
-  Run run(arm, tracker, person, options, start);
+  Run run(arm, tracker, person, sink, options, start);
   return run.Execute(plan);
 }
 

@@ -61,6 +61,34 @@ std::string SafeMessageText(const std::string& text, std::size_t max_bytes) {
   return out;
 }
 
+int ExitCodeOf(InputErrorKind kind) noexcept {
+  // [impl->req~cli.exit-codes~1]
+  switch (kind) {
+    case InputErrorKind::kInvalid:
+      return kExitInvalidInput;
+    case InputErrorKind::kUnreadable:
+    case InputErrorKind::kUnwritable:
+      break;
+  }
+  return kExitIoError;
+}
+
+int ExitCodeOf(acquire::AcquisitionErrorKind kind) noexcept {
+  // [impl->req~cli.exit-codes~1]
+  switch (kind) {
+    case acquire::AcquisitionErrorKind::kSessionUnwritable:
+      return kExitIoError;
+    case acquire::AcquisitionErrorKind::kResumeRefused:
+      return kExitInvalidInput;
+    case acquire::AcquisitionErrorKind::kDeviceLost:
+    case acquire::AcquisitionErrorKind::kPlanExhausted:
+    case acquire::AcquisitionErrorKind::kCriteriaNotMet:
+    case acquire::AcquisitionErrorKind::kInvalidTransition:
+      break;
+  }
+  return kExitDeviceFailure;
+}
+
 namespace {
 
 /// Where a command's result goes, and how a failure is reported. Every text
@@ -84,7 +112,7 @@ class Output {
   /// not be opened or read, exit 2 (reported at `path`) when its bytes were
   /// refused (over the size limit). The exit code follows the error's kind.
   int ReadFailure(const InputError& e, const std::string& path) const {
-    return (e.kind == InputErrorKind::kUnreadable) ? IoFailure(e.reason) : InputFailure(InputError{path, e.reason});
+    return (ExitCodeOf(e.kind) == kExitIoError) ? IoFailure(e.reason) : InputFailure(InputError{path, e.reason});
   }
 
   int UsageFailure(const std::string& what) const {
@@ -122,10 +150,23 @@ class Output {
     return NotAccepted(verdict);
   }
 
-  int DeviceFailure(const std::string& what, std::size_t refusals) const {
-    Error("acquisition stopped: " + Safe(what) + " (" + std::to_string(refusals) +
+  /// An acquisition that ended in the failed state, by the error's kind: exit 3
+  /// when the session could not be written, exit 2 when the session on file is
+  /// another recording's, else exit 4 (a device lost, a plan exhausted, the
+  /// pivot criteria unmet, an internal error), the session holding what was
+  /// accepted.
+  int AcquisitionFailure(const acquire::AcquisitionError& e, const std::string& session_path,
+                         std::size_t refusals) const {
+    const int code = ExitCodeOf(e.kind);
+    if (code == kExitIoError) {
+      return IoFailure(e.reason);
+    }
+    if (code == kExitInvalidInput) {  // LCOV_EXCL_START checked before Acquire with the same devices; kept for safety
+      return InputFailure(InputError{session_path + ": " + e.path, e.reason});
+    }  // LCOV_EXCL_STOP
+    Error("acquisition stopped: " + Safe(e.reason) + " (" + std::to_string(refusals) +
           " refusals logged; the session holds the samples accepted so far)");
-    return kExitDeviceFailure;
+    return code;
   }
 
   /// Writes `text` to stdout when `path` is kStdoutPath, else atomically to
@@ -141,9 +182,9 @@ class Output {
       }
       return kExitOk;
     }
-    const std::optional<std::string> failure = WriteFileAtomically(path, text);
-    if (failure) {
-      return IoFailure(*failure);
+    const InputResult<void> written = WriteFileAtomically(path, text);
+    if (!written) {
+      return IoFailure(written.error().reason);  // kUnwritable: the reason names the file
     }
     return kExitOk;
   }
@@ -451,20 +492,20 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
     const ExperimentOutput made = run();
     out << made.table << "\n";
     const std::string base = (std::filesystem::path(dir) / e_name).string();
-    std::optional<std::string> failure = WriteFileAtomically(base + ".csv", made.csv);
-    if (!failure) {
-      failure = WriteFileAtomically(base + ".run.json",
+    InputResult<void> written = WriteFileAtomically(base + ".csv", made.csv);
+    if (written) {
+      written = WriteFileAtomically(base + ".run.json",
                                     sim::RunDescriptionJson(e_name, made.trials, options.seed, made.noise));
     }
-    if (failure) {
-      return output.IoFailure(*failure);
+    if (!written) {
+      return output.IoFailure(written.error().reason);
     }
   }
   return kExitOk;
 }
 
 /// `sawcal acquire --simulated`: the workflow against a simulated world.
-int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
+int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path, const std::string& session_path,
                const acquire::AcquisitionOptions& acquisition, const std::string& truth_path, const Output& output,
                std::ostream& out) {
   // [impl->req~cli.acquire~1]
@@ -480,12 +521,12 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
     world.faults = *script;
   }
   Session resume;
-  if (std::filesystem::exists(acquisition.session_path)) {
-    const int load = LoadSession(acquisition.session_path, std::cin, output, resume);
+  if (std::filesystem::exists(session_path)) {
+    const int load = LoadSession(session_path, std::cin, output, resume);
     if (load != kExitOk) {
       return load;
     }
-    out << "resuming from " << acquisition.session_path << "\n";
+    out << "resuming from " << session_path << "\n";
   }
   const Result<std::unique_ptr<sim::SimulatedWorld>> created = sim::SimulatedWorld::Create(world);
   if (!created) {
@@ -495,10 +536,9 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   }
   sim::SimulatedWorld& w = **created;
   // Before anything is written (the truth included): is the file on disk this recording's?
-  const std::optional<InputError> foreign =
-      acquire::CheckResume(resume, acquire::RecordingOf(w.Arm(), w.Tracker(), acquisition));
-  if (foreign) {
-    return output.InputFailure(InputError{acquisition.session_path + ": " + foreign->path, foreign->reason});
+  const InputResult<void> ours = acquire::CheckResume(resume, acquire::RecordingOf(w.Arm(), w.Tracker(), acquisition));
+  if (!ours) {
+    return output.InputFailure(InputError{session_path + ": " + ours.error().path, ours.error().reason});
   }
   if (!truth_path.empty()) {
     sim::GeneratorOptions described;
@@ -515,23 +555,17 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path,
   acquire::PlanOptions plan;
   plan.face_points = acquisition.face_points;
   plan.face_touches = acquisition.face_touches;
+  SessionFile file(session_path);
   const acquire::AcquisitionReport report =
-      acquire::Acquire(w.Arm(), w.Tracker(), w.Person(), acquire::PlanStations(w.Home(), plan), options, resume);
-  if (report.write_failed) {
-    return output.IoFailure(report.error);
-  }
-  if (report.resume_refused) {  // LCOV_EXCL_START checked above with the same devices; kept for safety
-    return output.InputFailure(
-        InputError{options.session_path + ": " + report.resume_refused->path, report.resume_refused->reason});
-  }  // LCOV_EXCL_STOP
-  if (report.final_state != acquire::State::kDone) {
-    return output.DeviceFailure(report.error, report.rejections.size());
+      acquire::Acquire(w.Arm(), w.Tracker(), w.Person(), file, acquire::PlanStations(w.Home(), plan), options, resume);
+  if (report.error) {
+    return output.AcquisitionFailure(*report.error, session_path, report.rejections.size());
   }
   out << "acquired: " << report.session.hand_eye->size() << " hand-eye stations, " << report.session.pivot->size()
       << " pivot samples, " << (*report.session.teeth)[0].size() << "/" << (*report.session.teeth)[1].size() << "/"
       << (*report.session.teeth)[2].size() << " tooth stations; "
       << (report.session.blade_face ? report.session.blade_face->points.size() : 0U) << " blade face points; "
-      << report.rejections.size() << " refusals logged; session in " << options.session_path << "\n";
+      << report.rejections.size() << " refusals logged; session in " << session_path << "\n";
   return kExitOk;
 }
 
@@ -1011,7 +1045,6 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
     world.face_marks = acquisition.face_points;
     world.tracker_sigma_mm = acq_sigma_mm;
     world.tracker_sigma_rad = ToRadians(acq_sigma_deg);
-    acquisition.session_path = result_path;
     if (!quiet) {
       acquisition.progress = [&out](const std::string& line) {
         if (!line.empty()) {
@@ -1020,7 +1053,7 @@ int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream&
       };
     }
     std::ostringstream silent;
-    return RunAcquire(world, faults_path, acquisition, acquire_truth, output, quiet ? silent : out);
+    return RunAcquire(world, faults_path, result_path, acquisition, acquire_truth, output, quiet ? silent : out);
   }
 
   Session session;

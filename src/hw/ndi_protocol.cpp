@@ -83,12 +83,12 @@ class TextCursor {
     pos_ += digits + 1U;
     return ((sign == '-') ? -v : v) * scale;
   }
-  ProtocolResult<bool> Expect(char c, const char* what) {
+  ProtocolResult<void> Expect(char c, const char* what) {
     if (AtEnd() || (text_[pos_] != c)) {
       return Fail(pos_, std::string("expected ") + what);
     }
     ++pos_;
-    return true;
+    return {};
   }
 
  private:
@@ -116,7 +116,7 @@ ProtocolResult<Pose> MakeToolPose(const double q[4], const Vec3& t, double tol, 
 
 /// "ERRORxx" + CRC + CR, either command.
 ProtocolResult<NdiTrackingReply> ErrorReply(const std::string& text) {
-  return tl::make_unexpected(ProtocolError{0U, "tracker replied " + text.substr(0U, 7U), true});
+  return tl::make_unexpected(ProtocolError{0U, "tracker replied " + text.substr(0U, 7U), DeviceErrorKind::kDevice});
 }
 
 /// Checks the CR and the 4-hex CRC at the end of a text reply; returns the text before the CRC.
@@ -248,7 +248,7 @@ ProtocolResult<NdiTrackingReply> ParseTxReply(const std::string& reply) {
       tool.port_status = *port;
       tool.frame = *frame;
     }
-    const ProtocolResult<bool> lf = in.Expect('\n', "a line feed after the handle");
+    const ProtocolResult<void> lf = in.Expect('\n', "a line feed after the handle");
     if (!lf) {
       return tl::make_unexpected(lf.error());
     }

@@ -66,7 +66,7 @@ DeviceResult<std::vector<std::uint8_t>> NdiTracker::ReadReply(std::chrono::stead
 DeviceResult<TrackerFrame> NdiTracker::ReadFrame(Timeout timeout) {
   // [impl->req~hw.ndi-tracker~1]
   const auto deadline = std::chrono::steady_clock::now() + timeout;
-  const DeviceResult<bool> sent = transport_.Write(NdiTrackingCommand(format_), timeout);
+  const DeviceResult<void> sent = transport_.Write(NdiTrackingCommand(format_), timeout);
   if (!sent) {
     return tl::make_unexpected(sent.error());
   }
@@ -78,8 +78,8 @@ DeviceResult<TrackerFrame> NdiTracker::ReadFrame(Timeout timeout) {
                                                      ? ParseTxReply(std::string(bytes->begin(), bytes->end()))
                                                      : ParseBxReply(*bytes);
   if (!reply) {
-    const DeviceErrorKind kind = reply.error().device_error ? DeviceErrorKind::kDevice : DeviceErrorKind::kProtocol;
-    return DeviceFail(kind, "tracker reply byte " + std::to_string(reply.error().offset) + ": " + reply.error().reason);
+    return DeviceFail(reply.error().kind,
+                      "tracker reply byte " + std::to_string(reply.error().offset) + ": " + reply.error().reason);
   }
   TrackerFrame frame;
   frame.received = std::chrono::steady_clock::now();

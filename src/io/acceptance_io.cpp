@@ -31,47 +31,52 @@ double UpperEnd(const AcceptanceLimit& limit) {
   return ((unit == "p") || (unit == "fraction")) ? 1.0 : 1e6;
 }
 
-std::optional<InputError> ReadLimit(const Json& entry, const std::string& path, AcceptanceLimit& limit) {
+InputResult<void> ReadLimit(const Json& entry, const std::string& path, AcceptanceLimit& limit) {
   // [impl->req~accept.file~1]
   if (!entry.is_object()) {
-    return Fail(path, std::string("expected an object {\"limit\", \"unit\"}, found ") + io::TypeName(entry));
+    return tl::make_unexpected(
+        Fail(path, std::string("expected an object {\"limit\", \"unit\"}, found ") + io::TypeName(entry)));
   }
   for (auto it = entry.begin(); it != entry.end(); ++it) {
     const std::string& key = it.key();
     if ((key != "limit") && (key != "unit") && (key != "bound") && (key != "meaning")) {
-      return Fail(JoinKey(path, key), "unknown key (expected limit, unit, bound, meaning)");
+      return tl::make_unexpected(Fail(JoinKey(path, key), "unknown key (expected limit, unit, bound, meaning)"));
     }
   }
   const auto unit = entry.find("unit");
   if ((unit == entry.end()) || !unit->is_string() || (unit->get<std::string>() != limit.unit)) {
-    return Fail(JoinKey(path, "unit"), std::string("expected \"") + limit.unit + "\" (this limit's unit)");
+    return tl::make_unexpected(
+        Fail(JoinKey(path, "unit"), std::string("expected \"") + limit.unit + "\" (this limit's unit)"));
   }
   const auto bound = entry.find("bound");
   if ((bound != entry.end()) && (!bound->is_string() || (bound->get<std::string>() != BoundName(limit.bound)))) {
-    return Fail(JoinKey(path, "bound"),
-                std::string("expected \"") + BoundName(limit.bound) + "\" (this limit's bound)");
+    return tl::make_unexpected(
+        Fail(JoinKey(path, "bound"), std::string("expected \"") + BoundName(limit.bound) + "\" (this limit's bound)"));
   }
   const auto meaning = entry.find("meaning");
   if ((meaning != entry.end()) && !meaning->is_string()) {
-    return Fail(JoinKey(path, "meaning"), std::string("expected a string, found ") + io::TypeName(*meaning));
+    return tl::make_unexpected(
+        Fail(JoinKey(path, "meaning"), std::string("expected a string, found ") + io::TypeName(*meaning)));
   }
   const auto value = entry.find("limit");
   if (value == entry.end()) {
-    return Fail(JoinKey(path, "limit"), "missing");
+    return tl::make_unexpected(Fail(JoinKey(path, "limit"), "missing"));
   }
   const InputResult<double> number = io::ReadNumber(*value, JoinKey(path, "limit"));
   if (!number) {
-    return number.error();
+    return tl::make_unexpected(number.error());
   }
   const double top = UpperEnd(limit);
   if (!(*number >= 0.0) || (*number > top)) {
-    return Fail(JoinKey(path, "limit"), "expected a number from 0 to " + Shown(top) + ", found " + Shown(*number));
+    return tl::make_unexpected(
+        Fail(JoinKey(path, "limit"), "expected a number from 0 to " + Shown(top) + ", found " + Shown(*number)));
   }
   if (limit.whole && (std::floor(*number) != *number)) {
-    return Fail(JoinKey(path, "limit"), "expected a whole number (a count), found " + Shown(*number));
+    return tl::make_unexpected(
+        Fail(JoinKey(path, "limit"), "expected a whole number (a count), found " + Shown(*number)));
   }
   limit.value = *number;
-  return std::nullopt;
+  return {};
 }
 
 io::OrderedJson CheckJson(const AcceptanceCheck& c) {
@@ -118,9 +123,9 @@ InputResult<AcceptanceLimits> ParseAcceptance(const std::string& text, const std
     if (limit == nullptr) {
       return tl::make_unexpected(Fail(path, "unknown check (expected one of " + KnownKeys(limits) + ")"));
     }
-    const std::optional<InputError> bad = ReadLimit(it.value(), path, *limit);
-    if (bad) {
-      return tl::make_unexpected(*bad);
+    const InputResult<void> bad = ReadLimit(it.value(), path, *limit);
+    if (!bad) {
+      return tl::make_unexpected(bad.error());
     }
   }
   return limits;

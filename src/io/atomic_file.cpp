@@ -10,6 +10,7 @@
 #include <cstring>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <fcntl.h>
@@ -99,7 +100,16 @@ void InstallTempFileCleanup() {
   }
 }
 
-std::optional<std::string> WriteFileAtomically(const std::string& path, const std::string& text) {
+namespace {
+
+/// A write refusal: the file named in the reason, kind kUnwritable.
+tl::unexpected<InputError> Unwritable(std::string reason) {
+  return tl::make_unexpected(InputError{"$", std::move(reason), InputErrorKind::kUnwritable});
+}
+
+}  // namespace
+
+InputResult<void> WriteFileAtomically(const std::string& path, const std::string& text) {
   // [impl->req~cli.atomic-output~2]
   const std::filesystem::path target(path);
   const std::filesystem::path folder = target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
@@ -108,8 +118,8 @@ std::optional<std::string> WriteFileAtomically(const std::string& path, const st
   // or reuses anything planted there.
   const std::string pattern = (folder / ".sawcal-XXXXXX").string();
   if (pattern.size() >= kTempPathBytes) {
-    return "cannot write '" + path + "': the folder's path is longer than " + std::to_string(kTempPathBytes - 1U) +
-           " bytes";
+    return Unwritable("cannot write '" + path + "': the folder's path is longer than " +
+                      std::to_string(kTempPathBytes - 1U) + " bytes");
   }
   std::vector<char> name(pattern.begin(), pattern.end());
   name.push_back('\0');
@@ -124,7 +134,8 @@ std::optional<std::string> WriteFileAtomically(const std::string& path, const st
   }
   const std::string temp(name.data());
   if (fd < 0) {
-    return "cannot create a temporary file in '" + folder.string() + "' for '" + path + "': " + std::strerror(errno);
+    return Unwritable("cannot create a temporary file in '" + folder.string() + "' for '" + path +
+                      "': " + std::strerror(errno));
   }
   const auto discard = [&temp]() {
     const SignalBlock block;
@@ -139,17 +150,17 @@ std::optional<std::string> WriteFileAtomically(const std::string& path, const st
   const bool closed = (::close(fd) == 0);
   if (!ok || !closed) {
     discard();
-    return "cannot write '" + path + "' (temporary file '" + temp + "')";
+    return Unwritable("cannot write '" + path + "' (temporary file '" + temp + "')");
   }
   const SignalBlock block;
   if (std::rename(temp.c_str(), path.c_str()) != 0) {
     const std::string why = std::strerror(errno);
     (void)::unlink(temp.c_str());
     g_temp_active = 0;
-    return "cannot rename '" + temp + "' to '" + path + "': " + why;
+    return Unwritable("cannot rename '" + temp + "' to '" + path + "': " + why);
   }
   g_temp_active = 0;
-  return std::nullopt;
+  return {};
 }
 
 }  // namespace sawcal

@@ -423,15 +423,15 @@ InputResult<Vec3> PointMember(const Json& object, const std::string& path, const
   return ReadPoint(**member, JoinKey(path, key));
 }
 
-std::optional<InputError> MillimetreUnits(const Json& object, const std::string& path) {
+InputResult<void> MillimetreUnits(const Json& object, const std::string& path) {
   const InputResult<std::string> units = StringMember(object, path, "units");
   if (!units) {
-    return units.error();
+    return tl::make_unexpected(units.error());
   }
   if (*units != "mm") {
-    return Fail(JoinKey(path, "units"), "unsupported units '" + *units + "', expected 'mm'");
+    return tl::make_unexpected(Fail(JoinKey(path, "units"), "unsupported units '" + *units + "', expected 'mm'"));
   }
-  return std::nullopt;
+  return {};
 }
 
 InputResult<HandEyeSetup> SetupMember(const Json& object, const std::string& path) {

@@ -65,7 +65,7 @@ inline constexpr std::size_t kSha256HexDigits = 64U;
 [[nodiscard]] InputResult<Pose> PoseMember(const Json& object, const std::string& path, const char* key);
 
 /// The member "units", which must be "mm" (sessions and results).
-[[nodiscard]] std::optional<InputError> MillimetreUnits(const Json& object, const std::string& path);
+[[nodiscard]] InputResult<void> MillimetreUnits(const Json& object, const std::string& path);
 /// The member "setup": "eye-to-hand" or "eye-in-hand" (sessions and results).
 [[nodiscard]] InputResult<HandEyeSetup> SetupMember(const Json& object, const std::string& path);
 

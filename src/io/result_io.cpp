@@ -21,25 +21,25 @@ using io::PointMember;
 InputError Fail(const std::string& path, std::string reason) { return InputError{path, std::move(reason)}; }
 
 /// "accepted" must say what the checks say: true exactly when every one passed.
-std::optional<InputError> CheckVerdict(const Json& root, bool accepted) {
+InputResult<void> CheckVerdict(const Json& root, bool accepted) {
   const InputResult<const Json*> acceptance = ObjectMember(root, "$", "acceptance");
   if (!acceptance) {
-    return acceptance.error();
+    return tl::make_unexpected(acceptance.error());
   }
   const InputResult<const Json*> checks = io::ArrayMember(**acceptance, "acceptance", "checks");
   if (!checks) {
-    return checks.error();
+    return tl::make_unexpected(checks.error());
   }
   std::string failed;
   for (std::size_t i = 0U; i < (*checks)->size(); ++i) {
     const std::string item = io::JoinIndex("acceptance.checks", i);
     const Json& check = (**checks)[i];
     if (!check.is_object()) {
-      return Fail(item, std::string("expected an object, found ") + io::TypeName(check));
+      return tl::make_unexpected(Fail(item, std::string("expected an object, found ") + io::TypeName(check)));
     }
     const InputResult<bool> passed = BoolMember(check, item, "passed");
     if (!passed) {
-      return passed.error();
+      return tl::make_unexpected(passed.error());
     }
     if (!*passed && failed.empty()) {
       const InputResult<std::string> name = io::StringMember(check, item, "name");
@@ -47,12 +47,12 @@ std::optional<InputError> CheckVerdict(const Json& root, bool accepted) {
     }
   }
   if (accepted && !failed.empty()) {
-    return Fail("accepted", "true, but the check '" + failed + "' failed");
+    return tl::make_unexpected(Fail("accepted", "true, but the check '" + failed + "' failed"));
   }
   if (!accepted && failed.empty()) {
-    return Fail("accepted", "false, but every check passed");
+    return tl::make_unexpected(Fail("accepted", "false, but every check passed"));
   }
-  return std::nullopt;
+  return {};
 }
 
 ResultKind KindOf(const Json& root) {
@@ -69,41 +69,41 @@ ResultKind KindOf(const Json& root) {
 }
 
 /// The frames and points of the result's kind (io.hpp).
-std::optional<InputError> ReadFrames(const Json& root, ResultDocument& doc) {
+InputResult<void> ReadFrames(const Json& root, ResultDocument& doc) {
   const bool calibration = doc.kind == ResultKind::kCalibration;
   if (calibration || (doc.kind == ResultKind::kFrame)) {
     const InputResult<Pose> saw = io::PoseMember(root, "$", "flange_T_saw");
     if (!saw) {
-      return saw.error();
+      return tl::make_unexpected(saw.error());
     }
     doc.flange_T_saw = *saw;
   }
   if (doc.kind == ResultKind::kFrame) {
-    return std::nullopt;
+    return {};
   }
   const InputResult<HandEyeSetup> setup = io::SetupMember(root, "$");
   if (!setup) {
-    return setup.error();
+    return tl::make_unexpected(setup.error());
   }
   doc.setup = *setup;
   if (calibration || (doc.kind == ResultKind::kHandEye)) {
     const InputResult<Pose> fixed = io::PoseMember(root, "$", FixedFrameName(doc.setup));
     if (!fixed) {
-      return fixed.error();
+      return tl::make_unexpected(fixed.error());
     }
     const InputResult<Pose> mounted = io::PoseMember(root, "$", MountedFrameName(doc.setup));
     if (!mounted) {
-      return mounted.error();
+      return tl::make_unexpected(mounted.error());
     }
     doc.base_T_fixed = *fixed;
     doc.flange_T_mounted = *mounted;
   }
   if (doc.kind == ResultKind::kHandEye) {
-    return std::nullopt;
+    return {};
   }
   const InputResult<Vec3> tip = PointMember(root, "$", "probe_tip");
   if (!tip) {
-    return tip.error();
+    return tl::make_unexpected(tip.error());
   }
   doc.probe_tip = *tip;
   // A calibration without pivot samples (the probe tip from the session) writes
@@ -113,16 +113,16 @@ std::optional<InputError> ReadFrames(const Json& root, ResultDocument& doc) {
   if (!null_pivot) {
     const InputResult<Vec3> pivot = PointMember(root, "$", "tracker_p_pivot");
     if (!pivot) {
-      return pivot.error();
+      return tl::make_unexpected(pivot.error());
     }
     doc.tracker_p_pivot = *pivot;
   }
   if (!calibration) {
-    return std::nullopt;
+    return {};
   }
   const InputResult<const Json*> teeth = ObjectMember(root, "$", "teeth");
   if (!teeth) {
-    return teeth.error();
+    return tl::make_unexpected(teeth.error());
   }
   std::array<Vec3, 3> points{};
   const char* const names[3] = {"p1", "p2", "p3"};
@@ -130,16 +130,16 @@ std::optional<InputError> ReadFrames(const Json& root, ResultDocument& doc) {
     const std::string path = JoinKey("teeth", names[k]);
     const InputResult<const Json*> tooth = ObjectMember(**teeth, "teeth", names[k]);
     if (!tooth) {
-      return tooth.error();
+      return tl::make_unexpected(tooth.error());
     }
     const InputResult<Vec3> p = PointMember(**tooth, path, "flange_p");
     if (!p) {
-      return p.error();
+      return tl::make_unexpected(p.error());
     }
     points[k] = *p;
   }
   doc.teeth_flange_p = points;
-  return std::nullopt;
+  return {};
 }
 
 }  // namespace
@@ -165,8 +165,8 @@ InputResult<ResultDocument> ParseResult(const std::string& text) {
     return tl::make_unexpected(parsed.error());
   }
   const Json& root = *parsed;
-  if (const std::optional<InputError> units = io::MillimetreUnits(root, "$")) {
-    return tl::make_unexpected(*units);
+  if (const InputResult<void> units = io::MillimetreUnits(root, "$"); !units) {
+    return tl::make_unexpected(units.error());
   }
   ResultDocument doc;
   const InputResult<bool> accepted = BoolMember(root, "$", "accepted");
@@ -174,8 +174,8 @@ InputResult<ResultDocument> ParseResult(const std::string& text) {
     return tl::make_unexpected(accepted.error());
   }
   doc.accepted = *accepted;
-  if (const std::optional<InputError> verdict = CheckVerdict(root, doc.accepted)) {
-    return tl::make_unexpected(*verdict);
+  if (const InputResult<void> verdict = CheckVerdict(root, doc.accepted); !verdict) {
+    return tl::make_unexpected(verdict.error());
   }
   const InputResult<const Json*> provenance = ObjectMember(root, "$", "provenance");
   if (!provenance) {
@@ -199,8 +199,8 @@ InputResult<ResultDocument> ParseResult(const std::string& text) {
     doc.session_sha256 = (*sha)->get<std::string>();
   }
   doc.kind = KindOf(root);
-  if (const std::optional<InputError> frames = ReadFrames(root, doc)) {
-    return tl::make_unexpected(*frames);
+  if (const InputResult<void> frames = ReadFrames(root, doc); !frames) {
+    return tl::make_unexpected(frames.error());
   }
   return doc;
 }

@@ -36,48 +36,49 @@ InputError NotAnObject(const Json& value, const std::string& path) {
 /// A section longer than kMaxSectionEntries, refused before it is read: the
 /// bound on what one session may cost (the pair loops of the closed forms and
 /// the tooth metric are quadratic in the count).
-std::optional<InputError> TooLong(const Json& array, const std::string& path) {
+InputResult<void> TooLong(const Json& array, const std::string& path) {
   // [impl->req~session.cost-bound~1]
   if (array.size() <= kMaxSectionEntries) {
-    return std::nullopt;
+    return {};
   }
-  return Fail(path, std::to_string(array.size()) + " entries, more than the limit of " +
-                        std::to_string(kMaxSectionEntries) + " per section");
+  return tl::make_unexpected(Fail(path, std::to_string(array.size()) + " entries, more than the limit of " +
+                                            std::to_string(kMaxSectionEntries) + " per section"));
 }
 
 /// The sample's optional "recording" tag against the session's recording id
 /// (empty: the session names none): one session holds one recording's samples.
-std::optional<InputError> CheckOrigin(const Json& sample, const std::string& item, const std::string& session_id) {
+InputResult<void> CheckOrigin(const Json& sample, const std::string& item, const std::string& session_id) {
   // [impl->req~session.one-recording~1]
   constexpr const char* kOneRecording = "; a session holds the samples of one recording";
   const auto tag = sample.find("recording");
   const std::string path = JoinKey(item, "recording");
   if (tag == sample.end()) {
     if (session_id.empty()) {
-      return std::nullopt;
+      return {};
     }
-    return Fail(path, "missing: every sample of recording '" + session_id +
-                          "' carries its id, so this one was added from elsewhere" + kOneRecording);
+    return tl::make_unexpected(Fail(path, "missing: every sample of recording '" + session_id +
+                                              "' carries its id, so this one was added from elsewhere" +
+                                              kOneRecording));
   }
   if (!tag->is_string()) {
-    return Fail(path, std::string("expected a string, found ") + io::TypeName(*tag));
+    return tl::make_unexpected(Fail(path, std::string("expected a string, found ") + io::TypeName(*tag)));
   }
   const std::string& from = tag->get_ref<const std::string&>();
   if (from == session_id) {
-    return std::nullopt;
+    return {};
   }
   if (session_id.empty()) {
-    return Fail(path, "a sample of recording '" + from + "' in a session that names no recording (recording.id)" +
-                          kOneRecording);
+    return tl::make_unexpected(Fail(path, "a sample of recording '" + from +
+                                              "' in a session that names no recording (recording.id)" + kOneRecording));
   }
-  return Fail(path,
-              "a sample of recording '" + from + "' in the session of recording '" + session_id + "'" + kOneRecording);
+  return tl::make_unexpected(Fail(
+      path, "a sample of recording '" + from + "' in the session of recording '" + session_id + "'" + kOneRecording));
 }
 
 InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const std::string& path,
                                                      const std::string& session_id) {
-  if (const std::optional<InputError> e = TooLong(array, path)) {
-    return tl::make_unexpected(*e);
+  if (const InputResult<void> e = TooLong(array, path); !e) {
+    return tl::make_unexpected(e.error());
   }
   std::vector<HandEyeStation> out;
   out.reserve(array.size());
@@ -86,8 +87,8 @@ InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const st
     if (!array[i].is_object()) {
       return tl::make_unexpected(NotAnObject(array[i], item));
     }
-    if (const std::optional<InputError> e = CheckOrigin(array[i], item, session_id)) {
-      return tl::make_unexpected(*e);
+    if (const InputResult<void> e = CheckOrigin(array[i], item, session_id); !e) {
+      return tl::make_unexpected(e.error());
     }
     HandEyeStation s;
     const InputResult<Pose> flange = PoseMember(array[i], item, "base_T_flange");
@@ -106,8 +107,8 @@ InputResult<std::vector<HandEyeStation>> ReadHandEye(const Json& array, const st
 }
 
 InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& path, const std::string& session_id) {
-  if (const std::optional<InputError> e = TooLong(array, path)) {
-    return tl::make_unexpected(*e);
+  if (const InputResult<void> e = TooLong(array, path); !e) {
+    return tl::make_unexpected(e.error());
   }
   std::vector<Pose> out;
   out.reserve(array.size());
@@ -116,8 +117,8 @@ InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& p
     if (!array[i].is_object()) {
       return tl::make_unexpected(NotAnObject(array[i], item));
     }
-    if (const std::optional<InputError> e = CheckOrigin(array[i], item, session_id)) {
-      return tl::make_unexpected(*e);
+    if (const InputResult<void> e = CheckOrigin(array[i], item, session_id); !e) {
+      return tl::make_unexpected(e.error());
     }
     const InputResult<Pose> probe = PoseMember(array[i], item, "tracker_T_probe");
     if (!probe) {
@@ -130,8 +131,8 @@ InputResult<std::vector<Pose>> ReadPivot(const Json& array, const std::string& p
 
 InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const std::string& path,
                                                         const std::string& session_id) {
-  if (const std::optional<InputError> e = TooLong(array, path)) {
-    return tl::make_unexpected(*e);
+  if (const InputResult<void> e = TooLong(array, path); !e) {
+    return tl::make_unexpected(e.error());
   }
   std::vector<RecordedToothSample> out;
   out.reserve(array.size());
@@ -141,8 +142,8 @@ InputResult<std::vector<RecordedToothSample>> ReadTooth(const Json& array, const
     if (!sample.is_object()) {
       return tl::make_unexpected(NotAnObject(sample, item));
     }
-    if (const std::optional<InputError> e = CheckOrigin(sample, item, session_id)) {
-      return tl::make_unexpected(*e);
+    if (const InputResult<void> e = CheckOrigin(sample, item, session_id); !e) {
+      return tl::make_unexpected(e.error());
     }
     RecordedToothSample s;
     const InputResult<Pose> flange = PoseMember(sample, item, "base_T_flange");
@@ -380,8 +381,8 @@ InputResult<Session> ParseSession(const std::string& text) {
     return tl::make_unexpected(
         Fail("schema", "unsupported schema '" + *schema + "', expected '" + kSessionSchema + "'"));
   }
-  if (const std::optional<InputError> units = io::MillimetreUnits(root, top)) {
-    return tl::make_unexpected(*units);
+  if (const InputResult<void> units = io::MillimetreUnits(root, top); !units) {
+    return tl::make_unexpected(units.error());
   }
   Session session;
   if (root.contains("setup")) {
@@ -552,6 +553,11 @@ std::string SerializeSession(const Session& session) {
     root["blade_face"] = face;
   }
   return root.dump(1) + "\n";
+}
+
+InputResult<void> SessionFile::Store(const Session& session) {
+  // [impl->req~acquire.session-sink~1]
+  return WriteFileAtomically(path_, SerializeSession(session));
 }
 
 InputResult<std::string> ReadTextStream(std::istream& in, const std::string& name, std::size_t max_bytes) {

@@ -108,8 +108,7 @@ Vec3 MeanInFlange(const PointStations& stations, const Pose& base_T_tracker, con
 /// The joint estimate over the session, from the stepwise report's values; on
 /// success the report takes its values (the stepwise tooth diagnostics are
 /// recomputed about the joint points).
-std::optional<InputError> RunJoint(const Session& session, const CalibrationOptions& options,
-                                   CalibrationReport& report) {
+InputResult<void> RunJoint(const Session& session, const CalibrationOptions& options, CalibrationReport& report) {
   // [impl->req~joint.pipeline~1]
   const JointSamples input = JointSamplesOf(session);
   const JointData& data = input.data;
@@ -142,7 +141,7 @@ std::optional<InputError> RunJoint(const Session& session, const CalibrationOpti
     // The three teeth's own collinearity was refused by the steps before: a
     // collinear set here is the blade face's.
     const bool face = session.blade_face.has_value() && (joint.error().code == ErrorCode::kCollinearPoints);
-    return ToInputError(joint.error(), face ? "blade_face.points" : "$");
+    return tl::make_unexpected(ToInputError(joint.error(), face ? "blade_face.points" : "$"));
   }
   HandEyeResult& he = report.hand_eye.result;
   he.base_T_fixed = joint->base_T_tracker;
@@ -164,7 +163,7 @@ std::optional<InputError> RunJoint(const Session& session, const CalibrationOpti
   }
   report.flange_T_saw = joint->flange_T_saw;
   report.joint = *joint;
-  return std::nullopt;
+  return {};
 }
 
 using Mat12 = Eigen::Matrix<double, 12, 12>;
@@ -423,9 +422,9 @@ InputResult<CalibrationReport> CalibrateOnce(const Session& session, const Calib
     report.stepwise_uncertainty = std::move(*u);
   }
   if (options.estimator == Estimator::kJoint) {
-    const std::optional<InputError> refused = RunJoint(session, options, report);
-    if (refused) {
-      return tl::make_unexpected(*refused);
+    const InputResult<void> refused = RunJoint(session, options, report);
+    if (!refused) {
+      return tl::make_unexpected(refused.error());
     }
   }
   return report;
@@ -812,19 +811,21 @@ InputResult<Report> Screen(Working& w, OutlierScreening& screening, const Calibr
 
 /// The robust first pass over the hand–eye stations: the Huber-refined hand–eye
 /// alone, its stations screened, before the estimate proper (whose least
-/// squares a gross station would drag too far to test against). Nothing when
+/// squares a gross station would drag too far to test against). Success (nothing to return) when
 /// the rejection is off or the hand–eye is not refined.
-std::optional<InputError> ScreenHandEyeRobustly(Working& w, OutlierScreening& screening,
-                                                const CalibrationOptions& options) {
+InputResult<void> ScreenHandEyeRobustly(Working& w, OutlierScreening& screening, const CalibrationOptions& options) {
   if (!options.outliers.enabled || !options.refine) {
-    return std::nullopt;
+    return {};
   }
   CalibrationOptions robust = options;
   robust.refine_options.robust = true;
   robust.outliers.enabled = false;  // no second robust start inside
   const InputResult<HandEyeReport> r =
       Screen<HandEyeReport>(w, screening, options, [&robust](const Session& s) { return RunHandEyeOnce(s, robust); });
-  return r ? std::nullopt : std::optional<InputError>(r.error());
+  if (!r) {
+    return tl::make_unexpected(r.error());
+  }
+  return {};
 }
 
 void PivotResidualsOver(const std::vector<Pose>& samples, PivotReport& report) {
@@ -902,9 +903,9 @@ InputResult<HandEyeReport> RunHandEye(const Session& session, const CalibrationO
   Working w;
   OutlierScreening screening;
   StartScreening(session, options, w, screening);
-  const std::optional<InputError> refused = ScreenHandEyeRobustly(w, screening, options);
-  if (refused) {
-    return tl::make_unexpected(*refused);
+  const InputResult<void> refused = ScreenHandEyeRobustly(w, screening, options);
+  if (!refused) {
+    return tl::make_unexpected(refused.error());
   }
   InputResult<HandEyeReport> report =
       Screen<HandEyeReport>(w, screening, options, [&options](const Session& s) { return RunHandEyeOnce(s, options); });
@@ -921,10 +922,9 @@ InputResult<CalibrationReport> Calibrate(const Session& session, const Calibrati
   StartScreening(session, options, w, screening);
   // The setup and the sections are CalibrateOnce's to refuse, with their own messages.
   const bool hand_eye_first = (session.setup == HandEyeSetup::kEyeToHand) && session.teeth && session.hand_eye;
-  const std::optional<InputError> refused =
-      hand_eye_first ? ScreenHandEyeRobustly(w, screening, options) : std::nullopt;
-  if (refused) {
-    return tl::make_unexpected(*refused);
+  const InputResult<void> refused = hand_eye_first ? ScreenHandEyeRobustly(w, screening, options) : InputResult<void>{};
+  if (!refused) {
+    return tl::make_unexpected(refused.error());
   }
   InputResult<CalibrationReport> report = Screen<CalibrationReport>(
       w, screening, options, [&options](const Session& s) { return CalibrateOnce(s, options); });

@@ -103,7 +103,7 @@ hw::DeviceResult<hw::FlangeSample> SimulatedArm::ReadFlange(hw::Timeout /*timeou
   return s;
 }
 
-hw::DeviceResult<bool> SimulatedArm::MoveTo(const Pose& base_T_flange, hw::Timeout /*timeout*/) {
+hw::DeviceResult<void> SimulatedArm::MoveTo(const Pose& base_T_flange, hw::Timeout /*timeout*/) {
   disconnected_ = disconnected_ || (options_.disconnect_at && (moves_ >= *options_.disconnect_at));
   if (Disconnected()) {
     return tl::make_unexpected(hw::DeviceError{hw::DeviceErrorKind::kDisconnected, "simulated arm disconnected"});
@@ -127,7 +127,7 @@ hw::DeviceResult<bool> SimulatedArm::MoveTo(const Pose& base_T_flange, hw::Timeo
     options_.clock->now += options_.move_time;
   }
   status_ = {hw::ArmState::kIdle, "at target"};
-  return true;
+  return {};
 }
 
 hw::DeviceResult<hw::ArmStatus> SimulatedArm::Status(hw::Timeout /*timeout*/) {

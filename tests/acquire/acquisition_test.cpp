@@ -9,6 +9,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -36,32 +37,36 @@ constexpr std::array<Event, kEventCount> kEvents = {
     Event::kSampleRejected, Event::kStationSkipped,   Event::kHandEyeComplete, Event::kPivotComplete,
     Event::kToothComplete,  Event::kAllTeethComplete, Event::kFault,           Event::kAbort};
 
-// [utest->req~acquire.state-machine~1]
+// [utest->req~acquire.state-machine~2]
 TEST(AcquisitionStateMachineTest, GivenEveryStateAndEvent_WhenLookingUpTheTransition_ThenItIsTheSpecifiedOneOrInvalid) {
-  Trace("req~acquire.state-machine~1");
+  Trace("req~acquire.state-machine~2");
   // The specification, written out independently of the implementation's table:
   // one row per state, one cell per event, "-" for an invalid event.
   const std::array<std::array<const char*, kEventCount>, kStateCount> expected = {{
       //  start             arrived              move-refused       accepted         rejected             skipped          he-complete pivot-complete  tooth-complete  all-teeth  fault     abort
       {"moving-hand-eye", "-", "-", "-", "-", "-", "pivot", "-", "-", "-", "failed", "failed"},
-      {"-", "sampling-hand-eye", "moving-hand-eye", "-", "-", "-", "-", "-", "-", "-", "failed", "failed"},
+      {"-", "sampling-hand-eye", "moving-hand-eye", "-", "-", "moving-hand-eye", "-", "-", "-", "-", "failed",
+       "failed"},
       {"-", "-", "-", "moving-hand-eye", "sampling-hand-eye", "moving-hand-eye", "pivot", "-", "-", "-", "failed",
        "failed"},
       {"-", "-", "-", "pivot", "pivot", "-", "-", "moving-tooth", "-", "-", "failed", "failed"},
-      {"-", "sampling-tooth", "moving-tooth", "-", "-", "-", "-", "-", "moving-tooth", "done", "failed", "failed"},
+      {"-", "sampling-tooth", "moving-tooth", "-", "-", "moving-tooth", "-", "-", "moving-tooth", "done", "failed",
+       "failed"},
       {"-", "-", "-", "moving-tooth", "sampling-tooth", "moving-tooth", "-", "-", "moving-tooth", "done", "failed",
        "failed"},
       {"-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"},
       {"-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-", "-"},
   }};
   std::size_t valid = 0U;
+  std::size_t checked_on_machine = 0U;
   for (std::size_t s = 0U; s < kStateCount; ++s) {
     for (std::size_t e = 0U; e < kEventCount; ++e) {
       const std::optional<State> next = Next(kStates[s], kEvents[e]);
       const std::string got = next ? StateName(*next) : "-";
       EXPECT_EQ(got, expected[s][e]) << StateName(kStates[s]) << " × " << EventName(kEvents[e]);
       valid += next ? 1U : 0U;
-      // The machine applies exactly the table, and refuses (not ignores) the rest.
+      // The machine applies exactly the table, and refuses (not ignores) the rest: a
+      // refused event ends a live machine in failed; a terminal one stays.
       StateMachine m;
       bool reached = true;
       for (const Event path : {Event::kStart, Event::kArrived, Event::kHandEyeComplete, Event::kPivotComplete,
@@ -78,14 +83,22 @@ TEST(AcquisitionStateMachineTest, GivenEveryStateAndEvent_WhenLookingUpTheTransi
       }
       ASSERT_TRUE(reached);
       if (m.Current() != kStates[s]) {
-        continue;  // states off the happy path are checked through Next above
+        continue;  // a state off these paths would be checked through Next above only
       }
       const bool fired = m.Fire(kEvents[e]);
       EXPECT_EQ(fired, next.has_value());
-      EXPECT_EQ(m.Current(), next ? *next : kStates[s]);
+      const State refused = IsTerminal(kStates[s]) ? kStates[s] : State::kFailed;
+      EXPECT_EQ(m.Current(), next ? *next : refused) << StateName(kStates[s]) << " × " << EventName(kEvents[e]);
+      checked_on_machine += 1U;
     }
   }
-  EXPECT_EQ(valid, 32U);
+  EXPECT_EQ(valid, 34U);
+  // Every state is reached on the machine itself (the happy path, and a fault), and
+  // every event tried in each.
+  EXPECT_EQ(checked_on_machine, kStateCount * kEventCount);
+  EXPECT_TRUE(IsTerminal(State::kDone));
+  EXPECT_TRUE(IsTerminal(State::kFailed));
+  EXPECT_FALSE(IsTerminal(State::kSamplingTooth));
   std::vector<std::string> names;
   for (const State st : kStates) {
     names.emplace_back(StateName(st));
@@ -146,13 +159,21 @@ struct Outcome {
   sim::WorldTruth truth;
 };
 
+/// Why the run failed, in words ("" when it did not).
+std::string Why(const AcquisitionReport& report) { return report.error ? report.error->reason : std::string(); }
+
+/// The kind of the run's failure (a run that did not fail fails the comparison).
+std::optional<AcquisitionErrorKind> KindOf(const AcquisitionReport& report) {
+  return report.error ? std::optional<AcquisitionErrorKind>(report.error->kind) : std::nullopt;
+}
+
 /// One acquisition against a fresh simulated world, resuming from the file if any.
 Outcome RunAcquisition(const sim::SimWorldOptions& world_options, const std::string& path,
                        AcquisitionOptions options = AcquisitionOptions{}, std::size_t touch_stations = 4U) {
   Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(world_options);
   EXPECT_TRUE(world.has_value());
   sim::SimulatedWorld& w = **world;
-  options.session_path = path;
+  SessionFile file(path);
   options.tracker_latency = world_options.tracker_latency;
   Session resume;
   if (std::filesystem::exists(path)) {
@@ -165,7 +186,7 @@ Outcome RunAcquisition(const sim::SimWorldOptions& world_options, const std::str
   plan.face_points = options.face_points;
   plan.face_touches = options.face_touches;
   plan.touch_stations = touch_stations;
-  out.report = Acquire(w.Arm(), w.Tracker(), w.Person(), PlanStations(w.Home(), plan), options, resume);
+  out.report = Acquire(w.Arm(), w.Tracker(), w.Person(), file, PlanStations(w.Home(), plan), options, resume);
   out.truth = w.Truth();
   return out;
 }
@@ -222,8 +243,8 @@ TEST(AcquisitionTest, GivenTheSimulatedWorld_WhenAcquiring_ThenDoneAndTheSession
   Trace("req~acquire.workflow~1,req~sim.world~1");
   const ScratchDir dir;
   const Outcome o = RunAcquisition(WorldOptions(11U), dir.Path("s.json"));
-  ASSERT_EQ(o.report.final_state, State::kDone) << o.report.error;
-  EXPECT_TRUE(o.report.error.empty());
+  ASSERT_EQ(o.report.final_state, State::kDone) << Why(o.report);
+  EXPECT_FALSE(o.report.error.has_value());
   const AcquisitionOptions defaults;
   EXPECT_EQ(o.report.session.hand_eye->size(), defaults.hand_eye_stations);
   for (const auto& tooth : *o.report.session.teeth) {
@@ -258,7 +279,7 @@ TEST(AcquisitionTest, GivenFaceMarksAndTouches_WhenAcquiring_ThenTheFaceIsRecord
   options.face_points = 3U;
   options.face_touches = 4U;
   const Outcome o = RunAcquisition(world, dir.Path("s.json"), options);
-  ASSERT_EQ(o.report.final_state, State::kDone) << o.report.error;
+  ASSERT_EQ(o.report.final_state, State::kDone) << Why(o.report);
   ASSERT_TRUE(o.report.session.blade_face.has_value());
   const BladeFace& face = *o.report.session.blade_face;
   EXPECT_FALSE(face.offset_mm.has_value());  // not given: estimated
@@ -291,12 +312,13 @@ TEST(AcquisitionTest, GivenFaceMarksAndTouches_WhenAcquiring_ThenTheFaceIsRecord
   const ScratchDir again;
   const Outcome stopped = RunAcquisition(world, again.Path("s.json"), options, 0U);
   EXPECT_EQ(stopped.report.final_state, State::kFailed);
-  EXPECT_EQ(stopped.report.error, "face touch 1 plan exhausted: 0 of 1 stations recorded");
+  EXPECT_EQ(Why(stopped.report), "face touch 1 plan exhausted: 0 of 1 stations recorded");
+  EXPECT_EQ(KindOf(stopped.report), AcquisitionErrorKind::kPlanExhausted);
   ASSERT_TRUE(stopped.report.session.blade_face.has_value());
   EXPECT_EQ(stopped.report.session.blade_face->points.size(), 3U);  // no empty point kept
   EXPECT_TRUE(FileMatches(again.Path("s.json"), stopped.report));
   const Outcome resumed = RunAcquisition(world, again.Path("s.json"), options);
-  ASSERT_EQ(resumed.report.final_state, State::kDone) << resumed.report.error;
+  ASSERT_EQ(resumed.report.final_state, State::kDone) << Why(resumed.report);
   EXPECT_EQ(resumed.report.session.blade_face->points.size(), 7U);
   EXPECT_EQ(resumed.report.writes, 4U);  // only the four touches were recorded
   for (std::size_t m = 0U; m < 3U; ++m) {
@@ -344,9 +366,10 @@ TEST(AcquisitionTest, GivenEachRecoverableFault_WhenAcquiring_ThenTheRefusalsAre
     const Outcome o = RunAcquisition(w, dir.Path("s.json"));
     if (std::string(c.name) == "NaN from the driver, always") {  // the pivot cannot finish
       EXPECT_EQ(o.report.final_state, State::kFailed);
-      EXPECT_NE(o.report.error.find("pivot criteria not met"), std::string::npos) << o.report.error;
+      EXPECT_NE(Why(o.report).find("pivot criteria not met"), std::string::npos) << Why(o.report);
+      EXPECT_EQ(KindOf(o.report), AcquisitionErrorKind::kCriteriaNotMet);
     } else {
-      ASSERT_EQ(o.report.final_state, State::kDone) << o.report.error;
+      ASSERT_EQ(o.report.final_state, State::kDone) << Why(o.report);
       EXPECT_TRUE(CalibratesNearTruth(o.report.session, o.truth));
     }
     EXPECT_TRUE(FileMatches(dir.Path("s.json"), o.report));
@@ -383,11 +406,12 @@ TEST(AcquisitionTest, GivenALostDevice_WhenAcquiring_ThenItStopsWithTheReasonAnd
     w.faults = loss.faults;
     const Outcome broken = RunAcquisition(w, path);
     EXPECT_EQ(broken.report.final_state, State::kFailed);
-    EXPECT_NE(broken.report.error.find(loss.error), std::string::npos) << broken.report.error;
+    EXPECT_NE(Why(broken.report).find(loss.error), std::string::npos) << Why(broken.report);
+    EXPECT_EQ(KindOf(broken.report), AcquisitionErrorKind::kDeviceLost);
     EXPECT_TRUE(FileMatches(path, broken.report));
     // Resume with the devices back: finished phases are skipped, nothing recorded twice.
     const Outcome resumed = RunAcquisition(WorldOptions(13U), path);
-    ASSERT_EQ(resumed.report.final_state, State::kDone) << resumed.report.error;
+    ASSERT_EQ(resumed.report.final_state, State::kDone) << Why(resumed.report);
     EXPECT_EQ(resumed.report.session.hand_eye->size(), AcquisitionOptions{}.hand_eye_stations);
     const std::vector<HandEyeStation>& he = *resumed.report.session.hand_eye;
     for (std::size_t i = 0U; i < he.size(); ++i) {
@@ -455,6 +479,96 @@ TEST(AcquisitionTest, GivenWindowsAtRestOrDrifting_WhenMeasuringStillness_ThenTh
 }
 
 // [utest->req~acquire.stillness~1]
+TEST(AcquisitionTest, GivenTipsAddedToAStillnessWindow_WhenFullOrCleared_ThenItMeasuresOnlyTheLastFrames) {
+  Trace("req~acquire.stillness~1");
+  const Vec3 at(1.0, 2.0, 3.0);
+  const Vec3 velocity(0.1, 0.0, 0.0);
+  StillnessWindow window(4U);
+  EXPECT_FALSE(window.Full());
+  // A probe sliding in, then at rest: once the four frames at rest are all that
+  // is held, the window measures them alone.
+  for (std::size_t j = 0U; j < 6U; ++j) {
+    window.Add(at + static_cast<double>(j) * velocity);
+  }
+  EXPECT_TRUE(window.Full());
+  EXPECT_EQ(window.Size(), 4U);
+  EXPECT_NEAR(window.Measure().drift_mm, 0.3, 1e-12);  // frames 2 to 5: 0.1 mm per frame
+  EXPECT_TRUE(test::PointsNear(window.Measure().mean, at + 3.5 * velocity, 1e-12));
+  const Vec3 rest = at + 5.0 * velocity;
+  for (std::size_t j = 0U; j < 4U; ++j) {
+    window.Add(rest);
+  }
+  EXPECT_EQ(window.Size(), 4U);
+  EXPECT_NEAR(window.Measure().drift_mm, 0.0, 1e-12);
+  EXPECT_NEAR(window.Measure().spread_mm, 0.0, 1e-12);
+  EXPECT_TRUE(test::PointsNear(window.Measure().mean, rest, 1e-12));
+  // A refused frame breaks the run of consecutive frames: the window starts again.
+  window.Clear();
+  EXPECT_EQ(window.Size(), 0U);
+  EXPECT_FALSE(window.Full());
+  window.Add(rest);
+  EXPECT_FALSE(window.Full());
+  // Fewer than two frames cannot show a motion: such a window holds two.
+  StillnessWindow tiny(1U);
+  tiny.Add(at);
+  EXPECT_FALSE(tiny.Full());
+  tiny.Add(at + velocity);
+  EXPECT_TRUE(tiny.Full());
+  EXPECT_NEAR(tiny.Measure().drift_mm, 0.1, 1e-12);
+}
+
+/// A session store in memory that refuses every store from the `refuse_from`-th on (0-based).
+class MemorySink final : public SessionSink {
+ public:
+  explicit MemorySink(std::size_t refuse_from = std::numeric_limits<std::size_t>::max()) : refuse_from_(refuse_from) {}
+  InputResult<void> Store(const Session& session) override {
+    if (stored_.size() >= refuse_from_) {
+      return tl::make_unexpected(InputError{"$", "the store is full", InputErrorKind::kUnwritable});
+    }
+    stored_.push_back(session);
+    return {};
+  }
+  const std::vector<Session>& Stored() const { return stored_; }
+
+ private:
+  std::size_t refuse_from_;
+  std::vector<Session> stored_;
+};
+
+// [utest->req~acquire.session-sink~1]
+TEST(AcquisitionTest, GivenASessionSinkInMemory_WhenAcquiring_ThenEachStoreHoldsOneMoreSampleAndARefusalEndsTheRun) {
+  Trace("req~acquire.session-sink~1");
+  Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(16U));
+  ASSERT_TRUE(world.has_value());
+  AcquisitionOptions options;
+  options.tracker_latency = WorldOptions(16U).tracker_latency;
+  MemorySink sink;
+  const AcquisitionReport report = Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(), sink,
+                                           PlanStations((*world)->Home(), PlanOptions{}), options, Session{});
+  ASSERT_EQ(report.final_state, State::kDone) << Why(report);
+  ASSERT_EQ(sink.Stored().size(), report.writes);
+  ASSERT_EQ(report.writes, Count(report.session));
+  for (std::size_t k = 0U; k < sink.Stored().size(); ++k) {
+    ASSERT_EQ(Count(sink.Stored()[k]), k + 1U) << k;  // the whole session so far, one sample more each time
+  }
+  // The last store is the session reported, sample for sample.
+  EXPECT_EQ(SerializeSession(sink.Stored().back()), SerializeSession(report.session));
+
+  // A sink that refuses its 11th store: ten samples stored, the run failed with the sink's reason.
+  Result<std::unique_ptr<sim::SimulatedWorld>> again = sim::SimulatedWorld::Create(WorldOptions(16U));
+  ASSERT_TRUE(again.has_value());
+  MemorySink full(10U);
+  const AcquisitionReport refused = Acquire((*again)->Arm(), (*again)->Tracker(), (*again)->Person(), full,
+                                            PlanStations((*again)->Home(), PlanOptions{}), options, Session{});
+  EXPECT_EQ(refused.final_state, State::kFailed);
+  EXPECT_EQ(KindOf(refused), AcquisitionErrorKind::kSessionUnwritable);
+  EXPECT_EQ(Why(refused), "the store is full");
+  EXPECT_EQ(refused.writes, 10U);
+  EXPECT_EQ(full.Stored().size(), 10U);
+  EXPECT_EQ(refused.transitions.back(), "sampling-hand-eye --fault--> failed");
+}
+
+// [utest->req~acquire.stillness~1]
 TEST(AcquisitionTest, GivenASlowApproachOntoEachTooth_WhenAcquiring_ThenEveryTouchIsRecordedAtRestOrRefused) {
   Trace("req~acquire.stillness~1");
   for (const std::size_t approach : {100U, 300U}) {
@@ -463,7 +577,7 @@ TEST(AcquisitionTest, GivenASlowApproachOntoEachTooth_WhenAcquiring_ThenEveryTou
     sim::SimWorldOptions w = WorldOptions(3U);
     w.faults.wobble_frames = approach;  // 15 mm in `approach` frames: 0.15 and 0.05 mm per frame
     const Outcome o = RunAcquisition(w, dir.Path("s.json"));
-    ASSERT_EQ(o.report.final_state, State::kDone) << o.report.error;
+    ASSERT_EQ(o.report.final_state, State::kDone) << Why(o.report);
     // Every recorded touch is where the tooth is, not on the way to it.
     const Pose tracker_T_base = o.truth.base_T_tracker.inverse(Eigen::Isometry);
     double worst = 0.0;
@@ -512,10 +626,11 @@ TEST(AcquisitionTest, GivenASessionOfAnotherRecordingOrSetup_WhenResuming_ThenRe
   // Another world (the seed names it).
   const Outcome other = RunAcquisition(WorldOptions(14U), path);
   EXPECT_EQ(other.report.final_state, State::kFailed);
-  ASSERT_TRUE(other.report.resume_refused.has_value());
-  EXPECT_EQ(other.report.resume_refused->path, "recording.tracker.serial");
-  EXPECT_NE(other.report.resume_refused->reason.find("on file 'world seed 13', now 'world seed 14'"), std::string::npos)
-      << other.report.resume_refused->reason;
+  ASSERT_TRUE(other.report.error.has_value());
+  EXPECT_EQ(other.report.error->kind, AcquisitionErrorKind::kResumeRefused);
+  EXPECT_EQ(other.report.error->path, "recording.tracker.serial");
+  EXPECT_NE(Why(other.report).find("on file 'world seed 13', now 'world seed 14'"), std::string::npos)
+      << Why(other.report);
   EXPECT_EQ(other.report.writes, 0U);
   EXPECT_EQ(test::ReadFile(path), before);
   // An eye-in-hand file, and a file that names no recording.
@@ -524,23 +639,23 @@ TEST(AcquisitionTest, GivenASessionOfAnotherRecordingOrSetup_WhenResuming_ThenRe
   Session anonymous = *on_file;
   anonymous.recording.reset();
   const Recording current = *on_file->recording;
-  const std::optional<InputError> setup = CheckResume(in_hand, current);
-  ASSERT_TRUE(setup.has_value());
-  EXPECT_EQ(setup->path, "setup");
-  const std::optional<InputError> missing = CheckResume(anonymous, current);
-  ASSERT_TRUE(missing.has_value());
-  EXPECT_EQ(missing->path, "recording");
-  EXPECT_NE(missing->reason.find("missing"), std::string::npos);
+  const InputResult<void> setup = CheckResume(in_hand, current);
+  ASSERT_FALSE(setup.has_value());
+  EXPECT_EQ(setup.error().path, "setup");
+  const InputResult<void> missing = CheckResume(anonymous, current);
+  ASSERT_FALSE(missing.has_value());
+  EXPECT_EQ(missing.error().path, "recording");
+  EXPECT_NE(missing.error().reason.find("missing"), std::string::npos);
   Recording renamed = current;
   renamed.probe_tool = "stylus";
-  const std::optional<InputError> tool = CheckResume(*on_file, renamed);
-  ASSERT_TRUE(tool.has_value());
-  EXPECT_EQ(tool->path, "recording.probe_tool");
+  const InputResult<void> tool = CheckResume(*on_file, renamed);
+  ASSERT_FALSE(tool.has_value());
+  EXPECT_EQ(tool.error().path, "recording.probe_tool");
   // The same recording resumes; an empty file starts afresh whatever it says.
-  EXPECT_FALSE(CheckResume(*on_file, current).has_value());
-  EXPECT_FALSE(CheckResume(Session{}, current).has_value());
+  EXPECT_TRUE(CheckResume(*on_file, current).has_value());
+  EXPECT_TRUE(CheckResume(Session{}, current).has_value());
   const Outcome same = RunAcquisition(WorldOptions(13U), path);
-  EXPECT_EQ(same.report.final_state, State::kDone) << same.report.error;
+  EXPECT_EQ(same.report.final_state, State::kDone) << Why(same.report);
 }
 
 // [utest->req~acquire.recording~1]
@@ -566,27 +681,28 @@ TEST(AcquisitionTest,
   tooth_only.teeth = std::array<std::vector<RecordedToothSample>, 3>{};
   (*tooth_only.teeth)[1].push_back(RecordedToothSample{});
   for (const Session* s : {&pivot_only, &tooth_only}) {
-    const std::optional<InputError> refused = CheckResume(*s, current);
-    ASSERT_TRUE(refused.has_value());
-    EXPECT_EQ(refused->path, "setup");
-    EXPECT_NE(refused->reason.find("'eye-in-hand'"), std::string::npos) << refused->reason;
+    const InputResult<void> refused = CheckResume(*s, current);
+    ASSERT_FALSE(refused.has_value());
+    EXPECT_EQ(refused.error().path, "setup");
+    EXPECT_NE(refused.error().reason.find("'eye-in-hand'"), std::string::npos) << refused.error().reason;
   }
   // Empty sections only and no recording: nothing was recorded, the file starts afresh.
   Session empty_sections;
   empty_sections.setup = HandEyeSetup::kEyeInHand;
   empty_sections.hand_eye = std::vector<HandEyeStation>{};
   empty_sections.teeth = std::array<std::vector<RecordedToothSample>, 3>{};
-  EXPECT_FALSE(CheckResume(empty_sections, current).has_value());
+  EXPECT_TRUE(CheckResume(empty_sections, current).has_value());
   // No sample but a recording: the recording is still checked against the devices.
   Session recorded_only;
   recorded_only.recording = current;
   recorded_only.recording->tracker_serial = "world seed 6";
-  const std::optional<InputError> other = CheckResume(recorded_only, current);
-  ASSERT_TRUE(other.has_value());
-  EXPECT_EQ(other->path, "recording.tracker.serial");
-  EXPECT_NE(other->reason.find("on file 'world seed 6', now 'world seed 5'"), std::string::npos) << other->reason;
+  const InputResult<void> other = CheckResume(recorded_only, current);
+  ASSERT_FALSE(other.has_value());
+  EXPECT_EQ(other.error().path, "recording.tracker.serial");
+  EXPECT_NE(other.error().reason.find("on file 'world seed 6', now 'world seed 5'"), std::string::npos)
+      << other.error().reason;
   recorded_only.recording = current;
-  EXPECT_FALSE(CheckResume(recorded_only, current).has_value());
+  EXPECT_TRUE(CheckResume(recorded_only, current).has_value());
 }
 
 // [utest->req~session.one-recording~1]
@@ -603,7 +719,7 @@ TEST(AcquisitionTest, GivenARecording_WhenStartedAndResumed_ThenOneIdTagsEverySa
   fields.id.clear();
   EXPECT_EQ(first->recording->id, RecordingIdOf(fields, 0U));
   const Outcome resumed = RunAcquisition(WorldOptions(13U), path);
-  ASSERT_EQ(resumed.report.final_state, State::kDone) << resumed.report.error;
+  ASSERT_EQ(resumed.report.final_state, State::kDone) << Why(resumed.report);
   const InputResult<Session> done = ParseSession(test::ReadFile(path));  // every sample carries the one id
   ASSERT_TRUE(done.has_value()) << done.error().path << ": " << done.error().reason;
   EXPECT_EQ(done->recording->id, first->recording->id);
@@ -643,10 +759,10 @@ TEST(AcquisitionTest,
   const ScratchDir dir;
   const std::string path = dir.Path("s.json");
   const Outcome first = RunAcquisition(WorldOptions(16U), path);
-  ASSERT_EQ(first.report.final_state, State::kDone) << first.report.error;
+  ASSERT_EQ(first.report.final_state, State::kDone) << Why(first.report);
   const std::string before = test::ReadFile(path);
   const Outcome again = RunAcquisition(WorldOptions(16U), path);
-  ASSERT_EQ(again.report.final_state, State::kDone) << again.report.error;
+  ASSERT_EQ(again.report.final_state, State::kDone) << Why(again.report);
   EXPECT_EQ(again.report.writes, 0U);
   EXPECT_TRUE(again.report.rejections.empty());
   EXPECT_EQ(test::ReadFile(path), before);
@@ -668,8 +784,9 @@ TEST(AcquisitionTest, GivenAPlanTooShort_WhenAcquiring_ThenItStopsWithThePlanExh
   options.hand_eye_stations = 60U;  // the plan has 45
   const Outcome o = RunAcquisition(WorldOptions(14U), dir.Path("s.json"), options);
   EXPECT_EQ(o.report.final_state, State::kFailed);
-  EXPECT_NE(o.report.error.find("hand-eye plan exhausted"), std::string::npos) << o.report.error;
-  EXPECT_NE(o.report.error.find("of 60 stations"), std::string::npos) << o.report.error;
+  EXPECT_NE(Why(o.report).find("hand-eye plan exhausted"), std::string::npos) << Why(o.report);
+  EXPECT_NE(Why(o.report).find("of 60 stations"), std::string::npos) << Why(o.report);
+  EXPECT_EQ(KindOf(o.report), AcquisitionErrorKind::kPlanExhausted);
   EXPECT_TRUE(FileMatches(dir.Path("s.json"), o.report));
 }
 
@@ -695,7 +812,7 @@ class FlakyArm final : public hw::Arm {
     }
     return r;
   }
-  hw::DeviceResult<bool> MoveTo(const Pose& target, hw::Timeout timeout) override {
+  hw::DeviceResult<void> MoveTo(const Pose& target, hw::Timeout timeout) override {
     return inner_.MoveTo(target, timeout);
   }
   hw::DeviceIdentity Identity() const override { return inner_.Identity(); }
@@ -724,10 +841,10 @@ AcquisitionReport RunWithArm(std::uint64_t seed, const std::string& path, std::v
   Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(seed));
   EXPECT_TRUE(world.has_value());
   FlakyArm arm((*world)->Arm(), std::move(bad_reads), std::move(bad_status), kind, jolt);
-  options.session_path = path;
+  SessionFile file(path);
   options.tracker_latency = WorldOptions(seed).tracker_latency;
-  return Acquire(arm, (*world)->Tracker(), (*world)->Person(), PlanStations((*world)->Home(), PlanOptions{}), options,
-                 Session{});
+  return Acquire(arm, (*world)->Tracker(), (*world)->Person(), file, PlanStations((*world)->Home(), PlanOptions{}),
+                 options, Session{});
 }
 
 // [utest->req~acquire.faults~1]
@@ -742,8 +859,8 @@ TEST(AcquisitionTest, GivenArmReadsThatTimeOutOrFail_WhenAcquiring_ThenTheyAreRe
   const AcquisitionReport flaky = RunWithArm(16U, dir.Path("a.json"), reads, {}, hw::DeviceErrorKind::kTimeout);
   const AcquisitionReport status_flaky =
       RunWithArm(16U, dir.Path("b.json"), {}, {0U, 5U, 40U, 90U}, hw::DeviceErrorKind::kTimeout);
-  EXPECT_EQ(status_flaky.final_state, State::kDone) << status_flaky.error;
-  EXPECT_EQ(flaky.final_state, State::kDone) << flaky.error;
+  EXPECT_EQ(status_flaky.final_state, State::kDone) << Why(status_flaky);
+  EXPECT_EQ(flaky.final_state, State::kDone) << Why(flaky);
   EXPECT_TRUE(std::any_of(flaky.rejections.begin(), flaky.rejections.end(),
                           [](const Rejection& r) { return r.reason == "arm: scripted read failure"; }))
       << flaky.rejections.size() << " " << (flaky.rejections.empty() ? "" : flaky.rejections.front().reason);
@@ -753,11 +870,12 @@ TEST(AcquisitionTest, GivenArmReadsThatTimeOutOrFail_WhenAcquiring_ThenTheyAreRe
     const AcquisitionReport lost =
         RunWithArm(16U, dir.Path("l" + std::to_string(at) + ".json"), {at}, {}, hw::DeviceErrorKind::kDisconnected);
     EXPECT_EQ(lost.final_state, State::kFailed);
-    EXPECT_EQ(lost.error, "arm: scripted read failure");
+    EXPECT_EQ(Why(lost), "arm: scripted read failure");
+    EXPECT_EQ(KindOf(lost), AcquisitionErrorKind::kDeviceLost);
   }
   const AcquisitionReport status_lost =
       RunWithArm(16U, dir.Path("s.json"), {}, {3U}, hw::DeviceErrorKind::kDisconnected);
-  EXPECT_EQ(status_lost.error, "arm: scripted status failure");
+  EXPECT_EQ(Why(status_lost), "arm: scripted status failure");
 }
 
 // [utest->req~acquire.workflow~1]
@@ -769,14 +887,14 @@ TEST(AcquisitionTest,
   skewed.tracker_latency = std::chrono::milliseconds(80);  // wrongly assumed: every pair looks 77 ms apart
   Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(17U));
   ASSERT_TRUE(world.has_value());
-  skewed.session_path = dir.Path("a.json");
-  const AcquisitionReport unpaired = Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(),
+  SessionFile skewed_file(dir.Path("a.json"));
+  const AcquisitionReport unpaired = Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(), skewed_file,
                                              PlanStations((*world)->Home(), PlanOptions{}), skewed, Session{});
   EXPECT_EQ(unpaired.final_state, State::kFailed);
   ASSERT_FALSE(unpaired.rejections.empty());
   EXPECT_NE(unpaired.rejections.back().reason.find("ms apart (limit 20"), std::string::npos)
       << unpaired.rejections.back().reason;
-  EXPECT_NE(unpaired.error.find("hand-eye plan exhausted: 0 of 30"), std::string::npos) << unpaired.error;
+  EXPECT_NE(Why(unpaired).find("hand-eye plan exhausted: 0 of 30"), std::string::npos) << Why(unpaired);
 
   {
     const Outcome full = RunAcquisition(WorldOptions(17U), dir.Path("full.json"));
@@ -786,12 +904,12 @@ TEST(AcquisitionTest,
     Result<std::unique_ptr<sim::SimulatedWorld>> again = sim::SimulatedWorld::Create(WorldOptions(17U));
     ASSERT_TRUE(again.has_value());
     AcquisitionOptions late = skewed;
-    late.session_path = dir.Path("late.json");
+    SessionFile late_file(dir.Path("late.json"));
     late.tooth_max_frames = 80U;
-    const AcquisitionReport r = Acquire((*again)->Arm(), (*again)->Tracker(), (*again)->Person(),
+    const AcquisitionReport r = Acquire((*again)->Arm(), (*again)->Tracker(), (*again)->Person(), late_file,
                                         PlanStations((*again)->Home(), PlanOptions{}), late, partial);
     EXPECT_EQ(r.final_state, State::kFailed);
-    EXPECT_NE(r.error.find("tooth p1 plan exhausted: 0 of 15"), std::string::npos) << r.error;
+    EXPECT_NE(Why(r).find("tooth p1 plan exhausted: 0 of 15"), std::string::npos) << Why(r);
     EXPECT_NE(r.rejections.back().reason.find("no still probe within 80 frames (last: robot and tracker"),
               std::string::npos)
         << r.rejections.back().reason;
@@ -806,12 +924,12 @@ TEST(AcquisitionTest,
   // Bumped while a tooth is probed: 30 hand-eye stations take reads 0-89 (two settle reads and one
   // sample each), tooth station j reads 90 + 3j and 91 + 3j to settle and 92 + 3j for its sample.
   const AcquisitionReport bumped = RunWithArm(17U, dir.Path("c.json"), {}, {}, hw::DeviceErrorKind::kTimeout, 152U);
-  EXPECT_EQ(bumped.final_state, State::kDone) << bumped.error;
+  EXPECT_EQ(bumped.final_state, State::kDone) << Why(bumped);
   EXPECT_TRUE(std::any_of(bumped.rejections.begin(), bumped.rejections.end(),
                           [](const Rejection& r) { return r.reason == "the arm moved while the tooth was probed"; }));
   // A jolt either breaks a settle check (the station is settled again) or a sample (refused).
   const AcquisitionReport settle = RunWithArm(17U, dir.Path("d.json"), {}, {}, hw::DeviceErrorKind::kTimeout, 1U);
-  EXPECT_EQ(settle.final_state, State::kDone) << settle.error;
+  EXPECT_EQ(settle.final_state, State::kDone) << Why(settle);
 }
 
 // [utest->req~acquire.workflow~1]
@@ -835,10 +953,11 @@ TEST(AcquisitionTest, GivenTheTrackerLostInEachPhase_WhenResuming_ThenEachPhaseC
     w.faults.tracker = {{sim::TrackerFault::Kind::kDisconnect, "", frame, frame}};
     const Outcome lost = RunAcquisition(w, dir.Path("s.json"));
     EXPECT_EQ(lost.report.final_state, State::kFailed);
-    EXPECT_EQ(lost.report.error, "tracker: simulated tracker disconnected");
+    EXPECT_EQ(Why(lost.report), "tracker: simulated tracker disconnected");
+    EXPECT_EQ(KindOf(lost.report), AcquisitionErrorKind::kDeviceLost);
     EXPECT_TRUE(FileMatches(dir.Path("s.json"), lost.report));
     const Outcome resumed = RunAcquisition(WorldOptions(19U), dir.Path("s.json"));
-    EXPECT_EQ(resumed.report.final_state, State::kDone) << resumed.report.error;
+    EXPECT_EQ(resumed.report.final_state, State::kDone) << Why(resumed.report);
     EXPECT_TRUE(CalibratesNearTruth(resumed.report.session, resumed.truth));
   }
   // A session that cannot be written stops the run at the first sample of any phase.
@@ -856,12 +975,13 @@ TEST(AcquisitionTest, GivenTheTrackerLostInEachPhase_WhenResuming_ThenEachPhaseC
     Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(19U));
     ASSERT_TRUE(world.has_value());
     AcquisitionOptions options;
-    options.session_path = dir.Path("no/such/dir/s.json");
+    SessionFile nowhere(dir.Path("no/such/dir/s.json"));
     options.tracker_latency = WorldOptions(19U).tracker_latency;
-    const AcquisitionReport r = Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(),
+    const AcquisitionReport r = Acquire((*world)->Arm(), (*world)->Tracker(), (*world)->Person(), nowhere,
                                         PlanStations((*world)->Home(), PlanOptions{}), options, partial);
     EXPECT_EQ(r.final_state, State::kFailed) << phase;
-    EXPECT_TRUE(r.write_failed) << phase;
+    EXPECT_EQ(KindOf(r), AcquisitionErrorKind::kSessionUnwritable) << phase;
+    EXPECT_NE(Why(r).find("no/such/dir/s.json"), std::string::npos) << Why(r);
   }
 }
 

@@ -60,6 +60,33 @@ using test::Trace;
   return ::testing::AssertionSuccess();
 }
 
+// [utest->req~cli.exit-codes~1]
+TEST(CliTest, GivenEveryErrorKind_WhenMappingItToAnExitCode_ThenTheKindAloneDecides) {
+  Trace("req~cli.exit-codes~1");
+  const std::vector<std::pair<InputErrorKind, int>> input = {
+      {InputErrorKind::kInvalid, kExitInvalidInput},
+      {InputErrorKind::kUnreadable, kExitIoError},
+      {InputErrorKind::kUnwritable, kExitIoError},
+  };
+  ASSERT_EQ(input.size(), 3U);  // every InputErrorKind
+  for (const auto& [kind, code] : input) {
+    EXPECT_EQ(ExitCodeOf(kind), code) << static_cast<int>(kind);
+  }
+  using acquire::AcquisitionErrorKind;
+  const std::vector<std::pair<AcquisitionErrorKind, int>> acquisition = {
+      {AcquisitionErrorKind::kDeviceLost, kExitDeviceFailure},
+      {AcquisitionErrorKind::kPlanExhausted, kExitDeviceFailure},
+      {AcquisitionErrorKind::kCriteriaNotMet, kExitDeviceFailure},
+      {AcquisitionErrorKind::kSessionUnwritable, kExitIoError},
+      {AcquisitionErrorKind::kResumeRefused, kExitInvalidInput},
+      {AcquisitionErrorKind::kInvalidTransition, kExitDeviceFailure},
+  };
+  ASSERT_EQ(acquisition.size(), 6U);  // every AcquisitionErrorKind
+  for (const auto& [kind, code] : acquisition) {
+    EXPECT_EQ(ExitCodeOf(kind), code) << static_cast<int>(kind);
+  }
+}
+
 // [utest->req~cli.exit-codes~1] [utest->req~session.refusals~1]
 TEST(CliTest, GivenEachMalformedSession_WhenCalibrating_ThenExit2OneLineNoOutput) {
   Trace("req~cli.exit-codes~1,req~session.refusals~1");

@@ -272,6 +272,10 @@ TEST(NdiProtocolTest, GivenCorruptedBxReplies_WhenParsing_ThenErrorWithOffsetAnd
       ParseBxReply(std::vector<std::uint8_t>(error_reply.begin(), error_reply.end()));
   ASSERT_FALSE(err.has_value());
   EXPECT_NE(err.error().reason.find("tracker replied ERROR0D"), std::string::npos);
+  EXPECT_EQ(err.error().kind, DeviceErrorKind::kDevice);  // the device's own refusal
+  const ProtocolResult<NdiTrackingReply> short_reply = ParseBxReply(std::vector<std::uint8_t>{0xC4U, 0xA5U});
+  ASSERT_FALSE(short_reply.has_value());
+  EXPECT_EQ(short_reply.error().kind, DeviceErrorKind::kProtocol);  // bytes that form no reply
 }
 
 }  // namespace

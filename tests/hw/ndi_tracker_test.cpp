@@ -29,12 +29,12 @@ class ScriptedTransport final : public ByteTransport {
   std::chrono::milliseconds delay{0};  ///< how long each chunk takes to arrive
   std::vector<std::vector<std::uint8_t>> written;
 
-  DeviceResult<bool> Write(const std::vector<std::uint8_t>& bytes, Timeout /*timeout*/) override {
+  DeviceResult<void> Write(const std::vector<std::uint8_t>& bytes, Timeout /*timeout*/) override {
     if (disconnected) {
       return tl::make_unexpected(DeviceError{DeviceErrorKind::kDisconnected, "cable pulled"});
     }
     written.push_back(bytes);
-    return true;
+    return {};
   }
   DeviceResult<std::vector<std::uint8_t>> Read(std::size_t max_bytes, Timeout /*timeout*/) override {
     if (disconnected) {

@@ -209,24 +209,53 @@ TEST(SessionTest, GivenUnwritableTarget_WhenWritingAtomically_ThenReasonAndNoFil
   Trace("req~cli.atomic-output~2");
   const test::ScratchDir dir;
   const std::string target = dir.Path("out.json");
-  EXPECT_FALSE(WriteFileAtomically(target, "{}\n").has_value());
+  EXPECT_TRUE(WriteFileAtomically(target, "{}\n").has_value());
   EXPECT_EQ(test::ReadFile(target), "{}\n");
   // Replacing an existing file leaves no temporary behind.
-  EXPECT_FALSE(WriteFileAtomically(target, "{\"a\":1}\n").has_value());
+  EXPECT_TRUE(WriteFileAtomically(target, "{\"a\":1}\n").has_value());
   EXPECT_EQ(test::ReadFile(target), "{\"a\":1}\n");
   EXPECT_EQ(dir.Files().size(), 1U);
   // A folder that does not exist: the reason names the temporary file.
-  const std::optional<std::string> failure = WriteFileAtomically(dir.Path("no/such/dir/out.json"), "x");
-  ASSERT_TRUE(failure.has_value());
-  EXPECT_NE(failure->find("cannot create"), std::string::npos);
+  const InputResult<void> failure = WriteFileAtomically(dir.Path("no/such/dir/out.json"), "x");
+  ASSERT_FALSE(failure.has_value());
+  EXPECT_EQ(failure.error().kind, InputErrorKind::kUnwritable);
+  EXPECT_EQ(failure.error().path, "$");
+  EXPECT_NE(failure.error().reason.find("cannot create"), std::string::npos);
   // The target is a folder: rename fails, nothing is left behind.
   const std::string folder = dir.Path("folder");
   std::filesystem::create_directory(folder);
   std::filesystem::create_directory(folder + "/inner");
-  const std::optional<std::string> rename = WriteFileAtomically(folder, "x");
-  ASSERT_TRUE(rename.has_value());
-  EXPECT_NE(rename->find("cannot rename"), std::string::npos);
+  const InputResult<void> rename = WriteFileAtomically(folder, "x");
+  ASSERT_FALSE(rename.has_value());
+  EXPECT_EQ(rename.error().kind, InputErrorKind::kUnwritable);
+  EXPECT_NE(rename.error().reason.find("cannot rename"), std::string::npos);
   EXPECT_EQ(dir.Files().size(), 2U);
+}
+
+// [utest->req~acquire.session-sink~1]
+TEST(SessionTest, GivenASessionFile_WhenStoringSessions_ThenTheFileHoldsTheLastAndARefusalNamesTheFile) {
+  Trace("req~acquire.session-sink~1");
+  const test::ScratchDir dir;
+  Session session;
+  session.hand_eye = std::vector<HandEyeStation>{
+      HandEyeStation{MakePose(RotationExp(Vec3(0.1, 0.2, 0.3)), Vec3(1.0, 2.0, 3.0)), Pose::Identity()}};
+  SessionFile file(dir.Path("s.json"));
+  EXPECT_EQ(file.Path(), dir.Path("s.json"));
+  SessionSink& sink = file;  // used through the interface, as the acquisition does
+  ASSERT_TRUE(sink.Store(session).has_value());
+  EXPECT_EQ(test::ReadFile(dir.Path("s.json")), SerializeSession(session));
+  session.hand_eye->push_back(session.hand_eye->front());
+  ASSERT_TRUE(sink.Store(session).has_value());
+  const InputResult<Session> back = ParseSession(test::ReadFile(dir.Path("s.json")));
+  ASSERT_TRUE(back.has_value()) << back.error().path << ": " << back.error().reason;
+  EXPECT_EQ(back->hand_eye->size(), 2U);
+  EXPECT_EQ(dir.Files(), std::vector<std::string>{"s.json"});
+  // A file that cannot be written: refused as unwritable, naming it.
+  SessionFile nowhere(dir.Path("no/such/dir/s.json"));
+  const InputResult<void> refused = nowhere.Store(session);
+  ASSERT_FALSE(refused.has_value());
+  EXPECT_EQ(refused.error().kind, InputErrorKind::kUnwritable);
+  EXPECT_NE(refused.error().reason.find("no/such/dir/s.json"), std::string::npos) << refused.error().reason;
 }
 
 // [utest->req~cli.atomic-output~2]
@@ -235,9 +264,9 @@ TEST(SessionTest, GivenABareFileName_WhenWritingAtomically_ThenTheTemporaryIsInT
   const test::ScratchDir dir;
   const std::filesystem::path before = std::filesystem::current_path();
   std::filesystem::current_path(dir.Path(""));
-  const std::optional<std::string> failure = WriteFileAtomically("plain.json", "{\"b\":2}\n");
+  const InputResult<void> written = WriteFileAtomically("plain.json", "{\"b\":2}\n");
   std::filesystem::current_path(before);
-  EXPECT_FALSE(failure.has_value()) << failure.value_or("");
+  EXPECT_TRUE(written.has_value()) << (written ? std::string() : written.error().reason);
   EXPECT_EQ(test::ReadFile(dir.Path("plain.json")), "{\"b\":2}\n");
   EXPECT_EQ(dir.Files(), std::vector<std::string>{"plain.json"});
 }
@@ -254,11 +283,12 @@ TEST(SessionTest, GivenDiskFullDuringWrite_WhenWritingAtomically_ThenReasonAndNo
   struct rlimit small = saved;
   small.rlim_cur = 16U;
   ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
-  const std::optional<std::string> failure = WriteFileAtomically(dir.Path("out.json"), std::string(100000, 'x'));
+  const InputResult<void> failure = WriteFileAtomically(dir.Path("out.json"), std::string(100000, 'x'));
   (void)::setrlimit(RLIMIT_FSIZE, &saved);
   (void)std::signal(SIGXFSZ, old_handler);
-  ASSERT_TRUE(failure.has_value());
-  EXPECT_NE(failure->find("cannot write"), std::string::npos);
+  ASSERT_FALSE(failure.has_value());
+  EXPECT_EQ(failure.error().kind, InputErrorKind::kUnwritable);
+  EXPECT_NE(failure.error().reason.find("cannot write"), std::string::npos);
   EXPECT_TRUE(dir.Files().empty());
 }
 
@@ -326,7 +356,7 @@ TEST(SessionTest, GivenAPlantedLinkALongNameAndAFileMode_WhenWritingAtomically_T
   const std::string target = dir.Path("out.json");
   const std::string planted = target + ".tmp." + std::to_string(::getpid());
   ASSERT_EQ(::symlink(victim.c_str(), planted.c_str()), 0);
-  ASSERT_FALSE(WriteFileAtomically(target, "{}\n").has_value());
+  ASSERT_TRUE(WriteFileAtomically(target, "{}\n").has_value());
   EXPECT_EQ(test::ReadFile(victim), "precious");
   EXPECT_EQ(test::ReadFile(target), "{}\n");
   // A new file gets 0666 less the umask; a replaced file keeps its mode.
@@ -335,21 +365,22 @@ TEST(SessionTest, GivenAPlantedLinkALongNameAndAFileMode_WhenWritingAtomically_T
   ASSERT_EQ(::stat(target.c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 0777U, 0666U & ~static_cast<unsigned>(mask));
   ASSERT_EQ(::chmod(target.c_str(), 0640), 0);
-  ASSERT_FALSE(WriteFileAtomically(target, "{\"b\":2}\n").has_value());
+  ASSERT_TRUE(WriteFileAtomically(target, "{\"b\":2}\n").has_value());
   ASSERT_EQ(::stat(target.c_str(), &st), 0);
   EXPECT_EQ(st.st_mode & 0777U, 0640U);
   (void)::umask(mask);
   // A name of NAME_MAX (255) bytes.
   const std::string long_name = dir.Path(std::string(250U, 'n') + ".json");
-  const std::optional<std::string> long_failure = WriteFileAtomically(long_name, "long\n");
-  EXPECT_FALSE(long_failure.has_value()) << *long_failure;
+  const InputResult<void> long_written = WriteFileAtomically(long_name, "long\n");
+  EXPECT_TRUE(long_written.has_value()) << (long_written ? std::string() : long_written.error().reason);
   EXPECT_EQ(test::ReadFile(long_name), "long\n");
   // Nothing else was left in the folder: victim, link, target, long name.
   EXPECT_EQ(dir.Files().size(), 4U);
   // A folder path too long for the temporary name is refused before anything is made.
-  const std::optional<std::string> too_long = WriteFileAtomically(std::string(5000U, 'd') + "/x.json", "x");
-  ASSERT_TRUE(too_long.has_value());
-  EXPECT_NE(too_long->find("longer than 4095 bytes"), std::string::npos) << *too_long;
+  const InputResult<void> too_long = WriteFileAtomically(std::string(5000U, 'd') + "/x.json", "x");
+  ASSERT_FALSE(too_long.has_value());
+  EXPECT_EQ(too_long.error().kind, InputErrorKind::kUnwritable);
+  EXPECT_NE(too_long.error().reason.find("longer than 4095 bytes"), std::string::npos) << too_long.error().reason;
 }
 
 // [utest->req~cli.atomic-output~2]

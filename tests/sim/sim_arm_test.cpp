@@ -82,7 +82,7 @@ TEST(SimArmTest, GivenMovesAndReads_WhenUsingTheSimulatedArm_ThenItGoesThereAndR
   const JointVector before = sut.joints();
   Pose far = target;
   far.translation() = Vec3(3000.0, 0.0, 500.0);
-  const hw::DeviceResult<bool> no = sut.MoveTo(far, hw::Timeout{1000});
+  const hw::DeviceResult<void> no = sut.MoveTo(far, hw::Timeout{1000});
   ASSERT_FALSE(no.has_value());
   EXPECT_EQ(no.error().kind, hw::DeviceErrorKind::kDevice);
   EXPECT_EQ(sut.joints(), before);
@@ -100,7 +100,7 @@ TEST(SimArmTest, GivenAFaultScript_WhenMoving_ThenTheRefusedMoveAndTheDisconnect
   const Pose a = *ForwardKinematics(arm, JointVector{{0.4, 0.2, -1.0, 0.3, 1.2, -0.5}});
   const Pose b = *ForwardKinematics(arm, JointVector{{-0.3, 0.4, -1.3, 0.1, 1.0, 0.6}});
   EXPECT_TRUE(sut.MoveTo(a, hw::Timeout{1000}).has_value());                // move 0
-  const hw::DeviceResult<bool> refused = sut.MoveTo(b, hw::Timeout{1000});  // move 1
+  const hw::DeviceResult<void> refused = sut.MoveTo(b, hw::Timeout{1000});  // move 1
   ASSERT_FALSE(refused.has_value());
   EXPECT_EQ(refused.error().kind, hw::DeviceErrorKind::kDevice);
   EXPECT_EQ(refused.error().reason, "move 1 refused by the controller");

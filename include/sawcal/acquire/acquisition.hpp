@@ -1,10 +1,14 @@
 // sawcal — guided acquisition of a calibration session from an arm, a tracker
-// and an operator (include/sawcal/hw/), as an explicit state machine.
+// and an operator (include/sawcal/hw/), driven by an explicit state machine.
 //
 // States and events: see Next(); every state × event pair has a defined
-// outcome, either a next state or "invalid", and an invalid event is refused
-// (StateMachine::Fire returns false and the state stays). Done and Failed are
-// terminal.
+// outcome, either a next state or "invalid". The table is built at compile
+// time from the list of transitions, with checks that no pair is listed twice,
+// that done and failed are terminal, and that every other state can reach
+// done. The workflow fires its events through the machine: an event the table
+// refuses is a programming error and ends the run in the failed state
+// (AcquisitionErrorKind::kInvalidTransition); the run stops as soon as the
+// machine is in the failed state, whatever put it there.
 //
 // Workflow (Acquire):
 //   1. Hand–eye: the arm visits the planned stations in order. A station whose
@@ -23,26 +27,30 @@
 //      pivot_max_rms_mm.
 //   3. Teeth: per tooth point, the arm visits the tooth's planned stations; the
 //      operator touches the tooth; a sample is taken when the probe tip (through
-//      the pivot's tip) has an RMS distance from its mean of at most still_mm
-//      over still_frames consecutive valid frames and its motion across the
-//      window, fitted by least squares (|velocity| × (still_frames − 1)), is at
-//      most still_drift_mm — a probe still approaching the tooth is waited for,
-//      up to tooth_max_frames — paired with a flange read taken right after
-//      them that agrees with the arrival read (the arm did not move); the
-//      sample is the mean tip over those frames (tracker_p_tip). A station
-//      whose probe never comes to rest within tooth_max_frames is refused.
+//      the pivot's tip) is still over a StillnessWindow of still_frames
+//      consecutive valid frames — an RMS distance from its mean of at most
+//      still_mm, and a motion across the window, fitted by least squares
+//      (|velocity| × (still_frames − 1)), of at most still_drift_mm; a probe
+//      still approaching the tooth is waited for, up to tooth_max_frames —
+//      paired with a flange read taken right after them that agrees with the
+//      arrival read (the arm did not move); the sample is the mean tip over
+//      those frames (tracker_p_tip). A station whose probe never comes to rest
+//      within tooth_max_frames is refused.
 //   4. Blade face (when asked for): the face_points fixed points, each like a
 //      tooth (tooth_stations stations, the operator touching the same mark),
 //      then the face_touches single touches, one station each, the operator
-//      touching the face anywhere; the same stillness, pairing, atomic-write
-//      and resume rules; the points go to the session's blade_face (offset_mm
-//      when face_offset_mm is given, else left to be estimated).
-// Every refused sample is logged with its station and reason. After each
-// accepted sample the whole session is written to session_path atomically
-// (temporary file, then rename), so a crash or a pulled cable loses at most the
-// sample in flight. Given the session read back from that file, Acquire resumes:
-// finished phases are not repeated and planned stations already recorded (within
-// 1 mm and 1°) are not visited again.
+//      touching the face anywhere; the same stillness, pairing, storing and
+//      resume rules; the points go to the session's blade_face (offset_mm when
+//      face_offset_mm is given, else left to be estimated).
+// The hand–eye, tooth and face phases share one station loop: skip a station
+// already recorded, move and settle, sample, store, and fire the phase's
+// events. Every refused sample and skipped station is logged with its station
+// and reason. After each accepted sample the whole session is given to the
+// SessionSink (io's SessionFile writes it atomically: temporary file, then
+// rename), so a crash or a pulled cable loses at most the sample in flight.
+// Given the session read back from that file, Acquire resumes: finished phases
+// are not repeated and planned stations already recorded (within 1 mm and 1°)
+// are not visited again.
 #ifndef SAWCAL_ACQUIRE_ACQUISITION_HPP
 #define SAWCAL_ACQUIRE_ACQUISITION_HPP
 
@@ -65,6 +73,7 @@
 
 namespace sawcal::acquire {
 
+/// The acquisition's states (kFailed last: kStateCount counts from it).
 enum class State : std::uint8_t {
   kIdle,
   kMovingHandEye,
@@ -75,15 +84,16 @@ enum class State : std::uint8_t {
   kDone,
   kFailed,
 };
-constexpr std::size_t kStateCount = 8U;
+constexpr std::size_t kStateCount = static_cast<std::size_t>(State::kFailed) + 1U;
 
+/// The events the workflow fires (kAbort last: kEventCount counts from it).
 enum class Event : std::uint8_t {
   kStart,             ///< begin (a fresh session)
   kArrived,           ///< the arm reached the station and settled
   kMoveRefused,       ///< the arm refused the station: next station
   kSampleAccepted,    ///< a sample was taken; more are needed in this phase
   kSampleRejected,    ///< a frame or sample was refused (logged): try again
-  kStationSkipped,    ///< too many refusals at this station: next station
+  kStationSkipped,    ///< the arm did not settle, or too many refusals at this station: next station
   kHandEyeComplete,   ///< enough hand–eye stations (also: resume past them)
   kPivotComplete,     ///< the pivot criteria are met (also: resume past it)
   kToothComplete,     ///< enough stations for this point; another tooth or face point follows
@@ -91,19 +101,26 @@ enum class Event : std::uint8_t {
   kFault,             ///< a device is lost or a plan is exhausted
   kAbort,             ///< the user stops
 };
-constexpr std::size_t kEventCount = 12U;
+constexpr std::size_t kEventCount = static_cast<std::size_t>(Event::kAbort) + 1U;
 
 [[nodiscard]] const char* StateName(State s) noexcept;
 [[nodiscard]] const char* EventName(Event e) noexcept;
 
 /// The transition table: the next state, or nothing when `e` is invalid in `s`.
-// [impl->req~acquire.state-machine~1]
+// [impl->req~acquire.state-machine~2]
 [[nodiscard]] std::optional<State> Next(State s, Event e) noexcept;
+
+/// Whether `s` is terminal (done or failed): no event leaves it.
+[[nodiscard]] constexpr bool IsTerminal(State s) noexcept { return (s == State::kDone) || (s == State::kFailed); }
 
 class StateMachine {
  public:
   [[nodiscard]] State Current() const noexcept { return state_; }
-  /// Applies `e`; an invalid event is refused (false) and the state is unchanged.
+  /// Applies `e` as the table says. An event the table refuses is refused
+  /// (false): in a terminal state the state stays; in any other state the
+  /// refusal is a programming error of the caller and the machine goes to
+  /// kFailed.
+  // [impl->req~acquire.state-machine~2]
   [[nodiscard]] bool Fire(Event e) noexcept;
 
  private:
@@ -140,7 +157,6 @@ struct StationPlan {
 [[nodiscard]] StationPlan PlanStations(const Pose& home, const PlanOptions& options);
 
 struct AcquisitionOptions {
-  std::string session_path;  ///< written after each accepted sample
   std::string marker_tool{"marker"};
   std::string probe_tool{"probe"};
   std::size_t hand_eye_stations{30U};
@@ -196,24 +212,61 @@ struct Stillness {
 // [impl->req~acquire.stillness~1]
 [[nodiscard]] Stillness MeasureStillness(const std::vector<Vec3>& window);
 
+/// The last `frames` tip positions of a probe held on a point: Add drops the
+/// oldest once the window is full, Clear empties it (a frame was refused, so
+/// the run of consecutive frames is broken), Measure is MeasureStillness over
+/// the positions held.
+// [impl->req~acquire.stillness~1]
+class StillnessWindow {
+ public:
+  /// A window of `frames` positions (fewer than two are taken as two).
+  explicit StillnessWindow(std::size_t frames);
+  void Add(const Vec3& tip);
+  void Clear() noexcept { tips_.clear(); }
+  [[nodiscard]] std::size_t Size() const noexcept { return tips_.size(); }
+  [[nodiscard]] bool Full() const noexcept { return tips_.size() >= frames_; }
+  /// The stillness of the positions held (at least two).
+  [[nodiscard]] Stillness Measure() const { return MeasureStillness(tips_); }
+
+ private:
+  std::size_t frames_;
+  std::vector<Vec3> tips_;
+};
+
 struct Rejection {
   std::string phase;  ///< "hand-eye", "pivot", "tooth p2", …
   std::size_t station{0U};
   std::string reason;
 };
 
+/// Why an acquisition ended in the failed state; the command line's exit code
+/// follows from it (cli.hpp), never from the message.
+enum class AcquisitionErrorKind : std::uint8_t {
+  kDeviceLost,         ///< the arm or the tracker is gone (a disconnected link)
+  kPlanExhausted,      ///< the planned stations ran out before enough were recorded
+  kCriteriaNotMet,     ///< the pivot criteria were not met within pivot_max_frames
+  kSessionUnwritable,  ///< the SessionSink refused the session
+  kResumeRefused,      ///< the session to resume belongs to another recording or setup
+  kInvalidTransition,  ///< the workflow fired an event the table refuses (a programming error)
+};
+
+struct AcquisitionError {
+  AcquisitionErrorKind kind{AcquisitionErrorKind::kDeviceLost};
+  /// kResumeRefused: the JSON path of the session's field that differs
+  /// (CheckResume); empty for the other kinds.
+  std::string path;
+  std::string reason;  ///< in words: "arm: …", "hand-eye plan exhausted: …"
+};
+
 struct AcquisitionReport {
   State final_state{State::kIdle};
-  std::string error;  ///< why it failed (empty when done)
-  Session session;    ///< what was accepted (also on disk)
+  /// Why it failed: present exactly when final_state is kFailed (a run ends
+  /// done or failed, never in between).
+  std::optional<AcquisitionError> error;
+  Session session;  ///< what was accepted (also in the sink)
   std::vector<Rejection> rejections;
   std::vector<std::string> transitions;  ///< "state --event--> state", in order
-  std::size_t writes{0U};                ///< session files written
-  bool write_failed{false};              ///< it stopped because the session could not be written
-  /// The session on file was not resumed (another recording's, another setup,
-  /// or without a recording): the JSON path of the difference and why. Nothing
-  /// was recorded and the file was not touched.
-  std::optional<InputError> resume_refused;
+  std::size_t writes{0U};                ///< sessions stored
 };
 
 /// What the devices and options at hand would record: the tracker's and the
@@ -228,19 +281,23 @@ struct AcquisitionReport {
 
 /// Whether a session on file may be resumed with the recording at hand: yes when
 /// it holds no sample; otherwise its setup must be eye-to-hand and its recording
-/// present and equal field by field. Returns the first difference (JSON path of
-/// the session's field, and the reason), or nothing.
+/// present and equal field by field. Refuses the first difference (JSON path of
+/// the session's field, and the reason).
 // [impl->req~acquire.recording~1]
-[[nodiscard]] std::optional<InputError> CheckResume(const Session& resume, const Recording& current);
+[[nodiscard]] InputResult<void> CheckResume(const Session& resume, const Recording& current);
 
 /// Runs the workflow (see the header comment), resuming from `resume` (the
-/// session read back from session_path, or an empty Session) after CheckResume
-/// (a refused resume: final state failed, resume_refused set, nothing written).
+/// session read back from the sink's file, or an empty Session) after
+/// CheckResume (a refused resume: final state failed, an error of kind
+/// kResumeRefused with the field's path, nothing stored). Every accepted sample
+/// is followed by `sink.Store` of the whole session; a refusal ends the run
+/// (kSessionUnwritable).
 /// The session it writes carries RecordingOf(arm, tracker, options), with the
 /// id of the recording on file when resuming (none if that file names none),
 /// else a new RecordingIdOf(…, options.recording_nonce).
 // [impl->req~acquire.workflow~1] [impl->req~acquire.faults~1] [impl->req~acquire.resume~1]
-[[nodiscard]] AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person,
+// [impl->req~acquire.session-sink~1]
+[[nodiscard]] AcquisitionReport Acquire(hw::Arm& arm, hw::Tracker& tracker, hw::Operator& person, SessionSink& sink,
                                         const StationPlan& plan, const AcquisitionOptions& options,
                                         const Session& resume);
 

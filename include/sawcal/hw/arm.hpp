@@ -40,7 +40,7 @@ class Arm {
   [[nodiscard]] virtual DeviceResult<FlangeSample> ReadFlange(Timeout timeout) = 0;
   /// Moves to base_T_flange and returns when the arm has stopped there; a pose
   /// the arm cannot reach is refused (kDevice) and the arm stays where it was.
-  [[nodiscard]] virtual DeviceResult<bool> MoveTo(const Pose& base_T_flange, Timeout timeout) = 0;
+  [[nodiscard]] virtual DeviceResult<void> MoveTo(const Pose& base_T_flange, Timeout timeout) = 0;
   [[nodiscard]] virtual DeviceResult<ArmStatus> Status(Timeout timeout) = 0;
   /// Model and serial number of the arm.
   [[nodiscard]] virtual DeviceIdentity Identity() const = 0;

@@ -35,6 +35,7 @@
 #include <tl/expected.hpp>
 
 #include "sawcal/geometry.hpp"
+#include "sawcal/hw/tracker.hpp"
 #include "sawcal/result.hpp"
 
 // Exported from a shared library build (DEV-007); everything else is hidden.
@@ -70,7 +71,9 @@ struct NdiTrackingReply {
 struct ProtocolError {
   std::size_t offset{0U};  ///< byte offset in the reply where the problem is
   std::string reason;
-  bool device_error{false};  ///< true: a well-formed "ERRORxx" reply from the device
+  /// kProtocol: bytes that do not form a valid reply; kDevice: a well-formed
+  /// "ERRORxx" reply from the device (the hw layer's one kind vocabulary).
+  DeviceErrorKind kind{DeviceErrorKind::kProtocol};
 };
 
 template <typename T>

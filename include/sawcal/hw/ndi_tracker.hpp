@@ -31,7 +31,7 @@ class ByteTransport {
   ByteTransport(ByteTransport&&) = delete;
   ByteTransport& operator=(ByteTransport&&) = delete;
   virtual ~ByteTransport() = default;
-  [[nodiscard]] virtual DeviceResult<bool> Write(const std::vector<std::uint8_t>& bytes, Timeout timeout) = 0;
+  [[nodiscard]] virtual DeviceResult<void> Write(const std::vector<std::uint8_t>& bytes, Timeout timeout) = 0;
   [[nodiscard]] virtual DeviceResult<std::vector<std::uint8_t>> Read(std::size_t max_bytes, Timeout timeout) = 0;
 };
 

@@ -53,7 +53,7 @@ class SimulatedArm final : public hw::Arm {
   SimulatedArm(ArmModel arm, SimArmOptions options);
   // [impl->req~sim.arm~1]
   [[nodiscard]] hw::DeviceResult<hw::FlangeSample> ReadFlange(hw::Timeout timeout) override;
-  [[nodiscard]] hw::DeviceResult<bool> MoveTo(const Pose& base_T_flange, hw::Timeout timeout) override;
+  [[nodiscard]] hw::DeviceResult<void> MoveTo(const Pose& base_T_flange, hw::Timeout timeout) override;
   [[nodiscard]] hw::DeviceResult<hw::ArmStatus> Status(hw::Timeout timeout) override;
   [[nodiscard]] hw::DeviceIdentity Identity() const override { return {"sawcal simulated AUBO-i5", options_.serial}; }
   [[nodiscard]] const JointVector& joints() const { return q_; }
