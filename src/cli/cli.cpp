@@ -420,32 +420,31 @@ struct ExperimentOutput {
 
 /// `sawcal simulate`: each experiment's table on stdout, NAME.csv and NAME.run.json in `dir`
 /// (tools/plot_experiments.py draws the figures).
-int RunSimulation(const std::string& name, const sim::ExperimentOptions& options, Estimator estimator,
-                  const std::string& dir, const Output& output, std::ostream& out) {
-  // [impl->req~cli.simulate~2]
-  std::error_code ec;
-  std::filesystem::create_directories(dir, ec);
-  if (ec) {
-    return output.IoFailure("cannot create directory '" + dir + "': " + ec.message());
+/// One of the paper's experiments, its station sweep cut at (and ending with)
+/// the phase's station count.
+ExperimentOutput PaperExperiment(sim::Experiment e, const sim::ExperimentOptions& options) {
+  sim::ExperimentOptions o = options;
+  const std::size_t largest = (e == sim::Experiment::kFig6b) ? o.world.tooth_stations : o.world.hand_eye_stations;
+  o.station_sweep.erase(
+      std::remove_if(o.station_sweep.begin(), o.station_sweep.end(), [largest](std::size_t n) { return n > largest; }),
+      o.station_sweep.end());
+  if (o.station_sweep.empty() || (o.station_sweep.back() != largest)) {
+    o.station_sweep.push_back(largest);
   }
+  const sim::ExperimentResult result = sim::RunExperiment(e, o);
+  return ExperimentOutput{sim::ExperimentTable(result), sim::ExperimentCsv(result), options.trials,
+                          sim::NoiseDescription(o.noise, e == sim::Experiment::kFig7)};
+}
+
+using ExperimentList = std::vector<std::pair<std::string, std::function<ExperimentOutput()>>>;
+
+/// The experiments in the order `all` runs them, each by its name.
+ExperimentList Experiments(const sim::ExperimentOptions& options, Estimator estimator) {
   const std::size_t trials = options.trials;
-  // The experiments in the order `all` runs them, each by its name.
-  std::vector<std::pair<std::string, std::function<ExperimentOutput()>>> experiments;
+  ExperimentList experiments;
   experiments.reserve(sim::kAllExperiments.size() + 4U);  // and efficiency, layout, blade, outliers
   for (const sim::Experiment e : sim::kAllExperiments) {
-    experiments.emplace_back(sim::ExperimentName(e), [&options, e, trials]() {
-      sim::ExperimentOptions o = options;
-      const std::size_t largest = (e == sim::Experiment::kFig6b) ? o.world.tooth_stations : o.world.hand_eye_stations;
-      o.station_sweep.erase(std::remove_if(o.station_sweep.begin(), o.station_sweep.end(),
-                                           [largest](std::size_t n) { return n > largest; }),
-                            o.station_sweep.end());
-      if (o.station_sweep.empty() || (o.station_sweep.back() != largest)) {
-        o.station_sweep.push_back(largest);
-      }
-      const sim::ExperimentResult result = sim::RunExperiment(e, o);
-      return ExperimentOutput{sim::ExperimentTable(result), sim::ExperimentCsv(result), trials,
-                              sim::NoiseDescription(o.noise, e == sim::Experiment::kFig7)};
-    });
+    experiments.emplace_back(sim::ExperimentName(e), [&options, e]() { return PaperExperiment(e, options); });
   }
   std::ostringstream words;
   words << "on-manifold, tracker " << kDefaultTrackerSigmaMm << " mm / " << kDefaultTrackerSigmaDeg
@@ -485,6 +484,18 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
     return ExperimentOutput{sim::OutlierTable(rows), sim::OutlierCsv(rows), trials,
                             default_tracker + ", planted gross errors"};
   });
+  return experiments;
+}
+
+int RunSimulation(const std::string& name, const sim::ExperimentOptions& options, Estimator estimator,
+                  const std::string& dir, const Output& output, std::ostream& out) {
+  // [impl->req~cli.simulate~2]
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) {
+    return output.IoFailure("cannot create directory '" + dir + "': " + ec.message());
+  }
+  const ExperimentList experiments = Experiments(options, estimator);
   for (const auto& [e_name, run] : experiments) {
     if ((name != "all") && (name != e_name)) {
       continue;
@@ -505,20 +516,30 @@ int RunSimulation(const std::string& name, const sim::ExperimentOptions& options
 }
 
 /// `sawcal acquire --simulated`: the workflow against a simulated world.
+/// `--faults FILE` read into the world's fault script (nothing to do without one).
+int LoadFaults(const std::string& faults_path, const Output& output, sim::SimWorldOptions& world) {
+  if (faults_path.empty()) {
+    return kExitOk;
+  }
+  const InputResult<std::string> text = ReadTextFile(faults_path, kMaxSessionBytes);
+  if (!text) {
+    return output.ReadFailure(text.error(), "--faults");  // as for a session
+  }
+  const InputResult<sim::FaultScript> script = ParseFaultScript(*text);
+  if (!script) {
+    return output.InputFailure(InputError{"--faults " + script.error().path, script.error().reason});
+  }
+  world.faults = *script;
+  return kExitOk;
+}
+
 int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path, const std::string& session_path,
                const acquire::AcquisitionOptions& acquisition, const std::string& truth_path, const Output& output,
                std::ostream& out) {
   // [impl->req~cli.acquire~1]
-  if (!faults_path.empty()) {
-    const InputResult<std::string> text = ReadTextFile(faults_path, kMaxSessionBytes);
-    if (!text) {
-      return output.ReadFailure(text.error(), "--faults");  // as for a session
-    }
-    const InputResult<sim::FaultScript> script = ParseFaultScript(*text);
-    if (!script) {
-      return output.InputFailure(InputError{"--faults " + script.error().path, script.error().reason});
-    }
-    world.faults = *script;
+  const int faults = LoadFaults(faults_path, output, world);
+  if (faults != kExitOk) {
+    return faults;
   }
   Session resume;
   if (std::filesystem::exists(session_path)) {
@@ -605,6 +626,7 @@ int RunCli(const std::vector<std::string>& args, std::ostream& out, std::ostream
   return RunCli(args, std::cin, out, err);
 }
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 int RunCli(const std::vector<std::string>& args, std::istream& in, std::ostream& out, std::ostream& err) {
   // [impl->req~cli.commands~1] [impl->req~cli.exit-codes~1] [impl->req~cli.stdio~1]
   const Output output(out, err);

@@ -517,6 +517,7 @@ const char* MountedFrameName(HandEyeSetup setup) noexcept {
   return (setup == HandEyeSetup::kEyeToHand) ? "flange_T_marker" : "flange_T_tracker";
 }
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 Result<HandEyeResult> SolveHandEye(Span<const HandEyeStation> stations, HandEyeSolver solver,
                                    HandEyeSetup setup) noexcept {
   const std::size_t n = stations.size();

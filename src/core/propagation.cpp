@@ -185,6 +185,7 @@ Result<PointPropagation> PropagatePivot(Span<const Pose> tracker_T_probe, const 
   return out;
 }
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 Result<PointPropagation> PropagateTooth(Span<const ToothSample> samples, Span<const Mat3> tip_covariance,
                                         Span<const Mat3> tip_gain, const Pose& base_T_tracker,
                                         const ToothResult& result, const Mat3& probe_tip_covariance,

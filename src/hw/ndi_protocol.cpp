@@ -41,7 +41,7 @@ int HexValue(char c) noexcept {
 class TextCursor {
  public:
   explicit TextCursor(const std::string& text) : text_(text) {}
-  [[nodiscard]] std::size_t offset() const { return pos_; }
+  [[nodiscard]] std::size_t Offset() const { return pos_; }
   [[nodiscard]] bool AtEnd() const { return pos_ == text_.size(); }
   [[nodiscard]] bool Next(const char* word) const {
     const std::size_t n = std::strlen(word);
@@ -174,6 +174,78 @@ std::string Crc16Text(std::uint16_t crc) {
   return s;
 }
 
+namespace {
+
+/// A TX tool's transform: quaternion (4 × 5 digits, 1e-4), translation (3 × 6
+/// digits, 0.01 mm) and RMS error (5 digits, 1e-4 mm).
+ProtocolResult<void> ReadTxTransform(TextCursor& in, NdiToolReading& tool) {
+  const std::size_t at = in.Offset();
+  double q[4] = {0.0, 0.0, 0.0, 0.0};
+  for (double& c : q) {
+    const ProtocolResult<double> v = in.Signed(5U, 1.0e-4, "transform quaternion");
+    if (!v) {
+      return tl::make_unexpected(v.error());
+    }
+    c = *v;
+  }
+  Vec3 t = Vec3::Zero();
+  for (Eigen::Index i = 0; i < 3; ++i) {
+    const ProtocolResult<double> v = in.Signed(6U, 0.01, "transform translation");
+    if (!v) {
+      return tl::make_unexpected(v.error());
+    }
+    t(i) = *v;
+  }
+  const ProtocolResult<double> err = in.Signed(5U, 1.0e-4, "transform error");
+  if (!err) {
+    return tl::make_unexpected(err.error());
+  }
+  const ProtocolResult<Pose> pose = MakeToolPose(q, t, 1.0e-3, at);
+  if (!pose) {
+    return tl::make_unexpected(pose.error());
+  }
+  tool.state = ToolState::kValid;
+  tool.tracker_T_tool = *pose;
+  tool.rms_error_mm = *err;
+  return {};
+}
+
+/// One TX handle's reading after its handle number: UNOCCUPIED, or MISSING,
+/// DISABLED or a transform followed by the port status and frame number; then
+/// the line feed.
+ProtocolResult<void> ReadTxTool(TextCursor& in, NdiToolReading& tool) {
+  if (in.Next("UNOCCUPIED")) {
+    in.Skip(10U);
+    tool.state = ToolState::kUnoccupied;
+  } else {
+    if (in.Next("MISSING")) {
+      in.Skip(7U);
+      tool.state = ToolState::kMissing;
+    } else if (in.Next("DISABLED")) {
+      in.Skip(8U);
+      tool.state = ToolState::kDisabled;
+    } else {
+      const ProtocolResult<void> transform = ReadTxTransform(in, tool);
+      if (!transform) {
+        return tl::make_unexpected(transform.error());
+      }
+    }
+    const ProtocolResult<std::uint32_t> port = in.Hex(8U, "port status");
+    if (!port) {
+      return tl::make_unexpected(port.error());
+    }
+    const ProtocolResult<std::uint32_t> frame = in.Hex(8U, "frame number");
+    if (!frame) {
+      return tl::make_unexpected(frame.error());
+    }
+    tool.port_status = *port;
+    tool.frame = *frame;
+  }
+  return in.Expect('\n', "a line feed after the handle");
+}
+
+}  // namespace
+
 ProtocolResult<NdiTrackingReply> ParseTxReply(const std::string& reply) {
   // [impl->req~hw.ndi-protocol~1]
   const ProtocolResult<std::string> checked = CheckedText(reply);
@@ -197,60 +269,9 @@ ProtocolResult<NdiTrackingReply> ParseTxReply(const std::string& reply) {
       return tl::make_unexpected(handle.error());
     }
     tool.handle = static_cast<std::uint8_t>(*handle);
-    if (in.Next("UNOCCUPIED")) {
-      in.Skip(10U);
-      tool.state = ToolState::kUnoccupied;
-    } else {
-      if (in.Next("MISSING")) {
-        in.Skip(7U);
-        tool.state = ToolState::kMissing;
-      } else if (in.Next("DISABLED")) {
-        in.Skip(8U);
-        tool.state = ToolState::kDisabled;
-      } else {
-        const std::size_t at = in.offset();
-        double q[4] = {0.0, 0.0, 0.0, 0.0};
-        for (double& c : q) {
-          const ProtocolResult<double> v = in.Signed(5U, 1.0e-4, "transform quaternion");
-          if (!v) {
-            return tl::make_unexpected(v.error());
-          }
-          c = *v;
-        }
-        Vec3 t = Vec3::Zero();
-        for (Eigen::Index i = 0; i < 3; ++i) {
-          const ProtocolResult<double> v = in.Signed(6U, 0.01, "transform translation");
-          if (!v) {
-            return tl::make_unexpected(v.error());
-          }
-          t(i) = *v;
-        }
-        const ProtocolResult<double> err = in.Signed(5U, 1.0e-4, "transform error");
-        if (!err) {
-          return tl::make_unexpected(err.error());
-        }
-        const ProtocolResult<Pose> pose = MakeToolPose(q, t, 1.0e-3, at);
-        if (!pose) {
-          return tl::make_unexpected(pose.error());
-        }
-        tool.state = ToolState::kValid;
-        tool.tracker_T_tool = *pose;
-        tool.rms_error_mm = *err;
-      }
-      const ProtocolResult<std::uint32_t> port = in.Hex(8U, "port status");
-      if (!port) {
-        return tl::make_unexpected(port.error());
-      }
-      const ProtocolResult<std::uint32_t> frame = in.Hex(8U, "frame number");
-      if (!frame) {
-        return tl::make_unexpected(frame.error());
-      }
-      tool.port_status = *port;
-      tool.frame = *frame;
-    }
-    const ProtocolResult<void> lf = in.Expect('\n', "a line feed after the handle");
-    if (!lf) {
-      return tl::make_unexpected(lf.error());
+    const ProtocolResult<void> read = ReadTxTool(in, tool);
+    if (!read) {
+      return tl::make_unexpected(read.error());
     }
     out.tools.push_back(tool);
   }
@@ -259,21 +280,17 @@ ProtocolResult<NdiTrackingReply> ParseTxReply(const std::string& reply) {
     return tl::make_unexpected(system.error());
   }
   if (!in.AtEnd()) {
-    return Fail(in.offset(), "unexpected characters after the system status");
+    return Fail(in.Offset(), "unexpected characters after the system status");
   }
   out.system_status = static_cast<std::uint16_t>(*system);
   return out;
 }
 
-ProtocolResult<NdiTrackingReply> ParseBxReply(const std::vector<std::uint8_t>& reply) {
-  // [impl->req~hw.ndi-protocol~1]
-  if ((reply.size() >= 5U) && (std::memcmp(reply.data(), "ERROR", 5U) == 0)) {
-    const ProtocolResult<std::string> text = CheckedText(std::string(reply.begin(), reply.end()));
-    if (!text) {
-      return tl::make_unexpected(text.error());
-    }
-    return ErrorReply(*text);
-  }
+namespace {
+
+/// The checks of a BX reply's frame: its size, the C4 A5 start, the header's
+/// CRC, the body length against the reply, the body's CRC. The body's length.
+ProtocolResult<std::size_t> CheckBxFrame(const std::vector<std::uint8_t>& reply) {
   if (reply.size() < 8U) {
     return Fail(reply.size(), "binary reply shorter than its 8-byte frame");
   }
@@ -292,58 +309,88 @@ ProtocolResult<NdiTrackingReply> ParseBxReply(const std::vector<std::uint8_t>& r
   if (Le(reply, end, 2U) != Crc16(reply.data() + 6U, length)) {
     return Fail(end, "body CRC mismatch");
   }
-  std::size_t at = 6U;
+  return length;
+}
+
+/// One BX handle from `at` (moved past it), the body ending at `end`: handle,
+/// status, then for a valid tool the transform (8 floats), and but for a
+/// disabled one the port status and frame number.
+ProtocolResult<void> ReadBxTool(const std::vector<std::uint8_t>& reply, std::size_t& at, std::size_t end,
+                                NdiToolReading& tool) {
   const auto need = [&](std::size_t n) { return end - at >= n; };
-  if (!need(1U)) {
+  if (!need(2U)) {
+    return Fail(at, "body ends inside a handle");
+  }
+  tool.handle = reply[at];
+  const std::uint8_t status = reply[at + 1U];
+  at += 2U;
+  if (status == 0x04U) {
+    tool.state = ToolState::kDisabled;
+    return {};
+  }
+  if ((status != 0x01U) && (status != 0x02U)) {
+    return Fail(at - 1U, "unknown handle status " + std::to_string(status));
+  }
+  if (status == 0x01U) {
+    if (!need(32U)) {
+      return Fail(at, "body ends inside a transform");
+    }
+    double v[8];
+    for (std::size_t i = 0U; i < 8U; ++i) {
+      v[i] = static_cast<double>(LeFloat(reply, at + 4U * i));
+      if (!std::isfinite(v[i])) {
+        return Fail(at + 4U * i, "transform: value is not finite");
+      }
+    }
+    const ProtocolResult<Pose> pose = MakeToolPose(v, Vec3(v[4], v[5], v[6]), 1.0e-4, at);
+    if (!pose) {
+      return tl::make_unexpected(pose.error());
+    }
+    tool.state = ToolState::kValid;
+    tool.tracker_T_tool = *pose;
+    tool.rms_error_mm = v[7];
+    at += 32U;
+  } else {
+    tool.state = ToolState::kMissing;
+  }
+  if (!need(8U)) {
+    return Fail(at, "body ends inside port status and frame number");
+  }
+  tool.port_status = Le(reply, at, 4U);
+  tool.frame = Le(reply, at + 4U, 4U);
+  at += 8U;
+  return {};
+}
+
+}  // namespace
+
+ProtocolResult<NdiTrackingReply> ParseBxReply(const std::vector<std::uint8_t>& reply) {
+  // [impl->req~hw.ndi-protocol~1]
+  if ((reply.size() >= 5U) && (std::memcmp(reply.data(), "ERROR", 5U) == 0)) {
+    const ProtocolResult<std::string> text = CheckedText(std::string(reply.begin(), reply.end()));
+    if (!text) {
+      return tl::make_unexpected(text.error());
+    }
+    return ErrorReply(*text);
+  }
+  const ProtocolResult<std::size_t> length = CheckBxFrame(reply);
+  if (!length) {
+    return tl::make_unexpected(length.error());
+  }
+  const std::size_t end = 6U + *length;
+  std::size_t at = 6U;
+  if (end - at < 1U) {
     return Fail(at, "body ends before the handle count");
   }
   const std::size_t count = reply[at];
   ++at;
   NdiTrackingReply out;
   for (std::size_t k = 0U; k < count; ++k) {
-    if (!need(2U)) {
-      return Fail(at, "body ends inside a handle");
-    }
     NdiToolReading tool;
-    tool.handle = reply[at];
-    const std::uint8_t status = reply[at + 1U];
-    at += 2U;
-    if (status == 0x04U) {
-      tool.state = ToolState::kDisabled;
-      out.tools.push_back(tool);
-      continue;
+    const ProtocolResult<void> read = ReadBxTool(reply, at, end, tool);
+    if (!read) {
+      return tl::make_unexpected(read.error());
     }
-    if ((status != 0x01U) && (status != 0x02U)) {
-      return Fail(at - 1U, "unknown handle status " + std::to_string(status));
-    }
-    if (status == 0x01U) {
-      if (!need(32U)) {
-        return Fail(at, "body ends inside a transform");
-      }
-      double v[8];
-      for (std::size_t i = 0U; i < 8U; ++i) {
-        v[i] = static_cast<double>(LeFloat(reply, at + 4U * i));
-        if (!std::isfinite(v[i])) {
-          return Fail(at + 4U * i, "transform: value is not finite");
-        }
-      }
-      const ProtocolResult<Pose> pose = MakeToolPose(v, Vec3(v[4], v[5], v[6]), 1.0e-4, at);
-      if (!pose) {
-        return tl::make_unexpected(pose.error());
-      }
-      tool.state = ToolState::kValid;
-      tool.tracker_T_tool = *pose;
-      tool.rms_error_mm = v[7];
-      at += 32U;
-    } else {
-      tool.state = ToolState::kMissing;
-    }
-    if (!need(8U)) {
-      return Fail(at, "body ends inside port status and frame number");
-    }
-    tool.port_status = Le(reply, at, 4U);
-    tool.frame = Le(reply, at + 4U, 4U);
-    at += 8U;
     out.tools.push_back(tool);
   }
   if (end - at != 2U) {

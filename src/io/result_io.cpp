@@ -68,46 +68,30 @@ ResultKind KindOf(const Json& root) {
   return ResultKind::kPivot;
 }
 
-/// The frames and points of the result's kind (io.hpp).
-InputResult<void> ReadFrames(const Json& root, ResultDocument& doc) {
-  const bool calibration = doc.kind == ResultKind::kCalibration;
-  if (calibration || (doc.kind == ResultKind::kFrame)) {
-    const InputResult<Pose> saw = io::PoseMember(root, "$", "flange_T_saw");
-    if (!saw) {
-      return tl::make_unexpected(saw.error());
-    }
-    doc.flange_T_saw = *saw;
+/// The hand–eye frames of a calibration or hand–eye result, named for its setup.
+InputResult<void> ReadHandEyeFrames(const Json& root, ResultDocument& doc) {
+  const InputResult<Pose> fixed = io::PoseMember(root, "$", FixedFrameName(doc.setup));
+  if (!fixed) {
+    return tl::make_unexpected(fixed.error());
   }
-  if (doc.kind == ResultKind::kFrame) {
-    return {};
+  const InputResult<Pose> mounted = io::PoseMember(root, "$", MountedFrameName(doc.setup));
+  if (!mounted) {
+    return tl::make_unexpected(mounted.error());
   }
-  const InputResult<HandEyeSetup> setup = io::SetupMember(root, "$");
-  if (!setup) {
-    return tl::make_unexpected(setup.error());
-  }
-  doc.setup = *setup;
-  if (calibration || (doc.kind == ResultKind::kHandEye)) {
-    const InputResult<Pose> fixed = io::PoseMember(root, "$", FixedFrameName(doc.setup));
-    if (!fixed) {
-      return tl::make_unexpected(fixed.error());
-    }
-    const InputResult<Pose> mounted = io::PoseMember(root, "$", MountedFrameName(doc.setup));
-    if (!mounted) {
-      return tl::make_unexpected(mounted.error());
-    }
-    doc.base_T_fixed = *fixed;
-    doc.flange_T_mounted = *mounted;
-  }
-  if (doc.kind == ResultKind::kHandEye) {
-    return {};
-  }
+  doc.base_T_fixed = *fixed;
+  doc.flange_T_mounted = *mounted;
+  return {};
+}
+
+/// The probe tip and the pivot point of a calibration or pivot result. A
+/// calibration without pivot samples (the probe tip from the session) writes a
+/// null pivot point; a pivot result always has one.
+InputResult<void> ReadProbePoints(const Json& root, bool calibration, ResultDocument& doc) {
   const InputResult<Vec3> tip = PointMember(root, "$", "probe_tip");
   if (!tip) {
     return tl::make_unexpected(tip.error());
   }
   doc.probe_tip = *tip;
-  // A calibration without pivot samples (the probe tip from the session) writes
-  // a null pivot point; a pivot result always has one.
   const auto pivot_member = root.find("tracker_p_pivot");
   const bool null_pivot = calibration && (pivot_member != root.end()) && pivot_member->is_null();
   if (!null_pivot) {
@@ -117,9 +101,11 @@ InputResult<void> ReadFrames(const Json& root, ResultDocument& doc) {
     }
     doc.tracker_p_pivot = *pivot;
   }
-  if (!calibration) {
-    return {};
-  }
+  return {};
+}
+
+/// A calibration's three tooth points in the flange frame.
+InputResult<void> ReadTeeth(const Json& root, ResultDocument& doc) {
   const InputResult<const Json*> teeth = ObjectMember(root, "$", "teeth");
   if (!teeth) {
     return tl::make_unexpected(teeth.error());
@@ -140,6 +126,43 @@ InputResult<void> ReadFrames(const Json& root, ResultDocument& doc) {
   }
   doc.teeth_flange_p = points;
   return {};
+}
+
+/// The frames and points of the result's kind (io.hpp).
+InputResult<void> ReadFrames(const Json& root, ResultDocument& doc) {
+  const bool calibration = doc.kind == ResultKind::kCalibration;
+  if (calibration || (doc.kind == ResultKind::kFrame)) {
+    const InputResult<Pose> saw = io::PoseMember(root, "$", "flange_T_saw");
+    if (!saw) {
+      return tl::make_unexpected(saw.error());
+    }
+    doc.flange_T_saw = *saw;
+  }
+  if (doc.kind == ResultKind::kFrame) {
+    return {};
+  }
+  const InputResult<HandEyeSetup> setup = io::SetupMember(root, "$");
+  if (!setup) {
+    return tl::make_unexpected(setup.error());
+  }
+  doc.setup = *setup;
+  if (calibration || (doc.kind == ResultKind::kHandEye)) {
+    const InputResult<void> frames = ReadHandEyeFrames(root, doc);
+    if (!frames) {
+      return tl::make_unexpected(frames.error());
+    }
+  }
+  if (doc.kind == ResultKind::kHandEye) {
+    return {};
+  }
+  const InputResult<void> probe = ReadProbePoints(root, calibration, doc);
+  if (!probe) {
+    return tl::make_unexpected(probe.error());
+  }
+  if (!calibration) {
+    return {};
+  }
+  return ReadTeeth(root, doc);
 }
 
 }  // namespace

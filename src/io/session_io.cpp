@@ -362,17 +362,11 @@ bool IsRecordingId(const std::string& text) {
   return io::IsLowerHex(text, kDigits);
 }
 
-InputResult<Session> ParseSession(const std::string& text) {
-  // [impl->req~session.parse~1] [impl->req~session.refusals~1]
-  const InputResult<Json> doc = io::ParseDocument(text);
-  if (!doc) {
-    return tl::make_unexpected(doc.error());
-  }
-  const Json& root = *doc;
+namespace {
+
+/// The session's schema, units, setup and recording.
+InputResult<void> ReadHeader(const Json& root, Session& session) {
   const std::string top = "$";
-  if (!root.is_object()) {
-    return tl::make_unexpected(NotAnObject(root, top));
-  }
   const InputResult<std::string> schema = StringMember(root, top, "schema");
   if (!schema) {
     return tl::make_unexpected(schema.error());
@@ -384,7 +378,6 @@ InputResult<Session> ParseSession(const std::string& text) {
   if (const InputResult<void> units = io::MillimetreUnits(root, top); !units) {
     return tl::make_unexpected(units.error());
   }
-  Session session;
   if (root.contains("setup")) {
     const InputResult<HandEyeSetup> setup = io::SetupMember(root, top);
     if (!setup) {
@@ -399,7 +392,12 @@ InputResult<Session> ParseSession(const std::string& text) {
     }
     session.recording = std::move(*recording);
   }
-  const std::string session_id = session.recording ? session.recording->id : std::string();
+  return {};
+}
+
+/// The hand–eye stations, the pivot samples and the probe tip, each when present.
+InputResult<void> ReadProbeSections(const Json& root, const std::string& session_id, Session& session) {
+  const std::string top = "$";
   if (root.contains("hand_eye")) {
     const InputResult<const Json*> arr = ArrayMember(root, top, "hand_eye");
     if (!arr) {
@@ -429,30 +427,60 @@ InputResult<Session> ParseSession(const std::string& text) {
     }
     session.probe_tip = *tip;
   }
+  return {};
+}
+
+/// The "teeth" object: p1 to p3, then the extra points p4, p5, ….
+InputResult<void> ReadTeethSection(const Json& teeth, const std::string& session_id, Session& session) {
+  if (!teeth.is_object()) {
+    return tl::make_unexpected(NotAnObject(teeth, "teeth"));
+  }
+  std::array<std::vector<RecordedToothSample>, 3> points;
+  const char* const names[3] = {"p1", "p2", "p3"};
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    const InputResult<const Json*> arr = ArrayMember(teeth, "teeth", names[k]);
+    if (!arr) {
+      return tl::make_unexpected(arr.error());
+    }
+    InputResult<std::vector<RecordedToothSample>> samples = ReadTooth(**arr, JoinKey("teeth", names[k]), session_id);
+    if (!samples) {
+      return tl::make_unexpected(samples.error());
+    }
+    points[k] = std::move(*samples);
+  }
+  session.teeth = std::move(points);
+  InputResult<std::vector<PointStations>> extra = ReadExtraTeeth(teeth, "teeth", session_id);
+  if (!extra) {
+    return tl::make_unexpected(extra.error());
+  }
+  session.extra_teeth = std::move(*extra);
+  return {};
+}
+
+}  // namespace
+
+InputResult<Session> ParseSession(const std::string& text) {
+  // [impl->req~session.parse~1] [impl->req~session.refusals~1]
+  const InputResult<Json> doc = io::ParseDocument(text);
+  if (!doc) {
+    return tl::make_unexpected(doc.error());
+  }
+  const Json& root = *doc;
+  if (!root.is_object()) {
+    return tl::make_unexpected(NotAnObject(root, "$"));
+  }
+  Session session;
+  if (const InputResult<void> header = ReadHeader(root, session); !header) {
+    return tl::make_unexpected(header.error());
+  }
+  const std::string session_id = session.recording ? session.recording->id : std::string();
+  if (const InputResult<void> probe = ReadProbeSections(root, session_id, session); !probe) {
+    return tl::make_unexpected(probe.error());
+  }
   if (root.contains("teeth")) {
-    const Json& teeth = root["teeth"];
-    if (!teeth.is_object()) {
-      return tl::make_unexpected(NotAnObject(teeth, "teeth"));
+    if (const InputResult<void> teeth = ReadTeethSection(root["teeth"], session_id, session); !teeth) {
+      return tl::make_unexpected(teeth.error());
     }
-    std::array<std::vector<RecordedToothSample>, 3> points;
-    const char* const names[3] = {"p1", "p2", "p3"};
-    for (std::size_t k = 0U; k < 3U; ++k) {
-      const InputResult<const Json*> arr = ArrayMember(teeth, "teeth", names[k]);
-      if (!arr) {
-        return tl::make_unexpected(arr.error());
-      }
-      InputResult<std::vector<RecordedToothSample>> samples = ReadTooth(**arr, JoinKey("teeth", names[k]), session_id);
-      if (!samples) {
-        return tl::make_unexpected(samples.error());
-      }
-      points[k] = std::move(*samples);
-    }
-    session.teeth = std::move(points);
-    InputResult<std::vector<PointStations>> extra = ReadExtraTeeth(teeth, "teeth", session_id);
-    if (!extra) {
-      return tl::make_unexpected(extra.error());
-    }
-    session.extra_teeth = std::move(*extra);
   }
   if (root.contains("blade_face")) {
     if (!session.teeth) {
@@ -469,88 +497,110 @@ InputResult<Session> ParseSession(const std::string& text) {
   return session;
 }
 
+namespace {
+
+Json RecordingToJson(const Recording& r) {
+  Json out = {{"tracker", {{"model", r.tracker_model}, {"serial", r.tracker_serial}}},
+              {"arm", {{"model", r.arm_model}, {"serial", r.arm_serial}}},
+              {"marker_tool", r.marker_tool},
+              {"probe_tool", r.probe_tool}};
+  if (!r.id.empty()) {
+    out["id"] = r.id;
+  }
+  return out;
+}
+
+/// A sample tagged with its recording's id (none when the session names none).
+Json Tagged(Json item, const std::string& id) {
+  if (!id.empty()) {
+    item["recording"] = id;
+  }
+  return item;
+}
+
+/// One point's tooth stations.
+Json StationsToJson(const std::vector<RecordedToothSample>& samples, const std::string& id) {
+  Json arr = Json::array();
+  for (const RecordedToothSample& s : samples) {
+    Json item = {{"base_T_flange", io::PoseToJson(s.base_T_flange)}};
+    if (s.tracker_T_probe) {
+      item["tracker_T_probe"] = io::PoseToJson(*s.tracker_T_probe);
+    }
+    if (s.tracker_p_tip) {
+      item["tracker_p_tip"] = io::PointToJson(*s.tracker_p_tip);
+    }
+    arr.push_back(Tagged(item, id));
+  }
+  return arr;
+}
+
+/// The "teeth" object: p1 to p3 when present, then the extra points.
+Json TeethToJson(const Session& session, const std::string& id) {
+  Json teeth = Json::object();
+  if (session.teeth) {
+    const char* const names[3] = {"p1", "p2", "p3"};
+    for (std::size_t k = 0U; k < 3U; ++k) {
+      teeth[names[k]] = StationsToJson((*session.teeth)[k], id);
+    }
+  }
+  // [impl->req~session.extra-teeth~1]
+  for (std::size_t k = 0U; k < session.extra_teeth.size(); ++k) {
+    teeth["p" + std::to_string(kFirstExtraTooth + k)] = StationsToJson(session.extra_teeth[k], id);
+  }
+  return teeth;
+}
+
+Json BladeFaceToJson(const BladeFace& blade_face, const std::string& id) {
+  // [impl->req~session.blade-face~1]
+  Json face = Json::object();
+  if (blade_face.offset_mm) {
+    face["offset_mm"] = *blade_face.offset_mm;
+  }
+  Json points = Json::array();
+  for (const PointStations& point : blade_face.points) {
+    points.push_back(StationsToJson(point, id));
+  }
+  face["points"] = points;
+  return face;
+}
+
+}  // namespace
+
 std::string SerializeSession(const Session& session) {
   Json root = Json::object();
   root["schema"] = kSessionSchema;
   root["units"] = "mm";
   root["setup"] = HandEyeSetupName(session.setup);
   if (session.recording) {
-    const Recording& r = *session.recording;
-    root["recording"] = {{"tracker", {{"model", r.tracker_model}, {"serial", r.tracker_serial}}},
-                         {"arm", {{"model", r.arm_model}, {"serial", r.arm_serial}}},
-                         {"marker_tool", r.marker_tool},
-                         {"probe_tool", r.probe_tool}};
-    if (!r.id.empty()) {
-      root["recording"]["id"] = r.id;
-    }
+    root["recording"] = RecordingToJson(*session.recording);
   }
   const std::string id = session.recording ? session.recording->id : std::string();
-  const auto tagged = [&id](Json item) {
-    if (!id.empty()) {
-      item["recording"] = id;
-    }
-    return item;
-  };
   if (session.hand_eye) {
     Json arr = Json::array();
     for (const HandEyeStation& s : *session.hand_eye) {
-      arr.push_back(tagged({{"base_T_flange", io::PoseToJson(s.base_T_flange)},
-                            {"tracker_T_marker", io::PoseToJson(s.tracker_T_marker)}}));
+      arr.push_back(Tagged({{"base_T_flange", io::PoseToJson(s.base_T_flange)},
+                            {"tracker_T_marker", io::PoseToJson(s.tracker_T_marker)}},
+                           id));
     }
     root["hand_eye"] = arr;
   }
   if (session.pivot) {
     Json arr = Json::array();
     for (const Pose& p : *session.pivot) {
-      arr.push_back(tagged({{"tracker_T_probe", io::PoseToJson(p)}}));
+      arr.push_back(Tagged({{"tracker_T_probe", io::PoseToJson(p)}}, id));
     }
     root["pivot"] = arr;
   }
   if (session.probe_tip) {
     root["probe_tip"] = io::PointToJson(*session.probe_tip);
   }
-  const auto stations = [&tagged](const std::vector<RecordedToothSample>& samples) {
-    Json arr = Json::array();
-    for (const RecordedToothSample& s : samples) {
-      Json item = {{"base_T_flange", io::PoseToJson(s.base_T_flange)}};
-      if (s.tracker_T_probe) {
-        item["tracker_T_probe"] = io::PoseToJson(*s.tracker_T_probe);
-      }
-      if (s.tracker_p_tip) {
-        item["tracker_p_tip"] = io::PointToJson(*s.tracker_p_tip);
-      }
-      arr.push_back(tagged(item));
-    }
-    return arr;
-  };
   // Extra teeth and a blade face are written even without p1 to p3, so that
   // such a session is refused when read rather than silently cut.
   if (session.teeth || !session.extra_teeth.empty()) {
-    Json teeth = Json::object();
-    if (session.teeth) {
-      const char* const names[3] = {"p1", "p2", "p3"};
-      for (std::size_t k = 0U; k < 3U; ++k) {
-        teeth[names[k]] = stations((*session.teeth)[k]);
-      }
-    }
-    // [impl->req~session.extra-teeth~1]
-    for (std::size_t k = 0U; k < session.extra_teeth.size(); ++k) {
-      teeth["p" + std::to_string(kFirstExtraTooth + k)] = stations(session.extra_teeth[k]);
-    }
-    root["teeth"] = teeth;
+    root["teeth"] = TeethToJson(session, id);
   }
   if (session.blade_face) {
-    // [impl->req~session.blade-face~1]
-    Json face = Json::object();
-    if (session.blade_face->offset_mm) {
-      face["offset_mm"] = *session.blade_face->offset_mm;
-    }
-    Json points = Json::array();
-    for (const PointStations& point : session.blade_face->points) {
-      points.push_back(stations(point));
-    }
-    face["points"] = points;
-    root["blade_face"] = face;
+    root["blade_face"] = BladeFaceToJson(*session.blade_face, id);
   }
   return root.dump(1) + "\n";
 }

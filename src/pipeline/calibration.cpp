@@ -185,6 +185,64 @@ bool InvertInformation(const Mat12& information, Mat12& covariance) {
 
 }  // namespace
 
+/// The covariance of each tooth sample's tip in the tracker frame and its gain
+/// from the probe tip: through the probe pose for a tracker_T_probe sample, else
+/// isotropic tip_sigma_mm with no gain.
+void TipNoiseOf(const std::vector<RecordedToothSample>& recorded, const Vec3& probe_tip, const PoseNoise& noise,
+                double tip_sigma_mm, std::vector<Mat3>& tip_cov, std::vector<Mat3>& tip_gain) {
+  for (const RecordedToothSample& r : recorded) {
+    if (r.tracker_T_probe) {
+      tip_cov.push_back(TipCovariance(*r.tracker_T_probe, probe_tip, noise));
+      tip_gain.push_back(r.tracker_T_probe->linear());
+    } else {
+      tip_cov.push_back((tip_sigma_mm * tip_sigma_mm) * Mat3::Identity());
+      tip_gain.push_back(Mat3::Zero());
+    }
+  }
+}
+
+/// The 9 × 9 covariance of the three tooth points: each point's own, and the
+/// parts shared through the probe tip (c_tip) and base_T_tracker (c_x).
+Eigen::Matrix<double, 9, 9> TeethCovariance(const std::array<PointPropagation, 3>& tooth, const Mat3& c_tip,
+                                            const Mat6& c_x) {
+  Eigen::Matrix<double, 9, 9> c_pp = Eigen::Matrix<double, 9, 9>::Zero();
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    for (std::size_t l = 0U; l < 3U; ++l) {
+      Mat3 block = tooth[k].d_probe_tip * c_tip * tooth[l].d_probe_tip.transpose() +
+                   tooth[k].d_base_T_tracker * c_x * tooth[l].d_base_T_tracker.transpose();
+      if (k == l) {
+        block += tooth[k].covariance;
+      }
+      c_pp.block<3, 3>(static_cast<Eigen::Index>(3U * k), static_cast<Eigen::Index>(3U * l)) = block;
+    }
+  }
+  return c_pp;
+}
+
+/// The whole fit's χ² test: the covariances scaled by the variance factor when
+/// the test rejects the noise model, then carried to the tooth points, the saw
+/// frame and the blade normal.
+void ScaleAndPropagate(const Eigen::Matrix<double, 9, 9>& c_pp, const CalibrationReport& report,
+                       StepwiseUncertainty& out) {
+  out.chi2 = out.hand_eye_chi2 + out.pivot_chi2 + out.tooth_chi2[0] + out.tooth_chi2[1] + out.tooth_chi2[2];
+  out.variance_factor = out.chi2 / out.dof;
+  out.chi2_p = ChiSquareUpperTail(out.chi2, out.dof);
+  out.scaled = out.chi2_p < kChiSquareTestLevel;
+  const double factor = out.scaled ? out.variance_factor : 1.0;
+  out.covariance.base_T_tracker *= factor;
+  out.covariance.flange_T_marker *= factor;
+  out.covariance.probe_p_tip *= factor;
+  out.covariance.teeth = factor * c_pp;
+  std::array<Vec3, 3> points;
+  for (std::size_t k = 0U; k < 3U; ++k) {
+    const Eigen::Index at = static_cast<Eigen::Index>(3U * k);
+    out.covariance.flange_p[k] = out.covariance.teeth.block<3, 3>(at, at);
+    points[k] = report.teeth[k].result.flange_p;
+  }
+  out.covariance.flange_T_saw = SawFrameCovariance(points, report.flange_T_saw, out.covariance.teeth);
+  out.covariance.blade_normal = BladeNormalCovariance(out.covariance.flange_T_saw);
+}
+
 InputResult<StepwiseUncertainty> StepwiseUncertaintyOf(const Session& session, const CalibrationOptions& options,
                                                        const CalibrationReport& report) {
   // [impl->req~stepwise.uncertainty~1] [impl->req~stepwise.coverage~1]
@@ -228,15 +286,7 @@ InputResult<StepwiseUncertainty> StepwiseUncertaintyOf(const Session& session, c
     const std::vector<RecordedToothSample>& recorded = (*session.teeth)[k];
     std::vector<Mat3> tip_cov;
     std::vector<Mat3> tip_gain;
-    for (const RecordedToothSample& r : recorded) {
-      if (r.tracker_T_probe) {
-        tip_cov.push_back(TipCovariance(*r.tracker_T_probe, report.probe_tip, out.noise));
-        tip_gain.push_back(r.tracker_T_probe->linear());
-      } else {
-        tip_cov.push_back((options.tip_sigma_mm * options.tip_sigma_mm) * Mat3::Identity());
-        tip_gain.push_back(Mat3::Zero());
-      }
-    }
+    TipNoiseOf(recorded, report.probe_tip, out.noise, options.tip_sigma_mm, tip_cov, tip_gain);
     const Result<PointPropagation> t = PropagateTooth(ToothSamplesOf(recorded, report.probe_tip), tip_cov, tip_gain, x,
                                                       report.teeth[k].result, c_tip, c_x);
     if (!t) {
@@ -248,34 +298,7 @@ InputResult<StepwiseUncertainty> StepwiseUncertaintyOf(const Session& session, c
     out.tooth_chi2[k] = t->chi2;
     out.dof += t->dof;
   }
-  Eigen::Matrix<double, 9, 9> c_pp = Eigen::Matrix<double, 9, 9>::Zero();
-  for (std::size_t k = 0U; k < 3U; ++k) {
-    for (std::size_t l = 0U; l < 3U; ++l) {
-      Mat3 block = tooth[k].d_probe_tip * c_tip * tooth[l].d_probe_tip.transpose() +
-                   tooth[k].d_base_T_tracker * c_x * tooth[l].d_base_T_tracker.transpose();
-      if (k == l) {
-        block += tooth[k].covariance;
-      }
-      c_pp.block<3, 3>(static_cast<Eigen::Index>(3U * k), static_cast<Eigen::Index>(3U * l)) = block;
-    }
-  }
-  out.chi2 = out.hand_eye_chi2 + out.pivot_chi2 + out.tooth_chi2[0] + out.tooth_chi2[1] + out.tooth_chi2[2];
-  out.variance_factor = out.chi2 / out.dof;
-  out.chi2_p = ChiSquareUpperTail(out.chi2, out.dof);
-  out.scaled = out.chi2_p < kChiSquareTestLevel;
-  const double factor = out.scaled ? out.variance_factor : 1.0;
-  out.covariance.base_T_tracker *= factor;
-  out.covariance.flange_T_marker *= factor;
-  out.covariance.probe_p_tip *= factor;
-  out.covariance.teeth = factor * c_pp;
-  std::array<Vec3, 3> points;
-  for (std::size_t k = 0U; k < 3U; ++k) {
-    const Eigen::Index at = static_cast<Eigen::Index>(3U * k);
-    out.covariance.flange_p[k] = out.covariance.teeth.block<3, 3>(at, at);
-    points[k] = report.teeth[k].result.flange_p;
-  }
-  out.covariance.flange_T_saw = SawFrameCovariance(points, report.flange_T_saw, out.covariance.teeth);
-  out.covariance.blade_normal = BladeNormalCovariance(out.covariance.flange_T_saw);
+  ScaleAndPropagate(TeethCovariance(tooth, c_tip, c_x), report, out);
   return out;
 }
 
@@ -342,31 +365,10 @@ InputResult<HandEyeReport> RunHandEyeOnce(const Session& session, const Calibrat
   return report;
 }
 
-InputResult<CalibrationReport> CalibrateOnce(const Session& session, const CalibrationOptions& options) {
-  // [impl->req~pipeline.calibrate~1]
-  // [impl->req~hand-eye.eye-in-hand~1]
-  if (session.setup != HandEyeSetup::kEyeToHand) {
-    return tl::make_unexpected(InputError{"setup",
-                                          "the saw calibration needs the tracker fixed in the room ('eye-to-hand'); an "
-                                          "'eye-in-hand' session can be used with 'sawcal hand-eye' only"});
-  }
-  if (!session.teeth) {
-    return tl::make_unexpected(InputError{"teeth", "missing: tooth-point samples are required"});
-  }
-  // [impl->req~blade-plane.estimate~1]
-  if ((options.estimator == Estimator::kStepwise) && (!session.extra_teeth.empty() || session.blade_face)) {
-    return tl::make_unexpected(
-        InputError{session.blade_face ? "blade_face" : "teeth.p4",
-                   "points beyond p1-p3 are used by the joint estimate only: the stepwise estimate would ignore "
-                   "them (use --estimator joint, the default)"});
-  }
-  CalibrationReport report;
-  InputResult<HandEyeReport> he = RunHandEyeOnce(session, options);
-  if (!he) {
-    return tl::make_unexpected(he.error());
-  }
-  report.hand_eye = std::move(*he);
-
+/// The pivot (when the session has samples) and the probe tip the tooth
+/// samples need: the session's, else the pivot's; refused when samples give
+/// tracker_T_probe and neither is there.
+InputResult<void> ProbeTipOf(const Session& session, CalibrationReport& report) {
   // [impl->req~pipeline.probe-tip~1]
   bool needs_tip = false;
   for (const std::vector<RecordedToothSample>& point : *session.teeth) {
@@ -394,7 +396,36 @@ InputResult<CalibrationReport> CalibrateOnce(const Session& session, const Calib
   } else {
     report.probe_tip_source = "unused";
   }
+  return {};
+}
 
+InputResult<CalibrationReport> CalibrateOnce(const Session& session, const CalibrationOptions& options) {
+  // [impl->req~pipeline.calibrate~1]
+  // [impl->req~hand-eye.eye-in-hand~1]
+  if (session.setup != HandEyeSetup::kEyeToHand) {
+    return tl::make_unexpected(InputError{"setup",
+                                          "the saw calibration needs the tracker fixed in the room ('eye-to-hand'); an "
+                                          "'eye-in-hand' session can be used with 'sawcal hand-eye' only"});
+  }
+  if (!session.teeth) {
+    return tl::make_unexpected(InputError{"teeth", "missing: tooth-point samples are required"});
+  }
+  // [impl->req~blade-plane.estimate~1]
+  if ((options.estimator == Estimator::kStepwise) && (!session.extra_teeth.empty() || session.blade_face)) {
+    return tl::make_unexpected(
+        InputError{session.blade_face ? "blade_face" : "teeth.p4",
+                   "points beyond p1-p3 are used by the joint estimate only: the stepwise estimate would ignore "
+                   "them (use --estimator joint, the default)"});
+  }
+  CalibrationReport report;
+  InputResult<HandEyeReport> he = RunHandEyeOnce(session, options);
+  if (!he) {
+    return tl::make_unexpected(he.error());
+  }
+  report.hand_eye = std::move(*he);
+  if (const InputResult<void> tip = ProbeTipOf(session, report); !tip) {
+    return tl::make_unexpected(tip.error());
+  }
   const char* const names[3] = {"teeth.p1", "teeth.p2", "teeth.p3"};
   std::array<Vec3, 3> flange_p;
   for (std::size_t k = 0U; k < 3U; ++k) {

@@ -84,6 +84,7 @@ bool PositiveFinite(double x) noexcept { return std::isfinite(x) && (x > 0.0); }
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 Result<HandEyeResult> RefineHandEye(Span<const HandEyeStation> stations, const HandEyeResult& initial,
                                     const RefineOptions& options, RefineSummary* summary) {
   // [impl->req~refine.hand-eye~1] [impl->req~hand-eye.eye-in-hand~1]

@@ -432,9 +432,9 @@ const char* Unobservable(const Layout& layout, int column) noexcept {
 
 bool PositiveFinite(double x) noexcept { return std::isfinite(x) && (x > 0.0); }
 
-template <int N>
-Eigen::Matrix<double, N, N> Block(const Eigen::MatrixXd& c, int row, int col) {
-  return c.block<N, N>(row, col);
+template <int kN>
+Eigen::Matrix<double, kN, kN> Block(const Eigen::MatrixXd& c, int row, int col) {
+  return c.block<kN, kN>(row, col);
 }
 
 }  // namespace
@@ -593,6 +593,7 @@ Eigen::VectorXd PlaneOutputs(const PlaneValues& v, const Pose& frame) {
 
 /// Covariance of PlaneOutputs from the plane's and the teeth's columns of c, to
 /// first order (central differences on the tangent steps of joint.hpp).
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 Eigen::MatrixXd PlaneOutputCovariance(const PlaneValues& at, const Pose& frame, const Eigen::MatrixXd& c,
                                       const Layout& layout) {
   constexpr double kStep = 1e-6;
@@ -686,6 +687,7 @@ Result<BladePlane> PlaneResult(const Unknowns& u, const JointData& data, const J
 }
 
 /// The estimate (solve) or the information at the given values (no solve).
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 Result<JointResult> Joint(const JointData& data, const JointInitial& initial, const JointOptions& options, bool solve) {
   const bool robot_exact = (options.robot_sigma_rad == 0.0) && (options.robot_sigma_mm == 0.0);
   const bool robot_noisy = PositiveFinite(options.robot_sigma_rad) && PositiveFinite(options.robot_sigma_mm);

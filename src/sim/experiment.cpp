@@ -83,6 +83,7 @@ std::array<double, 2> TrackerSigma(const ExperimentNoise& noise) noexcept {
   return {scale * rad, scale * mm};
 }
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 Result<Trial> GenerateTrial(const WorldOptions& options, std::uint64_t seed) {
   // [impl->req~sim.experiment-world~1]
   Random rng(seed);
@@ -320,6 +321,7 @@ Outcome EvaluateJoint(const Trial& trial, const std::vector<HandEyeStation>& he,
 
 }  // namespace
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 std::vector<Outcome> EvaluateTrial(const Trial& trial, std::size_t hand_eye_stations, std::size_t tooth_stations,
                                    const ExperimentNoise& noise, bool joint) {
   // [impl->req~sim.experiments~1] [impl->req~sim.experiment-joint~1]
@@ -406,6 +408,7 @@ const char* ExperimentName(Experiment e) noexcept {
   return "unknown";
 }
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 ExperimentResult RunExperiment(Experiment experiment, const ExperimentOptions& options) {
   // [impl->req~sim.experiments~1]
   ExperimentResult result;
@@ -611,6 +614,7 @@ std::string ExperimentCsv(const ExperimentResult& result) {
   return out;
 }
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 std::string ExperimentTable(const ExperimentResult& result) {
   std::string out;
   if (result.world_failures > 0U) {

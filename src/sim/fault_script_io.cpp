@@ -2,6 +2,8 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <string>
+#include <utility>
 
 #include "io/json_values.hpp"
 #include "sawcal/sim/fault_script_io.hpp"
@@ -88,6 +90,67 @@ InputResult<sim::TrackerFault> ReadTrackerFault(const Json& entry, const std::st
   return fault;
 }
 
+/// The script's "tracker" list.
+InputResult<void> ReadTrackerFaults(const Json& tracker, sim::FaultScript& script) {
+  if (!tracker.is_array()) {
+    return tl::make_unexpected(Fail("tracker", std::string("expected an array, found ") + io::TypeName(tracker)));
+  }
+  for (std::size_t i = 0U; i < tracker.size(); ++i) {
+    const InputResult<sim::TrackerFault> fault = ReadTrackerFault(tracker[i], JoinIndex("tracker", i));
+    if (!fault) {
+      return tl::make_unexpected(fault.error());
+    }
+    script.tracker.push_back(*fault);
+  }
+  return {};
+}
+
+/// The script's "arm" object: refuse_moves and disconnect_at_move.
+InputResult<void> ReadArmFaults(const Json& arm, sim::FaultScript& script) {
+  if (!arm.is_object()) {
+    return tl::make_unexpected(Fail("arm", std::string("expected an object, found ") + io::TypeName(arm)));
+  }
+  const auto refuse = arm.find("refuse_moves");
+  if (refuse != arm.end()) {
+    if (!refuse->is_array()) {
+      return tl::make_unexpected(
+          Fail("arm.refuse_moves", std::string("expected an array, found ") + io::TypeName(*refuse)));
+    }
+    for (std::size_t i = 0U; i < refuse->size(); ++i) {
+      const InputResult<std::uint64_t> move = ReadCount((*refuse)[i], JoinIndex("arm.refuse_moves", i), 1000000U);
+      if (!move) {
+        return tl::make_unexpected(move.error());
+      }
+      script.refuse_moves.push_back(static_cast<std::size_t>(*move));
+    }
+  }
+  const auto lost = arm.find("disconnect_at_move");
+  if (lost != arm.end()) {
+    const InputResult<std::uint64_t> move = ReadCount(*lost, "arm.disconnect_at_move", 1000000U);
+    if (!move) {
+      return tl::make_unexpected(move.error());
+    }
+    script.disconnect_at = static_cast<std::size_t>(*move);
+  }
+  return {};
+}
+
+/// The script's "operator" object: wobble_frames.
+InputResult<void> ReadOperatorFaults(const Json& person, sim::FaultScript& script) {
+  if (!person.is_object()) {
+    return tl::make_unexpected(Fail("operator", std::string("expected an object, found ") + io::TypeName(person)));
+  }
+  const auto wobble = person.find("wobble_frames");
+  if (wobble != person.end()) {
+    const InputResult<std::uint64_t> frames = ReadCount(*wobble, "operator.wobble_frames", 10000U);
+    if (!frames) {
+      return tl::make_unexpected(frames.error());
+    }
+    script.wobble_frames = static_cast<std::size_t>(*frames);
+  }
+  return {};
+}
+
 }  // namespace
 
 InputResult<sim::FaultScript> ParseFaultScript(const std::string& text) {
@@ -102,59 +165,17 @@ InputResult<sim::FaultScript> ParseFaultScript(const std::string& text) {
     }
   }
   sim::FaultScript script;
-  const auto tracker = doc->find("tracker");
-  if (tracker != doc->end()) {
-    if (!tracker->is_array()) {
-      return tl::make_unexpected(Fail("tracker", std::string("expected an array, found ") + io::TypeName(*tracker)));
+  using Section = InputResult<void> (*)(const Json&, sim::FaultScript&);
+  const std::array<std::pair<const char*, Section>, 3> sections = {
+      {{"tracker", ReadTrackerFaults}, {"arm", ReadArmFaults}, {"operator", ReadOperatorFaults}}};
+  for (const auto& [key, read] : sections) {
+    const auto section = doc->find(key);
+    if (section == doc->end()) {
+      continue;
     }
-    for (std::size_t i = 0U; i < tracker->size(); ++i) {
-      const InputResult<sim::TrackerFault> fault = ReadTrackerFault((*tracker)[i], JoinIndex("tracker", i));
-      if (!fault) {
-        return tl::make_unexpected(fault.error());
-      }
-      script.tracker.push_back(*fault);
-    }
-  }
-  const auto arm = doc->find("arm");
-  if (arm != doc->end()) {
-    if (!arm->is_object()) {
-      return tl::make_unexpected(Fail("arm", std::string("expected an object, found ") + io::TypeName(*arm)));
-    }
-    const auto refuse = arm->find("refuse_moves");
-    if (refuse != arm->end()) {
-      if (!refuse->is_array()) {
-        return tl::make_unexpected(
-            Fail("arm.refuse_moves", std::string("expected an array, found ") + io::TypeName(*refuse)));
-      }
-      for (std::size_t i = 0U; i < refuse->size(); ++i) {
-        const InputResult<std::uint64_t> move = ReadCount((*refuse)[i], JoinIndex("arm.refuse_moves", i), 1000000U);
-        if (!move) {
-          return tl::make_unexpected(move.error());
-        }
-        script.refuse_moves.push_back(static_cast<std::size_t>(*move));
-      }
-    }
-    const auto lost = arm->find("disconnect_at_move");
-    if (lost != arm->end()) {
-      const InputResult<std::uint64_t> move = ReadCount(*lost, "arm.disconnect_at_move", 1000000U);
-      if (!move) {
-        return tl::make_unexpected(move.error());
-      }
-      script.disconnect_at = static_cast<std::size_t>(*move);
-    }
-  }
-  const auto person = doc->find("operator");
-  if (person != doc->end()) {
-    if (!person->is_object()) {
-      return tl::make_unexpected(Fail("operator", std::string("expected an object, found ") + io::TypeName(*person)));
-    }
-    const auto wobble = person->find("wobble_frames");
-    if (wobble != person->end()) {
-      const InputResult<std::uint64_t> frames = ReadCount(*wobble, "operator.wobble_frames", 10000U);
-      if (!frames) {
-        return tl::make_unexpected(frames.error());
-      }
-      script.wobble_frames = static_cast<std::size_t>(*frames);
+    const InputResult<void> ok = read(*section, script);
+    if (!ok) {
+      return tl::make_unexpected(ok.error());
     }
   }
   return script;

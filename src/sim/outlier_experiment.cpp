@@ -174,6 +174,39 @@ std::vector<PlantedOutlier> PlantOutliers(Session& session, OutlierKind kind, do
   return planted;
 }
 
+namespace {
+
+/// What a spoiled session is calibrated with and compared against.
+struct Screening {
+  const CalibrationOptions& screened;
+  const CalibrationOptions& unscreened;
+  std::size_t samples;  ///< in the sound session
+  double sound_error2;  ///< the sound session's squared tooth error
+};
+
+/// Calibrates a session with planted outliers with and without the screening
+/// and adds the outcome to its tally.
+void ScoreSpoiled(const Session& bad, const std::vector<PlantedOutlier>& planted, const WorldTruth& truth,
+                  const Screening& runs, Tally& t) {
+  const InputResult<CalibrationReport> r = Calibrate(bad, runs.screened);
+  const InputResult<CalibrationReport> plain = Calibrate(bad, runs.unscreened);
+  if (plain) {
+    t.unscreened_error2 += ToothError2(*plain, truth);
+    t.unscreened_clean_error2 += runs.sound_error2;
+  }
+  t.unscreened_failures += plain ? 0U : 1U;
+  if (!r) {
+    ++t.failures;
+    return;
+  }
+  ++t.sessions;
+  Score(*r, planted, runs.samples, t);
+  t.error2 += ToothError2(*r, truth);
+  t.clean_error2 += runs.sound_error2;
+}
+
+}  // namespace
+
 std::vector<OutlierRow> RunOutlierExperiment(const OutlierExperimentOptions& options) {
   // [impl->req~outlier.experiment~1]
   CalibrationOptions screened;
@@ -210,24 +243,10 @@ std::vector<OutlierRow> RunOutlierExperiment(const OutlierExperimentOptions& opt
     Random rng(g.seed * 7919U + 17U);
     for (std::size_t k = 0U; k < kinds; ++k) {
       for (std::size_t f = 0U; f < options.fractions.size(); ++f) {
-        Tally& t = tallies[k * options.fractions.size() + f];
         Session bad = session.session;
         const std::vector<PlantedOutlier> planted = PlantOutliers(bad, kAllOutlierKinds[k], options.fractions[f], rng);
-        const InputResult<CalibrationReport> r = Calibrate(bad, screened);
-        const InputResult<CalibrationReport> plain = Calibrate(bad, unscreened);
-        if (plain) {
-          t.unscreened_error2 += ToothError2(*plain, session.truth);
-          t.unscreened_clean_error2 += sound_error2;
-        }
-        t.unscreened_failures += plain ? 0U : 1U;
-        if (!r) {
-          ++t.failures;
-          continue;
-        }
-        ++t.sessions;
-        Score(*r, planted, samples, t);
-        t.error2 += ToothError2(*r, session.truth);
-        t.clean_error2 += sound_error2;
+        const Screening runs{screened, unscreened, samples, sound_error2};
+        ScoreSpoiled(bad, planted, session.truth, runs, tallies[k * options.fractions.size() + f]);
       }
     }
   }

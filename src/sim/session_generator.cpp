@@ -124,6 +124,7 @@ Vec3 FaceMarkInSaw(double phase, std::size_t i, std::size_t count, double dx, do
   return Vec3((10.0 * std::cos(angle)) + dx, offset_mm, (32.5 + (10.0 * std::sin(angle))) + dz);
 }
 
+// NOLINTNEXTLINE(readability-function-size,readability-function-cognitive-complexity) DEV-008: not yet split
 GeneratedSession GenerateSession(const GeneratorOptions& options) {
   // [impl->req~sim.session-generator~1]
   Random rng(options.seed);

@@ -74,7 +74,7 @@ class WorldTracker final : public hw::Tracker {
 
   hw::DeviceResult<hw::TrackerFrame> ReadFrame(hw::Timeout timeout) override {
     const Pose tracker_T_base = world_.truth.base_T_tracker.inverse(Eigen::Isometry);
-    const Result<Pose> flange = ForwardKinematics(world_.model, world_.arm->joints());
+    const Result<Pose> flange = ForwardKinematics(world_.model, world_.arm->Joints());
     const Pose base_T_flange = flange ? *flange : world_.home;
     inner_.SetTruePose("marker", tracker_T_base * base_T_flange * world_.truth.flange_T_marker);
     inner_.SetTruePose("probe", ProbePose(tracker_T_base, base_T_flange));
@@ -127,6 +127,43 @@ class WorldTracker final : public hw::Tracker {
   SimulatedTracker inner_;
 };
 
+/// Home: the marker facing the tracker, the flange in the middle of the arm's
+/// reach (300–600 mm from the base axis, 300–650 mm high) so that the plans
+/// around it are mostly reachable; nothing after options.home_attempts draws.
+std::optional<ReachableStation> FindHome(const ArmModel& model, const WorldTruth& truth, const SimWorldOptions& options,
+                                         Random& rng) {
+  VisibilityCone facing;
+  facing.half_angle_rad = ToRadians(options.home_cone_deg);
+  for (std::size_t attempt = 0U; attempt < options.home_attempts; ++attempt) {
+    const Result<std::vector<ReachableStation>> found =
+        ReachableVisibleStations(model, truth.base_T_tracker, truth.flange_T_marker, facing, 1U, 300.0, 2000U, rng);
+    if (!found) {
+      continue;
+    }
+    const Vec3 p = found->front().base_T_flange.translation();
+    const double radial = std::hypot(p.x(), p.y());
+    if ((radial >= 300.0) && (radial <= 600.0) && (p.z() <= 650.0)) {
+      return found->front();
+    }
+  }
+  return std::nullopt;
+}
+
+/// The blade face's marks, drawn after everything else (a world without them
+/// is the world it was before faces existed).
+void DrawFaceMarks(const SimWorldOptions& options, Random& rng, WorldTruth& truth) {
+  truth.face_offset_mm = options.face_offset_mm;
+  if (options.face_marks > 0U) {
+    const double phase = rng.Uniform(0.0, 2.0 * kPi);
+    for (std::size_t i = 0U; i < options.face_marks; ++i) {
+      const double dx = rng.Uniform(-2.0, 2.0);
+      const double dz = rng.Uniform(-2.0, 2.0);
+      truth.face_p.push_back(truth.flange_T_saw *
+                             FaceMarkInSaw(phase, i, options.face_marks, dx, dz, options.face_offset_mm));
+    }
+  }
+}
+
 }  // namespace
 
 SimulatedWorld::SimulatedWorld(std::unique_ptr<Parts> parts) : parts_(std::move(parts)) {}
@@ -142,41 +179,13 @@ Result<std::unique_ptr<SimulatedWorld>> SimulatedWorld::Create(const SimWorldOpt
   const double dimple_distance = rng.Uniform(1200.0, 1600.0);
   truth.tracker_p_pivot = dimple_dir * dimple_distance;
 
-  // Home: the marker facing the tracker, the flange in the middle of the arm's
-  // reach (300–600 mm from the base axis, 300–650 mm high) so that the plans
-  // around it are mostly reachable.
-  VisibilityCone facing;
-  facing.half_angle_rad = ToRadians(options.home_cone_deg);
-  std::optional<ReachableStation> home;
-  for (std::size_t attempt = 0U; (attempt < options.home_attempts) && !home; ++attempt) {
-    const Result<std::vector<ReachableStation>> found = ReachableVisibleStations(
-        parts->model, truth.base_T_tracker, truth.flange_T_marker, facing, 1U, 300.0, 2000U, rng);
-    if (!found) {
-      continue;
-    }
-    const Vec3 p = found->front().base_T_flange.translation();
-    const double radial = std::hypot(p.x(), p.y());
-    if ((radial >= 300.0) && (radial <= 600.0) && (p.z() <= 650.0)) {
-      home = found->front();
-    }
-  }
+  const std::optional<ReachableStation> home = FindHome(parts->model, truth, options, rng);
   if (!home) {
     return make_unexpected(MakeError(ErrorCode::kTooFewSamples, "no home pose facing the tracker found"));
   }
   parts->home = home->base_T_flange;
   parts->wobble_frames = options.faults.wobble_frames;
-  // The blade face's marks, drawn after everything else (a world without them
-  // is the world it was before faces existed).
-  truth.face_offset_mm = options.face_offset_mm;
-  if (options.face_marks > 0U) {
-    const double phase = rng.Uniform(0.0, 2.0 * kPi);
-    for (std::size_t i = 0U; i < options.face_marks; ++i) {
-      const double dx = rng.Uniform(-2.0, 2.0);
-      const double dz = rng.Uniform(-2.0, 2.0);
-      truth.face_p.push_back(truth.flange_T_saw *
-                             FaceMarkInSaw(phase, i, options.face_marks, dx, dz, options.face_offset_mm));
-    }
-  }
+  DrawFaceMarks(options, rng, truth);
 
   SimArmOptions arm;
   arm.seed = options.seed * 2U + 1U;

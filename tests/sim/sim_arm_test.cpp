@@ -59,7 +59,7 @@ TEST(SimArmTest, GivenMovesAndReads_WhenUsingTheSimulatedArm_ThenItGoesThereAndR
   JointVector q{{0.4, 0.2, -1.0, 0.3, 1.2, -0.5}};
   const Pose target = *ForwardKinematics(arm, q);
   ASSERT_TRUE(sut.MoveTo(target, hw::Timeout{1000}).has_value());
-  EXPECT_TRUE(PosesNear(target, *ForwardKinematics(arm, sut.joints()), 1e-6, 1e-9));
+  EXPECT_TRUE(PosesNear(target, *ForwardKinematics(arm, sut.Joints()), 1e-6, 1e-9));
   EXPECT_EQ(sut.Status(hw::Timeout{10})->state, hw::ArmState::kIdle);
   Vec3 sum = Vec3::Zero();
   Vec3 sum_sq = Vec3::Zero();
@@ -79,13 +79,13 @@ TEST(SimArmTest, GivenMovesAndReads_WhenUsingTheSimulatedArm_ThenItGoesThereAndR
     EXPECT_NEAR(std::sqrt(sum_sq(i) / n), 0.05, 0.05 * 0.06);
   }
   // An unreachable pose is refused and the arm stays put.
-  const JointVector before = sut.joints();
+  const JointVector before = sut.Joints();
   Pose far = target;
   far.translation() = Vec3(3000.0, 0.0, 500.0);
   const hw::DeviceResult<void> no = sut.MoveTo(far, hw::Timeout{1000});
   ASSERT_FALSE(no.has_value());
   EXPECT_EQ(no.error().kind, hw::DeviceErrorKind::kDevice);
-  EXPECT_EQ(sut.joints(), before);
+  EXPECT_EQ(sut.Joints(), before);
   EXPECT_EQ(sut.Status(hw::Timeout{10})->message, "pose unreachable");
 }
 

@@ -56,7 +56,7 @@ class SimulatedArm final : public hw::Arm {
   [[nodiscard]] hw::DeviceResult<void> MoveTo(const Pose& base_T_flange, hw::Timeout timeout) override;
   [[nodiscard]] hw::DeviceResult<hw::ArmStatus> Status(hw::Timeout timeout) override;
   [[nodiscard]] hw::DeviceIdentity Identity() const override { return {"sawcal simulated AUBO-i5", options_.serial}; }
-  [[nodiscard]] const JointVector& joints() const { return q_; }
+  [[nodiscard]] const JointVector& Joints() const { return q_; }
 
  private:
   [[nodiscard]] bool Disconnected() const;
