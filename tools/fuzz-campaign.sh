@@ -20,7 +20,8 @@ seconds=${1:-600}
 shift || true
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
-  targets=(fuzz_session fuzz_core fuzz_cli fuzz_ndi)
+  listed=$(bash tools/fuzz-targets.sh)  # every target fuzz/CMakeLists.txt builds (fails if none)
+  mapfile -t targets <<< "$listed"
 fi
 case "$seconds" in
   '' | *[!0-9]*) echo "fuzz-campaign: SECONDS must be a whole number, got '$seconds'" >&2; exit 64 ;;

@@ -10,7 +10,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds=${SAWCAL_FUZZ_SECONDS:-60}
 build=build/sanitize
-targets=(fuzz_session fuzz_core fuzz_cli fuzz_ndi)
+listed=$(bash tools/fuzz-targets.sh)  # every target fuzz/CMakeLists.txt builds (fails if none)
+mapfile -t targets <<< "$listed"
 cmake --preset sanitize >/dev/null
 cmake --build "$build" -j"$(nproc)" --target "${targets[@]}"
 summary=$build/fuzz-summary.txt
