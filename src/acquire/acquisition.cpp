@@ -135,6 +135,9 @@ bool Near(const Pose& a, const Pose& b, double mm, double deg) {
   return ((a.translation() - b.translation()).norm() <= mm) && (AngleDeg(a, b) <= deg);
 }
 
+/// The phases every acquisition has before the blade face's points: hand–eye, pivot, teeth p1–p3.
+constexpr std::size_t kPhasesBeforeFace = 5U;
+
 /// A planned station counts as recorded when a sample on file was taken within
 /// 1 mm and 1° of it (resume).
 constexpr double kRecordedMm = 1.0;
@@ -183,6 +186,7 @@ class Run {
     const std::size_t he_done = report_.session.hand_eye ? report_.session.hand_eye->size() : 0U;
     if (he_done >= options_.hand_eye_stations) {
       Fire(Event::kHandEyeComplete, "resumed: " + std::to_string(he_done) + " hand-eye stations on file");
+      PhaseDone("hand-eye", "resumed: " + std::to_string(he_done) + " stations on file");
     } else {
       Fire(Event::kStart, "");
       HandEye(plan.hand_eye);
@@ -231,6 +235,14 @@ class Run {
   void Fail(AcquisitionErrorKind kind, const std::string& reason) {
     report_.error = AcquisitionError{kind, std::string(), reason};
     Fire(Event::kFault, "stopped: " + reason);
+  }
+
+  /// Tells the operator that the next phase, `name`, has ended, with what it recorded.
+  void PhaseDone(const std::string& name, const std::string& detail) {
+    // [impl->req~acquire.phase-progress~1]
+    ++phases_done_;
+    const std::size_t phases = kPhasesBeforeFace + options_.face_points + options_.face_touches;
+    person_.Progress(hw::PhaseProgress{phases_done_, phases, name, detail});
   }
 
   /// Whether the operator has asked to stop; if so the run has failed (kStopped).
@@ -463,6 +475,7 @@ class Run {
   template <typename Sample, typename Sampler>
   void Stations(const Phase& phase, const std::vector<Pose>& plan, const std::vector<Sample>& samples,
                 Sampler&& sample) {
+    std::size_t skipped = 0U;
     for (std::size_t i = 0U; i < plan.size(); ++i) {
       if (StopAsked()) {
         return;
@@ -475,6 +488,7 @@ class Run {
         return;
       }
       if (!arrival) {
+        ++skipped;
         continue;  // move refused or not settled: logged, the next station
       }
       if (phase.sampling) {
@@ -487,6 +501,7 @@ class Run {
       if (!got.taken) {
         report_.rejections.push_back(Rejection{phase.name, i, got.detail});
         Fire(Event::kStationSkipped, StationLine(phase.name, i) + "skipped: " + got.detail);
+        ++skipped;
         continue;
       }
       if (!Store()) {
@@ -497,6 +512,8 @@ class Run {
                                got.detail + ")";
       if (samples.size() >= phase.needed) {
         Fire(phase.complete, line);
+        PhaseDone(phase.name, std::to_string(samples.size()) + " of " + std::to_string(phase.needed) + " stations, " +
+                                  std::to_string(skipped) + " skipped");
         return;
       }
       Fire(Event::kSampleAccepted, line);
@@ -562,6 +579,7 @@ class Run {
         tip_ = done->probe_p_tip;
         Fire(Event::kPivotComplete,
              "resumed: pivot on file (" + std::to_string(report_.session.pivot->size()) + " samples)");
+        PhaseDone("pivot", "resumed: " + std::to_string(report_.session.pivot->size()) + " samples on file");
         return;
       }
     } else {
@@ -592,9 +610,11 @@ class Run {
         const Result<PivotResult> r = CalibratePivot(samples);
         if (r && PivotGood(*r)) {
           tip_ = r->probe_p_tip;
-          Fire(Event::kPivotComplete, "[pivot] " + std::to_string(samples.size()) + " samples, spread " +
-                                          std::to_string(ToDegrees(r->rotation_spread_rad)) + " deg, RMS " +
-                                          std::to_string(r->rms_error_mm) + " mm: done");
+          const std::string figures = std::to_string(samples.size()) + " samples, spread " +
+                                      std::to_string(ToDegrees(r->rotation_spread_rad)) + " deg, RMS " +
+                                      std::to_string(r->rms_error_mm) + " mm";
+          Fire(Event::kPivotComplete, "[pivot] " + figures + ": done");
+          PhaseDone("pivot", figures);
           return;
         }
       }
@@ -689,6 +709,7 @@ class Run {
     const Phase& phase = point.phase;
     if (samples.size() >= phase.needed) {
       Fire(phase.complete, "resumed: " + phase.name + " on file (" + std::to_string(samples.size()) + " stations)");
+      PhaseDone(phase.name, "resumed: " + std::to_string(samples.size()) + " stations on file");
       return;
     }
     Stations(phase, plan, samples, [this, &point, &samples](std::size_t i, const hw::FlangeSample& arrival) {
@@ -778,6 +799,7 @@ class Run {
   AcquisitionReport report_;
   std::optional<std::uint32_t> last_frame_;
   Vec3 tip_{Vec3::Zero()};
+  std::size_t phases_done_{0U};
 };
 
 /// Radical inverse of `index` in base kBase (one coordinate of a Halton

@@ -1237,8 +1237,9 @@ int RunSimulate(const CliArgs& a, const Output& output, std::ostream& out) {
 }
 
 /// The person at the robot, on a terminal: each prompt as one line on the
-/// error stream, "sawcal: operator: KEYWORD INDEX: TEXT" (hw::PromptLine);
-/// lines typed on the input stream, read without waiting: "q" asks to stop, an
+/// error stream, "sawcal: operator: KEYWORD INDEX: TEXT" (hw::PromptLine), and
+/// at the end of each phase a line "sawcal: progress: phase I of N done: …"
+/// (hw::ProgressLine) there too; lines typed on the input stream, read without waiting: "q" asks to stop, an
 /// empty line (Enter) shows the last prompt again, anything else is ignored.
 class TerminalOperator final : public hw::Operator {
  public:
@@ -1247,6 +1248,11 @@ class TerminalOperator final : public hw::Operator {
     // [impl->req~cli.acquire-devices~1]
     last_ = prompt;
     err_ << "sawcal: " << SafeMessageText(hw::PromptLine(prompt), kMaxEchoedBytes) << "\n";
+    err_.flush();
+  }
+  void Progress(const hw::PhaseProgress& progress) override {
+    // [impl->req~acquire.phase-progress~1]
+    err_ << "sawcal: " << SafeMessageText(hw::ProgressLine(progress), kMaxEchoedBytes) << "\n";
     err_.flush();
   }
   bool StopRequested() override {

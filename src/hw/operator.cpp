@@ -37,6 +37,12 @@ std::string PromptLine(const Prompt& prompt) {
          prompt.text;
 }
 
+std::string ProgressLine(const PhaseProgress& progress) {
+  // [impl->req~acquire.phase-progress~1]
+  return "progress: phase " + std::to_string(progress.phase) + " of " + std::to_string(progress.phases) +
+         " done: " + progress.name + " (" + progress.detail + ")";
+}
+
 std::optional<Prompt> ParsePromptLine(const std::string& line) {
   // [impl->req~hw.prompt-line~1]
   const std::size_t tag = line.find(kLineTag);

@@ -1064,6 +1064,130 @@ TEST(AcquisitionTest, GivenTheOperatorAsksToStopInEachPhase_WhenAcquiring_ThenIt
   }
 }
 
+/// An operator who records the phases' progress reports, and asks to stop
+/// after `prompts` prompts (0: never).
+class ProgressOperator final : public hw::Operator {
+ public:
+  ProgressOperator(hw::Operator& inner, std::size_t prompts) : inner_(inner), left_(prompts), stops_(prompts > 0U) {}
+  void Show(const hw::Prompt& prompt) override {
+    left_ -= (left_ > 0U) ? 1U : 0U;
+    inner_.Show(prompt);
+  }
+  bool StopRequested() override { return stops_ && (left_ == 0U); }
+  void Progress(const hw::PhaseProgress& progress) override { reports.push_back(progress); }
+  std::vector<hw::PhaseProgress> reports;
+
+ private:
+  hw::Operator& inner_;
+  std::size_t left_;
+  bool stops_;
+};
+
+/// An arm that refuses its moves number `from` to `to` (1-based) and obeys the others.
+class RefusingArm final : public hw::Arm {
+ public:
+  RefusingArm(hw::Arm& inner, std::size_t from, std::size_t to) : inner_(inner), from_(from), to_(to) {}
+  hw::DeviceResult<hw::FlangeSample> ReadFlange(hw::Timeout timeout) override { return inner_.ReadFlange(timeout); }
+  hw::DeviceResult<void> MoveTo(const Pose& p, hw::Timeout t) override {
+    ++moves_;
+    if ((moves_ >= from_) && (moves_ <= to_)) {
+      return tl::make_unexpected(hw::DeviceError{hw::DeviceErrorKind::kDevice, "target out of reach"});
+    }
+    return inner_.MoveTo(p, t);
+  }
+  hw::DeviceResult<hw::ArmStatus> Status(hw::Timeout timeout) override { return inner_.Status(timeout); }
+  hw::DeviceIdentity Identity() const override { return inner_.Identity(); }
+
+ private:
+  hw::Arm& inner_;
+  std::size_t from_;
+  std::size_t to_;
+  std::size_t moves_{0U};
+};
+
+// [utest->req~acquire.phase-progress~1]
+TEST(AcquisitionTest, GivenFacePointsAndRefusedMoves_WhenAcquiring_ThenEachPhaseEndsWithOneProgressReportInOrder) {
+  Trace("req~acquire.phase-progress~1");
+  const ScratchDir dir;
+  sim::SimWorldOptions wo = WorldOptions(24U);
+  wo.face_marks = 1U;
+  Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(wo);
+  ASSERT_TRUE(world.has_value());
+  sim::SimulatedWorld& w = **world;
+  AcquisitionOptions options;
+  options.tracker_latency = wo.tracker_latency;
+  options.face_points = 1U;
+  options.face_touches = 1U;
+  PlanOptions plan;
+  plan.face_points = 1U;
+  plan.face_touches = 1U;
+  ProgressOperator person(w.Person(), 0U);
+  RefusingArm arm(w.Arm(), 2U, 3U);  // two hand–eye stations skipped
+  SessionFile file(dir.Path("s.json"));
+  const AcquisitionReport report =
+      Acquire(arm, w.Tracker(), person, file, PlanStations(w.Home(), plan), options, Session{});
+  ASSERT_EQ(report.final_state, State::kDone) << Why(report);
+  const std::array<const char*, 7> names = {"hand-eye", "pivot",        "tooth p1",    "tooth p2",
+                                            "tooth p3", "face point 1", "face touch 1"};
+  ASSERT_EQ(person.reports.size(), names.size());
+  for (std::size_t k = 0U; k < names.size(); ++k) {
+    const hw::PhaseProgress& p = person.reports[k];
+    EXPECT_EQ(p.phase, k + 1U);
+    EXPECT_EQ(p.phases, names.size());
+    EXPECT_EQ(p.name, names[k]);
+    const std::string line = hw::ProgressLine(p);
+    EXPECT_EQ(line, "progress: phase " + std::to_string(k + 1U) + " of 7 done: " + names[k] + " (" + p.detail + ")");
+    EXPECT_FALSE(hw::ParsePromptLine("sawcal: " + line).has_value()) << line;
+  }
+  EXPECT_EQ(person.reports[0].detail, "30 of 30 stations, 2 skipped");
+  EXPECT_EQ(person.reports[1].detail.rfind(std::to_string(report.session.pivot->size()) + " samples, spread ", 0U), 0U)
+      << person.reports[1].detail;
+  const std::string teeth = std::to_string(options.tooth_stations);
+  EXPECT_EQ(person.reports[2].detail, teeth + " of " + teeth + " stations, 0 skipped");
+  EXPECT_EQ(person.reports[6].detail, "1 of 1 stations, 0 skipped");
+}
+
+// [utest->req~acquire.phase-progress~1]
+TEST(AcquisitionTest, GivenARunStoppedInToothP1_WhenResumed_ThenOnlyEndedPhasesReportAndThoseOnFileSaySo) {
+  Trace("req~acquire.phase-progress~1");
+  const ScratchDir dir;
+  const std::string path = dir.Path("s.json");
+  std::vector<hw::PhaseProgress> first;
+  std::vector<hw::PhaseProgress> second;
+  // Prompts: hand-eye's, the pivot's, then tooth p1's "arm moving" and touch; the fifth stops in tooth p1.
+  for (const std::size_t prompts : {5U, 0U}) {
+    Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(25U));
+    ASSERT_TRUE(world.has_value());
+    sim::SimulatedWorld& w = **world;
+    Session resume;
+    if (std::filesystem::exists(path)) {
+      const InputResult<Session> parsed = ParseSession(test::ReadFile(path));
+      ASSERT_TRUE(parsed.has_value());
+      resume = *parsed;
+    }
+    AcquisitionOptions options;
+    options.tracker_latency = WorldOptions(25U).tracker_latency;
+    ProgressOperator person(w.Person(), prompts);
+    SessionFile file(path);
+    const AcquisitionReport report =
+        Acquire(w.Arm(), w.Tracker(), person, file, PlanStations(w.Home(), PlanOptions{}), options, resume);
+    EXPECT_EQ(KindOf(report), (prompts > 0U) ? std::optional(AcquisitionErrorKind::kStopped) : std::nullopt)
+        << Why(report);
+    ((prompts > 0U) ? first : second) = person.reports;
+  }
+  ASSERT_EQ(first.size(), 2U);  // hand-eye and pivot ended; tooth p1 did not
+  EXPECT_EQ(first[0].name, "hand-eye");
+  EXPECT_EQ(first[1].name, "pivot");
+  EXPECT_EQ(first[1].phases, 5U);
+  ASSERT_EQ(second.size(), 5U);
+  EXPECT_EQ(second[0].detail, "resumed: 30 stations on file");
+  EXPECT_EQ(second[1].detail.rfind("resumed: ", 0U), 0U) << second[1].detail;
+  EXPECT_NE(second[1].detail.find(" samples on file"), std::string::npos) << second[1].detail;
+  EXPECT_EQ(second[2].name, "tooth p1");
+  EXPECT_EQ(second[2].detail.rfind("resumed: ", 0U), std::string::npos) << second[2].detail;  // ended in this run
+  EXPECT_EQ(second[4].phase, 5U);
+}
+
 /// An arm held at one pose by hand (never moved): read only.
 class HeldArm final : public hw::Arm {
  public:

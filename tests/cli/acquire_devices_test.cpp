@@ -127,11 +127,11 @@ std::unique_ptr<sim::DeviceWorld> Serve(std::uint64_t seed, sim::TrackerLink lin
 }
 
 // [utest->req~cli.acquire-devices~1] [utest->req~hw.tcp-transport~1] [utest->req~hw.ndi-session~1]
-// [utest->req~sim.device-world~1] [utest->req~igtl.arm~1]
+// [utest->req~sim.device-world~1] [utest->req~igtl.arm~1] [utest->req~acquire.phase-progress~1]
 TEST(AcquireDevicesTest, GivenAnNdiTrackerOnTcpAndAnIgtlArm_WhenAcquiring_ThenTheSessionCalibratesNearTheTruth) {
   Trace(
       "req~cli.acquire-devices~1,req~hw.tcp-transport~1,req~hw.ndi-session~1,req~sim.device-world~1,"
-      "req~igtl.arm~1");
+      "req~igtl.arm~1,req~acquire.phase-progress~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(31U, sim::TrackerLink::kNdiTcp);
   ASSERT_NE(world, nullptr);
@@ -144,6 +144,17 @@ TEST(AcquireDevicesTest, GivenAnNdiTrackerOnTcpAndAnIgtlArm_WhenAcquiring_ThenTh
   // The prompts reached the terminal in their one line form.
   EXPECT_NE(run.err.find("sawcal: operator: pivot 0: "), std::string::npos) << run.err;
   EXPECT_NE(run.err.find("sawcal: operator: touch-tooth 2: "), std::string::npos);
+  // One progress line per phase, in order, after the phase's last prompt.
+  const std::array<const char*, 5> phases = {"hand-eye", "pivot", "tooth p1", "tooth p2", "tooth p3"};
+  std::size_t from = 0U;
+  for (std::size_t k = 0U; k < phases.size(); ++k) {
+    const std::string line = "\nsawcal: progress: phase " + std::to_string(k + 1U) + " of 5 done: " + phases[k] + " (";
+    const std::size_t at = run.err.find(line, from);
+    ASSERT_NE(at, std::string::npos) << line << "\n" << run.err;
+    from = at + line.size();
+  }
+  EXPECT_EQ(run.err.find("sawcal: progress: ", from), std::string::npos) << run.err;
+  EXPECT_EQ(run.err.find("sawcal: operator: touch-tooth", from), std::string::npos) << run.err;
   // The session names the devices it was recorded with.
   const InputResult<Session> session = ParseSession(test::ReadFile(dir.Path("s.json")));
   ASSERT_TRUE(session.has_value());
@@ -196,9 +207,9 @@ TEST(AcquireDevicesTest, GivenAHandGuidedArm_WhenAcquiringWithDevices_ThenNoTarg
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
 }
 
-// [utest->req~cli.acquire-devices~1]
+// [utest->req~cli.acquire-devices~1] [utest->req~acquire.phase-progress~1]
 TEST(AcquireDevicesTest, GivenQTypedOnTheTerminal_WhenAcquiring_ThenItStopsWithExit4AndAValidSessionThatResumes) {
-  Trace("req~cli.acquire-devices~1");
+  Trace("req~cli.acquire-devices~1,req~acquire.phase-progress~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(35U, sim::TrackerLink::kNdiTcp);
   ASSERT_NE(world, nullptr);
@@ -209,8 +220,10 @@ TEST(AcquireDevicesTest, GivenQTypedOnTheTerminal_WhenAcquiring_ThenItStopsWithE
   const AcquireRun stopped = Acquire(*world, options, "\nq\n");
   EXPECT_EQ(stopped.exit_code, kExitDeviceFailure) << stopped.err;
   EXPECT_NE(stopped.err.find("stopped by the operator"), std::string::npos) << stopped.err;
+  EXPECT_EQ(stopped.err.find("sawcal: progress: "), std::string::npos) << stopped.err;  // no phase ended
   const AcquireRun resumed = Acquire(*world, options);
   ASSERT_EQ(resumed.exit_code, kExitOk) << resumed.err;
+  EXPECT_NE(resumed.err.find("sawcal: progress: phase 5 of 5 done: tooth p3 ("), std::string::npos) << resumed.err;
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
 }
 

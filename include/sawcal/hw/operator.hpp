@@ -33,6 +33,16 @@ struct Prompt {
   std::string text;  ///< what a UI shows
 };
 
+/// A phase of the acquisition ended: the hand–eye stations, the pivot, each
+/// tooth, each point of the blade face, in that order (a phase found complete
+/// in a resumed session ends at once).
+struct PhaseProgress {
+  std::size_t phase{0U};   ///< 1-based, in the order above
+  std::size_t phases{0U};  ///< how many the acquisition has
+  std::string name;        ///< "hand-eye", "pivot", "tooth p2", "face point 1", "face touch 3"
+  std::string detail;      ///< what it recorded ("30 of 30 stations, 2 skipped")
+};
+
 class Operator {
  public:
   Operator() = default;
@@ -46,6 +56,10 @@ class Operator {
   /// asks before each station and each frame or read it waits on, and stops
   /// with the session holding what was accepted. The default never stops.
   [[nodiscard]] virtual bool StopRequested() { return false; }
+  /// Told once at the end of each phase (a terminal prints it); the default
+  /// shows nothing.
+  // [impl->req~acquire.phase-progress~1]
+  virtual void Progress(const PhaseProgress& /*progress*/) {}
 };
 
 /// A prompt as one line of text, the form a terminal shows it in and a
@@ -59,6 +73,12 @@ class Operator {
 /// PromptLine writes it (the text up to the line's end); none for any other line.
 // [impl->req~hw.prompt-line~1]
 [[nodiscard]] std::optional<Prompt> ParsePromptLine(const std::string& line);
+
+/// A phase's end as one line: "progress: phase I of N done: NAME (DETAIL)" (no
+/// newline; no "operator: " in it unless DETAIL holds it, so ParsePromptLine
+/// does not take it for a prompt).
+// [impl->req~acquire.phase-progress~1]
+[[nodiscard]] std::string ProgressLine(const PhaseProgress& progress);
 
 }  // namespace sawcal::hw
 
