@@ -609,6 +609,39 @@ int Acquired(const acquire::AcquisitionReport& report, const std::string& sessio
   return kExitOk;
 }
 
+/// The session on file at `session_path`, when there is one, into `resume`
+/// ("resuming from" said on `out`); the exit code of a file that cannot be
+/// loaded, else kExitOk (nothing on file: nothing to resume).
+int LoadResume(const std::string& session_path, const Output& output, std::ostream& out, Session& resume) {
+  if (!std::filesystem::exists(session_path)) {
+    return kExitOk;
+  }
+  const int load = LoadSession(session_path, std::cin, output, resume);
+  if (load == kExitOk) {
+    out << "resuming from " << session_path << "\n";
+  }
+  return load;
+}
+
+/// Before anything is written: exit 2 naming the file when the session on file
+/// is of another recording than these devices' (acquire::CheckResume).
+std::optional<int> RefuseOtherRecording(const Session& resume, const Recording& recording,
+                                        const std::string& session_path, const Output& output) {
+  const InputResult<void> ours = acquire::CheckResume(resume, recording);
+  if (!ours) {
+    return output.InputFailure(InputError{session_path + ": " + ours.error().path, ours.error().reason});
+  }
+  return std::nullopt;
+}
+
+/// The plan's blade-face counts: those the acquisition records.
+acquire::PlanOptions PlanOf(const acquire::AcquisitionOptions& acquisition) {
+  acquire::PlanOptions plan;
+  plan.face_points = acquisition.face_points;
+  plan.face_touches = acquisition.face_touches;
+  return plan;
+}
+
 int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path, const std::string& session_path,
                const acquire::AcquisitionOptions& acquisition, const std::string& truth_path, const Output& output,
                std::ostream& out) {
@@ -618,12 +651,9 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path, const
     return faults;
   }
   Session resume;
-  if (std::filesystem::exists(session_path)) {
-    const int load = LoadSession(session_path, std::cin, output, resume);
-    if (load != kExitOk) {
-      return load;
-    }
-    out << "resuming from " << session_path << "\n";
+  const int load = LoadResume(session_path, output, out, resume);
+  if (load != kExitOk) {
+    return load;
   }
   const Result<std::unique_ptr<sim::SimulatedWorld>> created = sim::SimulatedWorld::Create(world);
   if (!created) {
@@ -633,9 +663,10 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path, const
   }
   sim::SimulatedWorld& w = **created;
   // Before anything is written (the truth included): is the file on disk this recording's?
-  const InputResult<void> ours = acquire::CheckResume(resume, acquire::RecordingOf(w.Arm(), w.Tracker(), acquisition));
-  if (!ours) {
-    return output.InputFailure(InputError{session_path + ": " + ours.error().path, ours.error().reason});
+  const std::optional<int> other =
+      RefuseOtherRecording(resume, acquire::RecordingOf(w.Arm(), w.Tracker(), acquisition), session_path, output);
+  if (other) {
+    return *other;
   }
   if (!truth_path.empty()) {
     sim::GeneratorOptions described;
@@ -649,12 +680,9 @@ int RunAcquire(sim::SimWorldOptions world, const std::string& faults_path, const
   }
   acquire::AcquisitionOptions options = acquisition;
   options.tracker_latency = world.tracker_latency;
-  acquire::PlanOptions plan;
-  plan.face_points = acquisition.face_points;
-  plan.face_touches = acquisition.face_touches;
   SessionFile file(session_path);
-  const acquire::AcquisitionReport report =
-      acquire::Acquire(w.Arm(), w.Tracker(), w.Person(), file, acquire::PlanStations(w.Home(), plan), options, resume);
+  const acquire::AcquisitionReport report = acquire::Acquire(
+      w.Arm(), w.Tracker(), w.Person(), file, acquire::PlanStations(w.Home(), PlanOf(acquisition)), options, resume);
   return Acquired(report, session_path, output, out);
 }
 
@@ -764,18 +792,24 @@ struct Commands {
 constexpr const char* kSessionHelp = "Session file (sawcal.session.v1), or - for standard input";
 constexpr const char* kResultHelp = "Write the result here (atomically); - or none: standard output";
 
+/// --tracker-sigma-mm and --tracker-sigma-deg, the tracker noise model of
+/// `role` ("Refinement noise model", "Outlier test noise model").
+void AddTrackerSigmaOptions(CLI::App* sub, CliArgs& a, const std::string& role) {
+  sub->add_option("--tracker-sigma-mm", a.sigma_mm, role + ": tracker translation sigma, mm")
+      ->check(Real(kMinSigma, kMaxSigmaMm))
+      ->capture_default_str();
+  sub->add_option("--tracker-sigma-deg", a.sigma_deg, role + ": tracker rotation sigma, degrees")
+      ->check(Real(kMinSigma, kMaxSigmaDeg))
+      ->capture_default_str();
+}
+
 /// Hand–eye options shared by `calibrate` and `hand-eye`.
 void AddHandEyeOptions(CLI::App* sub, CliArgs& a) {
   sub->add_option("--solver", a.solver, "Closed-form hand-eye solver")
       ->check(CLI::IsMember(a.solver_names))
       ->capture_default_str();
   sub->add_flag("--no-refine", a.no_refine, "Skip the nonlinear refinement over all stations");
-  sub->add_option("--tracker-sigma-mm", a.sigma_mm, "Refinement noise model: tracker translation sigma, mm")
-      ->check(Real(kMinSigma, kMaxSigmaMm))
-      ->capture_default_str();
-  sub->add_option("--tracker-sigma-deg", a.sigma_deg, "Refinement noise model: tracker rotation sigma, degrees")
-      ->check(Real(kMinSigma, kMaxSigmaDeg))
-      ->capture_default_str();
+  AddTrackerSigmaOptions(sub, a, "Refinement noise model");
   sub->add_flag("--robust", a.robust, "Huber loss (at 3 sigma) in the refinement");
 }
 
@@ -830,12 +864,7 @@ CLI::App* AddPivot(CLI::App& app, CliArgs& a) {
   pivot->add_option("session", a.session_path, kSessionHelp)->required();
   AddAcceptOption(pivot, a);
   pivot->add_option("-o,--output", a.result_path, kResultHelp);
-  pivot->add_option("--tracker-sigma-mm", a.sigma_mm, "Outlier test noise model: tracker translation sigma, mm")
-      ->check(Real(kMinSigma, kMaxSigmaMm))
-      ->capture_default_str();
-  pivot->add_option("--tracker-sigma-deg", a.sigma_deg, "Outlier test noise model: tracker rotation sigma, degrees")
-      ->check(Real(kMinSigma, kMaxSigmaDeg))
-      ->capture_default_str();
+  AddTrackerSigmaOptions(pivot, a, "Outlier test noise model");
   AddOutlierOption(pivot, a);
   return pivot;
 }
@@ -1375,12 +1404,9 @@ int RunAcquireDevices(const CliArgs& a, acquire::AcquisitionOptions acquisition,
     return *refused;
   }
   Session resume;
-  if (std::filesystem::exists(a.result_path)) {
-    const int load = LoadSession(a.result_path, std::cin, output, resume);
-    if (load != kExitOk) {
-      return load;
-    }
-    out << "resuming from " << a.result_path << "\n";
+  const int load = LoadResume(a.result_path, output, out, resume);
+  if (load != kExitOk) {
+    return load;
   }
   auto devices = cli::Devices::Open(setup);
   if (!devices) {
@@ -1388,9 +1414,10 @@ int RunAcquireDevices(const CliArgs& a, acquire::AcquisitionOptions acquisition,
   }
   hw::Arm& arm = (*devices)->Arm();
   hw::Tracker& tracker = (*devices)->Tracker();
-  const InputResult<void> ours = acquire::CheckResume(resume, acquire::RecordingOf(arm, tracker, acquisition));
-  if (!ours) {
-    return output.InputFailure(InputError{a.result_path + ": " + ours.error().path, ours.error().reason});
+  const std::optional<int> other =
+      RefuseOtherRecording(resume, acquire::RecordingOf(arm, tracker, acquisition), a.result_path, output);
+  if (other) {
+    return *other;
   }
   const hw::DeviceResult<hw::FlangeSample> home = arm.ReadFlange(cli::kConnectTimeout);
   if (!home) {
@@ -1399,13 +1426,10 @@ int RunAcquireDevices(const CliArgs& a, acquire::AcquisitionOptions acquisition,
   std::random_device entropy;  // 32 bits a draw: two make the 64-bit nonce
   constexpr unsigned kDrawBits = 32U;
   acquisition.recording_nonce = (static_cast<std::uint64_t>(entropy()) << kDrawBits) ^ entropy();
-  acquire::PlanOptions plan;
-  plan.face_points = acquisition.face_points;
-  plan.face_touches = acquisition.face_touches;
   TerminalOperator person(in, err);
   SessionFile file(a.result_path);
   const acquire::AcquisitionReport report = acquire::Acquire(
-      arm, tracker, person, file, acquire::PlanStations(home->base_T_flange, plan), acquisition, resume);
+      arm, tracker, person, file, acquire::PlanStations(home->base_T_flange, PlanOf(acquisition)), acquisition, resume);
   return Acquired(report, a.result_path, output, out);
 }
 
