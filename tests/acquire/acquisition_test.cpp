@@ -21,11 +21,13 @@
 #include "sawcal/io.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/sim/sim_world.hpp"
+#include "support/near_truth.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal::acquire {
 namespace {
 
+using test::CalibratesNearTruth;
 using test::ScratchDir;
 using test::Trace;
 
@@ -218,24 +220,6 @@ std::size_t Count(const Session& s) {
                                          << Count(report.session);
   }
   return ::testing::AssertionSuccess();
-}
-
-::testing::AssertionResult CalibratesNearTruth(const Session& session, const sim::WorldTruth& truth) {
-  const InputResult<CalibrationReport> r = Calibrate(session, CalibrationOptions{});
-  if (!r) {
-    return ::testing::AssertionFailure() << r.error().path << ": " << r.error().reason;
-  }
-  const double tcp = (r->teeth[0].result.flange_p - truth.flange_p[0]).norm();
-  const double he = (r->hand_eye.result.base_T_fixed.translation() - truth.base_T_tracker.translation()).norm();
-  if (!r->pivot) {
-    return ::testing::AssertionFailure() << "no pivot in the session";
-  }
-  const double tip = (r->pivot->result.probe_p_tip - truth.probe_p_tip).norm();
-  if ((tcp > 1.0) || (he > 1.5) || (tip > 0.5)) {
-    return ::testing::AssertionFailure() << "TCP " << tcp << " mm, base_T_tracker " << he << " mm, tip " << tip
-                                         << " mm from the truth";
-  }
-  return ::testing::AssertionSuccess() << "TCP " << tcp << " mm";
 }
 
 // [utest->req~acquire.workflow~1] [utest->req~sim.world~1]

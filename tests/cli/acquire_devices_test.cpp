@@ -23,6 +23,7 @@
 #include "sawcal/sim/device_links.hpp"
 #include "sawcal/sim/device_world.hpp"
 #include "support/cli_run.hpp"
+#include "support/near_truth.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal {
@@ -95,6 +96,16 @@ std::vector<std::string> RomOptions(const ScratchDir& dir) {
 /// the accuracy below.
 const std::vector<std::string> kShort = {"--hand-eye-stations", "15", "--tooth-stations", "8", "--quiet"};
 
+/// The options of a short acquisition into `dir`/s.json: the tool files (an
+/// NDI tracker's), kShort, then `extra`.
+std::vector<std::string> ShortOptions(const ScratchDir& dir, bool ndi, const std::vector<std::string>& extra = {}) {
+  std::vector<std::string> options = ndi ? RomOptions(dir) : std::vector<std::string>{};
+  options.insert(options.end(), kShort.begin(), kShort.end());
+  options.insert(options.end(), extra.begin(), extra.end());
+  options.insert(options.end(), {"-o", dir.Path("s.json")});
+  return options;
+}
+
 std::unique_ptr<sim::DeviceWorld> Serve(std::uint64_t seed, sim::TrackerLink link, bool hand_guided = false) {
   sim::DeviceWorldOptions o;
   o.world.seed = seed;
@@ -105,25 +116,13 @@ std::unique_ptr<sim::DeviceWorld> Serve(std::uint64_t seed, sim::TrackerLink lin
   return world ? std::move(*world) : nullptr;
 }
 
-/// The session at `path` calibrates within 1 mm (TCP), 1.5 mm (base_T_tracker)
-/// and 0.5 mm (probe tip) of the world's truth: the bounds the simulated
-/// acquisition's tests hold (tests/acquire).
+/// The session at `path` calibrates near the world's truth (test::CalibratesNearTruth).
 ::testing::AssertionResult CalibratesNearTruth(const std::string& path, const sim::WorldTruth& truth) {
   const InputResult<Session> session = ParseSession(test::ReadFile(path));
   if (!session) {
     return ::testing::AssertionFailure() << session.error().path << ": " << session.error().reason;
   }
-  const InputResult<CalibrationReport> r = Calibrate(*session, CalibrationOptions{});
-  if (!r || !r->pivot) {
-    return ::testing::AssertionFailure() << (r ? "no pivot" : r.error().reason);
-  }
-  const double tcp = (r->teeth[0].result.flange_p - truth.flange_p[0]).norm();
-  const double he = (r->hand_eye.result.base_T_fixed.translation() - truth.base_T_tracker.translation()).norm();
-  const double tip = (r->pivot->result.probe_p_tip - truth.probe_p_tip).norm();
-  if ((tcp > 1.0) || (he > 1.5) || (tip > 0.5)) {
-    return ::testing::AssertionFailure() << "TCP " << tcp << " mm, base_T_tracker " << he << " mm, tip " << tip;
-  }
-  return ::testing::AssertionSuccess() << "TCP " << tcp << " mm, base_T_tracker " << he << " mm, tip " << tip;
+  return test::CalibratesNearTruth(*session, truth);
 }
 
 // [utest->req~cli.acquire-devices~1] [utest->req~hw.tcp-transport~1] [utest->req~hw.ndi-session~1]
@@ -135,9 +134,7 @@ TEST(AcquireDevicesTest, GivenAnNdiTrackerOnTcpAndAnIgtlArm_WhenAcquiring_ThenTh
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(31U, sim::TrackerLink::kNdiTcp);
   ASSERT_NE(world, nullptr);
-  std::vector<std::string> options = RomOptions(dir);
-  options.insert(options.end(), kShort.begin(), kShort.end());
-  options.insert(options.end(), {"-o", dir.Path("s.json")});
+  const std::vector<std::string> options = ShortOptions(dir, true);
   const AcquireRun run = Acquire(*world, options);
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
@@ -171,9 +168,7 @@ TEST(AcquireDevicesTest, GivenAnNdiTrackerOnASerialLine_WhenAcquiring_ThenTheSes
   const std::unique_ptr<sim::DeviceWorld> world = Serve(32U, sim::TrackerLink::kNdiPty);
   ASSERT_NE(world, nullptr);
   EXPECT_EQ(world->TrackerUri().rfind("ndi-serial:///dev/pts/", 0U), 0U) << world->TrackerUri();
-  std::vector<std::string> options = RomOptions(dir);
-  options.insert(options.end(), kShort.begin(), kShort.end());
-  options.insert(options.end(), {"-o", dir.Path("s.json")});
+  const std::vector<std::string> options = ShortOptions(dir, true);
   const AcquireRun run = Acquire(*world, options);
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
@@ -185,8 +180,7 @@ TEST(AcquireDevicesTest, GivenAnIgtlTrackerAndArm_WhenAcquiring_ThenTheSessionCa
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(33U, sim::TrackerLink::kIgtl);
   ASSERT_NE(world, nullptr);
-  std::vector<std::string> options = kShort;
-  options.insert(options.end(), {"-o", dir.Path("s.json")});
+  const std::vector<std::string> options = ShortOptions(dir, false);
   const AcquireRun run = Acquire(*world, options);
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
@@ -198,9 +192,7 @@ TEST(AcquireDevicesTest, GivenAHandGuidedArm_WhenAcquiringWithDevices_ThenNoTarg
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(34U, sim::TrackerLink::kNdiTcp, true);
   ASSERT_NE(world, nullptr);
-  std::vector<std::string> options = RomOptions(dir);
-  options.insert(options.end(), kShort.begin(), kShort.end());
-  options.insert(options.end(), {"--hand-guided", "-o", dir.Path("s.json")});
+  const std::vector<std::string> options = ShortOptions(dir, true, {"--hand-guided"});
   const AcquireRun run = Acquire(*world, options);
   ASSERT_EQ(run.exit_code, kExitOk) << run.err;
   EXPECT_NE(run.err.find("sawcal: operator: move-arm 0: move the arm by hand"), std::string::npos) << run.err;
@@ -213,9 +205,7 @@ TEST(AcquireDevicesTest, GivenQTypedOnTheTerminal_WhenAcquiring_ThenItStopsWithE
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(35U, sim::TrackerLink::kNdiTcp);
   ASSERT_NE(world, nullptr);
-  std::vector<std::string> options = RomOptions(dir);
-  options.insert(options.end(), kShort.begin(), kShort.end());
-  options.insert(options.end(), {"-o", dir.Path("s.json")});
+  const std::vector<std::string> options = ShortOptions(dir, true);
   // An empty line shows the prompt again; q stops at the first question.
   const AcquireRun stopped = Acquire(*world, options, "\nq\n");
   EXPECT_EQ(stopped.exit_code, kExitDeviceFailure) << stopped.err;
@@ -236,9 +226,7 @@ TEST(AcquireDevicesTest, GivenTheArmLinkDroppedMidRun_WhenAcquiring_ThenExit4And
   o.arm_faults.drop_after = 100U;  // a few hand–eye stations in (100 flange poses a second)
   hw::DeviceResult<std::unique_ptr<sim::DeviceWorld>> world = sim::DeviceWorld::Start(o);
   ASSERT_TRUE(world.has_value()) << world.error().reason;
-  std::vector<std::string> options = RomOptions(dir);
-  options.insert(options.end(), kShort.begin(), kShort.end());
-  options.insert(options.end(), {"-o", dir.Path("s.json")});
+  const std::vector<std::string> options = ShortOptions(dir, true);
   const AcquireRun run = Acquire(**world, options);
   EXPECT_EQ(run.exit_code, kExitDeviceFailure) << run.err;
   EXPECT_NE(run.err.find("acquisition stopped: arm: "), std::string::npos) << run.err;
