@@ -16,8 +16,9 @@ include(GoogleTest)
 # whatever layer their subject is in.
 #
 # The test helpers: sawcal_test_base (comparisons, requirement tags, scratch
-# folders; core only) and sawcal_test_cli (in-process CLI runs).
-add_library(sawcal_test_base STATIC support/test_support.cpp)
+# folders, a plain loopback listening socket; core only) and sawcal_test_cli
+# (in-process CLI runs).
+add_library(sawcal_test_base STATIC support/test_support.cpp support/loopback_socket.cpp)
 target_include_directories(sawcal_test_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(sawcal_test_base PUBLIC sawcal_core GTest::gtest sawcal_warnings sawcal_instrumentation)
 add_library(sawcal_test_cli STATIC support/cli_run.cpp)

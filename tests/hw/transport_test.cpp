@@ -4,8 +4,6 @@
 // against peers made here with plain POSIX calls on the loopback interface (ports
 // chosen by the system). The round trips over the simulated devices' links are in
 // tests/sim/device_links_test.cpp.
-#include <arpa/inet.h>
-#include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -19,6 +17,7 @@
 
 #include "sawcal/hw/serial_transport.hpp"
 #include "sawcal/hw/tcp_transport.hpp"
+#include "support/loopback_socket.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal::hw {
@@ -32,45 +31,7 @@ constexpr Timeout kGenerous{5000};
 /// How far past its timeout a timed-out call may return on a loaded machine.
 constexpr std::chrono::milliseconds kLateMargin{1500};
 
-/// A listening IPv4 socket on 127.0.0.1 at a port the system picks; closed on destruction.
-class LoopbackListener {
- public:
-  explicit LoopbackListener(int backlog = 4) {
-    fd_ = ::socket(AF_INET, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    EXPECT_GE(fd_, 0);
-    sockaddr_in address{};
-    address.sin_family = AF_INET;
-    address.sin_port = 0U;
-    EXPECT_EQ(::inet_pton(AF_INET, "127.0.0.1", &address.sin_addr), 1);
-    EXPECT_EQ(::bind(fd_, reinterpret_cast<sockaddr*>(&address), sizeof(address)), 0);
-    EXPECT_EQ(::listen(fd_, backlog), 0);
-    socklen_t size = sizeof(address);
-    EXPECT_EQ(::getsockname(fd_, reinterpret_cast<sockaddr*>(&address), &size), 0);
-    port_ = ntohs(address.sin_port);
-  }
-  ~LoopbackListener() { Close(); }
-  LoopbackListener(const LoopbackListener&) = delete;
-  LoopbackListener& operator=(const LoopbackListener&) = delete;
-  [[nodiscard]] std::uint16_t Port() const { return port_; }
-  /// The next connection's descriptor (waits at most kGenerous), or -1.
-  [[nodiscard]] int Accept() const {
-    pollfd entry{fd_, POLLIN, 0};
-    if (::poll(&entry, 1U, static_cast<int>(kGenerous.count())) != 1) {
-      return -1;
-    }
-    return ::accept4(fd_, nullptr, nullptr, SOCK_CLOEXEC);
-  }
-  void Close() {
-    if (fd_ >= 0) {
-      ::close(fd_);
-      fd_ = -1;
-    }
-  }
-
- private:
-  int fd_{-1};
-  std::uint16_t port_{0U};
-};
+using test::LoopbackListener;
 
 /// The time `call` took.
 template <typename F>
@@ -83,11 +44,7 @@ std::chrono::milliseconds Timed(F&& call) {
 // [utest->req~hw.tcp-transport~1]
 TEST(TcpTransportTest, GivenAPortBoundAndClosed_WhenConnecting_ThenDisconnectedNamingHostPortAndRefusal) {
   Trace("req~hw.tcp-transport~1");
-  std::uint16_t port = 0U;
-  {
-    LoopbackListener closed;
-    port = closed.Port();
-  }  // closed again: nothing listens on the port now
+  const std::uint16_t port = test::ClosedLoopbackPort();  // nothing listens on the port now
   const auto sut = TcpTransport::Connect("127.0.0.1", port, kGenerous);
   ASSERT_FALSE(sut.has_value());
   EXPECT_EQ(sut.error().kind, DeviceErrorKind::kDisconnected);
