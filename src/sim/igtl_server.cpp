@@ -5,18 +5,22 @@
 
 #include <atomic>
 #include <condition_variable>
+#include <mutex>
 #include <thread>
 #include <utility>
 #include <vector>
 
 #include "igtl/igtl_stream.hpp"
 #include "sawcal/igtl/igtl_devices.hpp"
+#include "sawcal/sim/device_links.hpp"
 
 namespace sawcal::sim {
 namespace {
 
 using Stream = hw::igtl_detail::IgtlStream;
 
+/// The address the listener binds (sim::TcpListener: loopback only).
+constexpr const char* kLoopback = "127.0.0.1";
 /// How long one wait for a client lasts before the thread looks at its stop flag again.
 constexpr hw::Timeout kAcceptPoll{20};
 /// Time given to each send (loopback: far more than needed).
@@ -85,7 +89,7 @@ auto WithWorld(std::mutex* world, F&& f) {
 
 struct IgtlWorldServer::State {
   IgtlServerOptions options;
-  std::unique_ptr<hw::igtl_detail::LoopbackListener> listener;
+  std::unique_ptr<TcpListener> listener;
   std::unique_ptr<Stream> client;
   std::atomic<bool> stopping{false};
   std::atomic<std::size_t> sent{0U};
@@ -241,9 +245,10 @@ struct IgtlWorldServer::State {
           WaitFor(options.period);
           continue;
         }
-        hw::DeviceResult<std::unique_ptr<Stream>> accepted = listener->Accept(kAcceptPoll);
+        hw::DeviceResult<std::unique_ptr<DeviceLink>> accepted = listener->Accept(kAcceptPoll);
         if (accepted) {
-          client = std::move(*accepted);
+          client = std::make_unique<Stream>(std::move(*accepted),
+                                            "client of " + hw::igtl_detail::HostPort(kLoopback, listener->Port()));
           tdata = false;
         }
         continue;
@@ -279,10 +284,10 @@ hw::DeviceResult<std::unique_ptr<IgtlWorldServer>> IgtlWorldServer::Start(IgtlSe
                                                "OpenIGTLink server: no device for its role, a device name not 1 to 20 "
                                                "bytes of printable ASCII, or a period that is not positive"});
   }
-  hw::DeviceResult<std::unique_ptr<hw::igtl_detail::LoopbackListener>> listener =
-      hw::igtl_detail::LoopbackListener::Open();
+  hw::DeviceResult<std::unique_ptr<TcpListener>> listener = TcpListener::Listen();
   if (!listener) {
-    return tl::make_unexpected(listener.error());
+    return tl::make_unexpected(
+        hw::DeviceError{hw::DeviceErrorKind::kDevice, "OpenIGTLink server: " + listener.error().reason});
   }
   auto state = std::make_unique<State>();
   state->options = std::move(options);

@@ -26,9 +26,11 @@
 #include "igtl/igtl_stream.hpp"
 #include "sawcal/igtl/igtl_devices.hpp"
 #include "sawcal/sim/arm_model.hpp"
+#include "sawcal/sim/device_links.hpp"
 #include "sawcal/sim/igtl_server.hpp"
 #include "sawcal/sim/sim_arm.hpp"
 #include "sawcal/sim/sim_tracker.hpp"
+#include "support/loopback_socket.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal::hw {
@@ -640,7 +642,7 @@ TEST(IgtlArmTest, GivenASilentOrLostBridge_WhenMovingOrReading_ThenTimeoutOrDisc
 // [utest->req~igtl.tracker~1]
 TEST(IgtlTrackerTest, GivenAHeaderStatingAHugeBody_WhenReading_ThenProtocolAndTheLinkIsGivenUp) {
   Trace("req~igtl.tracker~1");
-  auto listener = igtl_detail::LoopbackListener::Open();
+  auto listener = sim::TcpListener::Listen();
   ASSERT_TRUE(listener.has_value()) << listener.error().reason;
   IgtlTrackerOptions o;
   o.host = "127.0.0.1";
@@ -652,7 +654,7 @@ TEST(IgtlTrackerTest, GivenAHeaderStatingAHugeBody_WhenReading_ThenProtocolAndTh
   ASSERT_TRUE(peer.has_value()) << peer.error().reason;
   std::vector<std::uint8_t> bytes = LibraryTransform("ProbeToTracker", kRows);
   bytes[42] = 0x40U;  // a body of 2^62 bytes
-  ASSERT_TRUE((*peer)->Send(bytes, steady_clock::now() + milliseconds(1000)).has_value());
+  ASSERT_TRUE((*peer)->Write(bytes, milliseconds(1000)).has_value());
   const DeviceResult<TrackerFrame> first = (*sut)->ReadFrame(milliseconds(1000));
   ASSERT_FALSE(first.has_value());
   EXPECT_EQ(first.error().kind, DeviceErrorKind::kProtocol);
@@ -825,10 +827,11 @@ TEST(IgtlMessageTest, GivenMessagesLaidOutByHand_WhenDecoding_ThenEachLayoutFaul
   EXPECT_EQ(EncodeIgtlTransform("Probe\x7f", Pose::Identity(), 0U).error().kind, DeviceErrorKind::kProtocol);
 }
 
-/// A peer on loopback: a listener with a port the OS chose, and the client it accepted.
+/// A peer on loopback: the simulation's listener (a port the OS chose), and the
+/// client it accepted as a stream of messages.
 struct Peer {
   Peer() {
-    auto opened = igtl_detail::LoopbackListener::Open();
+    auto opened = sim::TcpListener::Listen();
     EXPECT_TRUE(opened.has_value());
     listener = std::move(*opened);
   }
@@ -837,22 +840,19 @@ struct Peer {
     if (!accepted) {
       return false;
     }
-    stream = std::move(*accepted);
+    stream = std::make_unique<igtl_detail::IgtlStream>(std::move(*accepted), "peer");
     return true;
   }
   [[nodiscard]] bool Send(const std::vector<std::uint8_t>& bytes) const {
     return stream->Send(bytes, steady_clock::now() + milliseconds(2000)).has_value();
   }
   [[nodiscard]] std::uint16_t Port() const { return listener->Port(); }
-  std::unique_ptr<igtl_detail::LoopbackListener> listener;
+  std::unique_ptr<sim::TcpListener> listener;
   std::unique_ptr<igtl_detail::IgtlStream> stream;
 };
 
 /// A port the OS gave and nobody listens on any more.
-std::uint16_t ClosedPort() {
-  const Peer gone;
-  return gone.Port();
-}
+std::uint16_t ClosedPort() { return test::ClosedLoopbackPort(); }
 
 /// The adapter's arm options for a peer.
 IgtlArmOptions ArmOptionsFor(std::uint16_t port) {
@@ -939,7 +939,7 @@ TEST(IgtlArmTest, GivenABridgeThatClosed_WhenMoving_ThenTheTargetIsNotSentAndDis
   const DeviceResult<FlangeSample> read = (*sut)->ReadFlange(milliseconds(1000));
   ASSERT_FALSE(read.has_value());
   EXPECT_EQ(read.error().kind, DeviceErrorKind::kDisconnected);
-  EXPECT_NE(read.error().reason.find("closed by the peer"), std::string::npos) << read.error().reason;
+  EXPECT_NE(read.error().reason.find("closed by the other end"), std::string::npos) << read.error().reason;
   const DeviceResult<void> moved = (*sut)->MoveTo(Pose::Identity(), milliseconds(1000));
   ASSERT_FALSE(moved.has_value());
   EXPECT_EQ(moved.error().kind, DeviceErrorKind::kDisconnected);
@@ -983,8 +983,9 @@ TEST(IgtlTrackerTest, GivenNoHostAHostThatDoesNotResolveOrAnAddressRefusedAtOnce
   const auto unknown = IgtlTracker::Connect(o);
   ASSERT_FALSE(unknown.has_value());
   EXPECT_EQ(unknown.error().kind, DeviceErrorKind::kDisconnected);
-  EXPECT_NE(unknown.error().reason.find("name.invalid:18944: host not found"), std::string::npos)
+  EXPECT_NE(unknown.error().reason.find("name.invalid:18944: cannot connect"), std::string::npos)
       << unknown.error().reason;
+  EXPECT_NE(unknown.error().reason.find("cannot resolve the host name"), std::string::npos) << unknown.error().reason;
   // A multicast address: the kernel refuses a TCP connect to it at once (ENETUNREACH), no packet is sent.
   o.host = "224.0.0.1";
   const auto t0 = steady_clock::now();
@@ -999,7 +1000,7 @@ TEST(IgtlTrackerTest, GivenNoHostAHostThatDoesNotResolveOrAnAddressRefusedAtOnce
 // [utest->req~igtl.tracker~1]
 TEST(IgtlTrackerTest, GivenAListenerWhoseQueueIsFull_WhenConnecting_ThenTimeoutAfterTheConnectTimeout) {
   Trace("req~igtl.tracker~1");
-  Peer peer;  // never accepts: its backlog of 1 fills, then the kernel drops further SYNs
+  const test::LoopbackListener peer(0);  // never accepts: its backlog of 0 holds one, then the kernel drops SYNs
   IgtlTrackerOptions o;
   o.host = "127.0.0.1";
   o.port = peer.Port();
@@ -1181,13 +1182,17 @@ TEST(IgtlStreamTest, GivenAPeerThatDoesNotRead_WhenSendingMoreThanTheBuffersHold
   }
   ASSERT_FALSE(unsent.has_value());
   EXPECT_EQ(unsent.error().kind, DeviceErrorKind::kDisconnected);
-  EXPECT_NE(unsent.error().reason.find("waiting to send failed"), std::string::npos) << unsent.error().reason;
+  EXPECT_NE(unsent.error().reason.find("send failed"), std::string::npos) << unsent.error().reason;
+  EXPECT_NE(unsent.error().reason.find("poll: "), std::string::npos) << unsent.error().reason;
   ASSERT_FALSE(unreceived.has_value());
   EXPECT_EQ(unreceived.error().kind, DeviceErrorKind::kDisconnected);
-  EXPECT_NE(unreceived.error().reason.find("waiting to receive failed"), std::string::npos)
-      << unreceived.error().reason;
+  EXPECT_NE(unreceived.error().reason.find("link lost"), std::string::npos) << unreceived.error().reason;
+  EXPECT_NE(unreceived.error().reason.find("poll: "), std::string::npos) << unreceived.error().reason;
   EXPECT_LT(failed_after, milliseconds(1000));
+  // A link that failed is dropped: both ends are closed, and say so on every later call.
   EXPECT_TRUE((*sut)->Closed());
+  EXPECT_TRUE(peer.stream->Closed());
+  EXPECT_EQ(peer.stream->Read(steady_clock::now()).error().kind, DeviceErrorKind::kDisconnected);
 }
 
 // [utest->req~igtl.tracker~1]
@@ -1198,9 +1203,9 @@ TEST(IgtlStreamTest, GivenNoDescriptorLeft_WhenConnectingListeningOrAccepting_Th
   auto client = igtl_detail::IgtlStream::Connect("127.0.0.1", peer.Port(), milliseconds(2000));
   ASSERT_TRUE(client.has_value()) << client.error().reason;
   DeviceResult<std::unique_ptr<igtl_detail::IgtlStream>> connected;
-  DeviceResult<std::unique_ptr<igtl_detail::IgtlStream>> accepted;
+  DeviceResult<std::unique_ptr<sim::DeviceLink>> accepted;
   DeviceResult<std::unique_ptr<sim::IgtlWorldServer>> server;
-  DeviceResult<std::unique_ptr<igtl_detail::IgtlStream>> polled;
+  DeviceResult<std::unique_ptr<sim::DeviceLink>> polled;
   steady_clock::duration poll_took{};
   sim::SimulatedTracker tracker{sim::SimTrackerOptions{}};
   sim::IgtlServerOptions s;
@@ -1221,24 +1226,22 @@ TEST(IgtlStreamTest, GivenNoDescriptorLeft_WhenConnectingListeningOrAccepting_Th
   }
   ASSERT_FALSE(connected.has_value());
   EXPECT_EQ(connected.error().kind, DeviceErrorKind::kDisconnected);
-  EXPECT_NE(connected.error().reason.find("cannot connect (Too many open files)"), std::string::npos)
+  EXPECT_NE(connected.error().reason.find("127.0.0.1:" + std::to_string(peer.Port()) + ": cannot connect ("),
+            std::string::npos)
       << connected.error().reason;
+  EXPECT_NE(connected.error().reason.find("Too many open files"), std::string::npos) << connected.error().reason;
   ASSERT_FALSE(accepted.has_value());
-  EXPECT_NE(accepted.error().reason.find("accept failed (Too many open files)"), std::string::npos)
-      << accepted.error().reason;
+  EXPECT_NE(accepted.error().reason.find("accept: Too many open files"), std::string::npos) << accepted.error().reason;
   ASSERT_FALSE(server.has_value());
   EXPECT_EQ(server.error().kind, DeviceErrorKind::kDevice);
-  EXPECT_NE(server.error().reason.find("no socket (Too many open files)"), std::string::npos) << server.error().reason;
+  EXPECT_NE(server.error().reason.find("OpenIGTLink server: "), std::string::npos) << server.error().reason;
+  EXPECT_NE(server.error().reason.find("socket: Too many open files"), std::string::npos) << server.error().reason;
   // poll() itself failing: no client, at once rather than after the timeout.
   ASSERT_FALSE(polled.has_value());
-  EXPECT_NE(polled.error().reason.find("no client"), std::string::npos) << polled.error().reason;
+  EXPECT_NE(polled.error().reason.find("poll: "), std::string::npos) << polled.error().reason;
   EXPECT_LT(poll_took, milliseconds(1000));
   // With descriptors again, the client that waited is accepted.
   EXPECT_TRUE(peer.Accept());
-  // A listener without a socket: no client, and nothing closed when it goes.
-  igtl_detail::LoopbackListener socketless(-1, 0U);
-  EXPECT_EQ(socketless.Port(), 0U);
-  EXPECT_EQ(socketless.Accept(milliseconds(20)).error().kind, DeviceErrorKind::kTimeout);
 }
 
 /// An arm whose reads time out or give a pose 20 m away, which OpenIGTLink does not carry here.
