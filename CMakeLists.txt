@@ -189,6 +189,7 @@ target_link_libraries(sawcal_sawcal INTERFACE sawcal_core sawcal_refine sawcal_p
 # generator, with its own files (fault scripts):
 sawcal_tool_library(sawcal_sim src/sim/session_generator.cpp src/sim/arm_model.cpp src/sim/sim_tracker.cpp
   src/sim/sim_arm.cpp src/sim/sim_world.cpp src/sim/fault_script_io.cpp src/sim/ndi_device.cpp src/sim/device_links.cpp
+  src/sim/locked_devices.cpp
   $<TARGET_OBJECTS:sawcal_json> $<TARGET_OBJECTS:sawcal_fd_io>)
 target_include_directories(sawcal_sim PRIVATE ${PROJECT_SOURCE_DIR}/src)
 # util: openpty (in glibc's libc itself from 2.34; libutil before, an empty stub since).

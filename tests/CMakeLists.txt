@@ -82,7 +82,7 @@ sawcal_layer_tests(sawcal_io_tests 1 LIBS sawcal_io sawcal_sim nlohmann_json::nl
 sawcal_layer_tests(sawcal_sim_tests 2 LIBS sawcal_sim sawcal_experiment nlohmann_json::nlohmann_json SOURCES
   sim/session_generator_test.cpp sim/arm_model_test.cpp sim/sim_tracker_test.cpp sim/sim_arm_test.cpp
   sim/experiment_test.cpp sim/fault_script_test.cpp sim/layout_experiment_test.cpp sim/ndi_device_test.cpp
-  sim/device_links_test.cpp)
+  sim/device_links_test.cpp sim/locked_devices_test.cpp)
 sawcal_layer_tests(sawcal_acquire_tests 1 LIBS sawcal_acquire sawcal_sim sawcal_io SOURCES
   acquire/acquisition_test.cpp)
 sawcal_layer_tests(sawcal_cli_tests 3 LIBS sawcal_test_cli sawcal_sim sawcal_sim_igtl nlohmann_json::nlohmann_json SOURCES

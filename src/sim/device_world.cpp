@@ -7,6 +7,7 @@
 
 #include "sawcal/hw/operator.hpp"
 #include "sawcal/sim/device_links.hpp"
+#include "sawcal/sim/locked_devices.hpp"
 
 namespace sawcal::sim {
 namespace {
@@ -24,30 +25,14 @@ constexpr hw::Timeout kAcceptWait{100};
 /// Commands one NDI client may send: far above any acquisition's (~10 000).
 constexpr std::size_t kMaxNdiCommands = 10000000U;
 
-/// The world's tracker, one caller at a time (the world's mutex held).
-class LockedTracker final : public hw::Tracker {
- public:
-  LockedTracker(std::mutex& mutex, hw::Tracker& inner) : mutex_(mutex), inner_(inner) {}
-  hw::DeviceResult<hw::TrackerFrame> ReadFrame(hw::Timeout timeout) override {
-    const std::lock_guard<std::mutex> hold(mutex_);
-    return inner_.ReadFrame(timeout);
-  }
-  // LCOV_EXCL_START the NDI device model never asks its tracker's identity; the Tracker interface requires it
-  hw::DeviceIdentity Identity() const override { return inner_.Identity(); }
-  // LCOV_EXCL_STOP
-
- private:
-  std::mutex& mutex_;
-  hw::Tracker& inner_;
-};
-
 }  // namespace
 
 struct DeviceWorld::State {
   DeviceWorldOptions options;
   std::mutex mutex;
   std::unique_ptr<SimulatedWorld> world;
-  std::unique_ptr<LockedTracker> tracker;
+  std::unique_ptr<LockedTracker> tracker;  ///< the world's tracker under `mutex`
+  std::unique_ptr<LockedArm> arm;          ///< the world's arm under `mutex`
   std::atomic<bool> stop{false};
   std::unique_ptr<TcpListener> listener;
   std::unique_ptr<PtyDevice> pty;
@@ -97,13 +82,12 @@ namespace {
 hw::DeviceResult<std::unique_ptr<IgtlWorldServer>> StartIgtl(DeviceWorld::State& s, IgtlServerRole role) {
   IgtlServerOptions o;
   o.role = role;
-  o.world_mutex = &s.mutex;
   o.max_run = s.options.max_run;
   if (role == IgtlServerRole::kArm) {
-    o.arm = &s.world->Arm();
+    o.arm = s.arm.get();
     o.faults = s.options.arm_faults;
   } else {
-    o.tracker = &s.world->Tracker();
+    o.tracker = s.tracker.get();
     o.faults = s.options.tracker_faults;
   }
   return IgtlWorldServer::Start(o);
@@ -180,6 +164,7 @@ hw::DeviceResult<std::unique_ptr<DeviceWorld>> DeviceWorld::Start(const DeviceWo
   }
   state->world = std::move(*world);
   state->tracker = std::make_unique<LockedTracker>(state->mutex, state->world->Tracker());
+  state->arm = std::make_unique<LockedArm>(state->mutex, state->world->Arm());
   // The object that owns the threads exists before any starts, so that a
   // failure below stops and joins what was started.
   std::unique_ptr<DeviceWorld> served(new DeviceWorld(std::move(state)));

@@ -75,16 +75,6 @@ void ToMatrix(const Pose& p, ::igtl::Matrix4x4& m) {
   }
 }
 
-/// Calls f, holding the world's mutex when there is one.
-template <typename F>
-auto WithWorld(std::mutex* world, F&& f) {
-  if (world == nullptr) {
-    return f();
-  }
-  const std::lock_guard<std::mutex> lock(*world);
-  return f();
-}
-
 }  // namespace
 
 struct IgtlWorldServer::State {
@@ -142,8 +132,7 @@ struct IgtlWorldServer::State {
 
   /// One tracker frame: its TRANSFORMs, its TDATA when asked for, a keep-alive now and then.
   void TrackerTick() {
-    const hw::DeviceResult<hw::TrackerFrame> frame =
-        WithWorld(options.world_mutex, [this]() { return options.tracker->ReadFrame(options.period); });
+    const hw::DeviceResult<hw::TrackerFrame> frame = options.tracker->ReadFrame(options.period);
     if (!frame) {
       if (frame.error().kind == hw::DeviceErrorKind::kDisconnected) {
         Drop();
@@ -184,8 +173,7 @@ struct IgtlWorldServer::State {
 
   /// One flange pose.
   void ArmTick() {
-    const hw::DeviceResult<hw::FlangeSample> flange =
-        WithWorld(options.world_mutex, [this]() { return options.arm->ReadFlange(options.period); });
+    const hw::DeviceResult<hw::FlangeSample> flange = options.arm->ReadFlange(options.period);
     if (!flange) {
       if (flange.error().kind == hw::DeviceErrorKind::kDisconnected) {
         Drop();
@@ -201,9 +189,7 @@ struct IgtlWorldServer::State {
 
   /// A target from the client: the move, and a STATUS when it is refused.
   void Move(const Pose& base_T_target) {
-    const hw::DeviceResult<void> moved = WithWorld(options.world_mutex, [this, &base_T_target]() {
-      return options.arm->MoveTo(base_T_target, options.move_timeout);
-    });
+    const hw::DeviceResult<void> moved = options.arm->MoveTo(base_T_target, options.move_timeout);
     moves.store(moves.load() + 1U);
     if (!moved) {
       const bool gone = moved.error().kind == hw::DeviceErrorKind::kDisconnected;

@@ -28,6 +28,7 @@
 #include "sawcal/sim/arm_model.hpp"
 #include "sawcal/sim/device_links.hpp"
 #include "sawcal/sim/igtl_server.hpp"
+#include "sawcal/sim/locked_devices.hpp"
 #include "sawcal/sim/sim_arm.hpp"
 #include "sawcal/sim/sim_tracker.hpp"
 #include "support/loopback_socket.hpp"
@@ -285,10 +286,13 @@ struct TrackerWorld {
     sim::IgtlServerOptions s;
     s.role = sim::IgtlServerRole::kTracker;
     s.tracker = tracker.get();
+    if (world != nullptr) {  // the tracker served under the world's mutex, as sim::DeviceWorld serves it
+      locked = std::make_unique<sim::LockedTracker>(*world, *tracker);
+      s.tracker = locked.get();
+    }
     s.period = milliseconds(4);
     s.status_every = 2U;
     s.faults = server_faults;
-    s.world_mutex = world;
     auto started = sim::IgtlWorldServer::Start(s);
     EXPECT_TRUE(started.has_value());
     server = std::move(*started);
@@ -302,6 +306,7 @@ struct TrackerWorld {
     return o;
   }
   std::unique_ptr<sim::SimulatedTracker> tracker;
+  std::unique_ptr<sim::LockedTracker> locked;
   std::unique_ptr<sim::IgtlWorldServer> server;
 };
 

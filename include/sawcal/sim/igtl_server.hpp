@@ -25,9 +25,10 @@
 // sent) with a wrong CRC; before the message with index `pause_at`, send nothing
 // for `pause`.
 //
-// Threads: the device is called only from the server's thread; with
-// `world_mutex`, each call holds it (so that servers of two devices of one
-// simulated world, on two threads, take turns). The thread ends on Stop(), in
+// Threads: the device is called only from the server's thread; servers of two
+// devices of one simulated world, on two threads, take turns when they are
+// given the world's devices under its mutex (sim/locked_devices.hpp, as
+// sim::DeviceWorld does). The thread ends on Stop(), in
 // the destructor (which joins it), or after `max_run`, whichever is first;
 // every wait in it is bounded.
 #ifndef SAWCAL_SIM_IGTL_SERVER_HPP
@@ -38,7 +39,6 @@
 #include <cstdint>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <optional>
 #include <string>
 
@@ -64,9 +64,8 @@ inline constexpr std::chrono::seconds kDefaultIgtlServerMaxRun{600};
 
 struct IgtlServerOptions {
   IgtlServerRole role{IgtlServerRole::kTracker};
-  hw::Tracker* tracker{nullptr};     ///< kTracker: the device served (not owned; outlives the server)
-  hw::Arm* arm{nullptr};             ///< kArm: the device served (not owned; outlives the server)
-  std::mutex* world_mutex{nullptr};  ///< held around each call of the device, when given
+  hw::Tracker* tracker{nullptr};  ///< kTracker: the device served (not owned; outlives the server)
+  hw::Arm* arm{nullptr};          ///< kArm: the device served (not owned; outlives the server)
   /// Tool name → OpenIGTLink device name.
   std::map<std::string, std::string> tool_devices{{"marker", "MarkerToTracker"}, {"probe", "ProbeToTracker"}};
   std::string flange{"FlangeToBase"};
