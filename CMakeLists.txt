@@ -144,8 +144,8 @@ target_link_libraries(sawcal_io PUBLIC sawcal_pipeline PRIVATE nlohmann_json::nl
 add_library(sawcal_fd_io OBJECT src/hw/fd_io.cpp)
 sawcal_target_defaults(sawcal_fd_io)
 target_link_libraries(sawcal_fd_io PUBLIC sawcal_core)
-sawcal_library(hw src/hw/ndi_protocol.cpp src/hw/ndi_tracker.cpp src/hw/operator.cpp src/hw/ndi_session.cpp
-  src/hw/tcp_transport.cpp src/hw/serial_transport.cpp $<TARGET_OBJECTS:sawcal_fd_io>)
+sawcal_library(hw src/hw/ndi_protocol.cpp src/hw/ndi_reply.cpp src/hw/ndi_tracker.cpp src/hw/operator.cpp
+  src/hw/ndi_session.cpp src/hw/tcp_transport.cpp src/hw/serial_transport.cpp $<TARGET_OBJECTS:sawcal_fd_io>)
 target_link_libraries(sawcal_hw PUBLIC sawcal_core)
 
 # OpenIGTLink devices (a tracker and an arm streaming over OpenIGTLink, e.g. PLUS

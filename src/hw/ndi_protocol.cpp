@@ -4,16 +4,18 @@
 #include <cmath>
 #include <cstring>
 
+#include "ndi_reply.hpp"
+
 namespace sawcal::hw {
 namespace {
+
+using ndireply::kBitsPerByte;
 
 // Protocol facts of the NDI Combined API replies (layouts as ndicapi implements
 // them; see ndi_protocol.hpp and tests/data/external/ndi_combined_api_tx_bx_crc.json).
 
 /// CRC-16/ARC's polynomial 0x8005, reflected: the CRC is computed least significant bit first.
 constexpr unsigned kCrcPolynomialReflected = 0xA001U;
-/// Bits in a byte: the CRC takes a byte in bit by bit; a little-endian field's bytes are this far apart.
-constexpr unsigned kBitsPerByte = 8U;
 /// Bits in a hexadecimal digit, and a mask of one digit's bits.
 constexpr unsigned kBitsPerHexDigit = 4U;
 constexpr unsigned kHexDigitMask = 0xFU;

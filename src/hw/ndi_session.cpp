@@ -6,6 +6,7 @@
 #include <thread>
 #include <utility>
 
+#include "ndi_reply.hpp"
 #include "sawcal/hw/ndi_protocol.hpp"
 
 namespace sawcal::hw {
@@ -56,34 +57,14 @@ std::string Hex(std::uint32_t value, std::size_t digits) {
   return four.substr(kCrcHexDigits - digits);
 }
 
-/// Reads one text reply, up to and including its CR, by `deadline`; kProtocol if
+/// Reads one set-up reply, up to and including its CR, by `deadline`; kProtocol if
 /// bytes follow the CR or the reply grows past kMaxSetupReplyBytes.
 DeviceResult<std::string> ReadTextReply(ByteTransport& link, std::chrono::steady_clock::time_point deadline) {
-  std::string reply;
-  while (reply.empty() || (reply.back() != '\r')) {
-    const auto now = std::chrono::steady_clock::now();
-    if (now >= deadline) {
-      return DeviceFail(DeviceErrorKind::kTimeout,
-                        "no whole reply within the timeout (" + std::to_string(reply.size()) + " bytes received)");
-    }
-    if (reply.size() >= kMaxSetupReplyBytes) {
-      return DeviceFail(DeviceErrorKind::kProtocol,
-                        "reply longer than " + std::to_string(kMaxSetupReplyBytes) + " bytes without a CR");
-    }
-    const DeviceResult<std::vector<std::uint8_t>> chunk =
-        link.Read(kMaxSetupReplyBytes - reply.size(), std::chrono::duration_cast<Timeout>(deadline - now));
-    if (!chunk) {
-      return tl::make_unexpected(chunk.error());
-    }
-    reply.append(chunk->begin(), chunk->end());
-    const std::size_t cr = reply.find('\r');
-    if ((cr != std::string::npos) && (cr + 1U != reply.size())) {
-      return DeviceFail(DeviceErrorKind::kProtocol,
-                        "bytes after the reply's CR (byte " + std::to_string(cr + 1U) + ")");
-    }
-  }
-  return reply;
+  return ndireply::ReadReply(link, deadline, ndireply::ReplyShape{kMaxSetupReplyBytes, false, true, "reply"});
 }
+
+/// The reason of a set-up reply the parsers refused (ndireply::RefusedReason).
+std::string Refused(const ProtocolError& error) { return ndireply::RefusedReason("reply", error); }
 
 /// A failure of `command`: its name, then the reason.
 tl::unexpected<DeviceError> CommandFail(const std::string& command, const DeviceError& error) {
@@ -135,9 +116,7 @@ DeviceResult<std::string> NdiCommand(ByteTransport& link, const std::string& com
   }
   ProtocolResult<std::string> payload = CheckTextReply(*reply);
   if (!payload) {
-    return CommandFail(
-        command, DeviceError{payload.error().kind,
-                             "reply byte " + std::to_string(payload.error().offset) + ": " + payload.error().reason});
+    return CommandFail(command, DeviceError{payload.error().kind, Refused(payload.error())});
   }
   return std::move(*payload);
 }
@@ -171,8 +150,7 @@ DeviceResult<void> NdiSession::Okay(const std::string& command, Timeout timeout)
   }
   const ProtocolResult<void> okay = ParseOkay(*payload);
   if (!okay) {
-    return DeviceFail(DeviceErrorKind::kProtocol, "NDI command " + CommandName(command) + ": reply byte " +
-                                                      std::to_string(okay.error().offset) + ": " + okay.error().reason);
+    return DeviceFail(DeviceErrorKind::kProtocol, "NDI command " + CommandName(command) + ": " + Refused(okay.error()));
   }
   return {};
 }
@@ -227,9 +205,8 @@ DeviceResult<void> NdiSession::FreeStaleHandles() {
   }
   const ProtocolResult<std::vector<NdiHandleStatus>> stale = ParsePhsrReply(*payload);
   if (!stale) {
-    return DeviceFail(DeviceErrorKind::kProtocol, std::string("NDI command ") + kPhsrToBeFreed + ": reply byte " +
-                                                      std::to_string(stale.error().offset) + ": " +
-                                                      stale.error().reason);
+    return DeviceFail(DeviceErrorKind::kProtocol,
+                      std::string("NDI command ") + kPhsrToBeFreed + ": " + Refused(stale.error()));
   }
   for (const NdiHandleStatus& h : *stale) {
     DeviceResult<void> freed = Okay("PHF:" + Hex(h.handle, kHandleHexDigits), reply_);
@@ -247,9 +224,8 @@ DeviceResult<void> NdiSession::LoadTool(const NdiToolRom& tool) {
   }
   const ProtocolResult<std::uint8_t> handle = ParseHandleReply(*payload);
   if (!handle) {
-    return DeviceFail(DeviceErrorKind::kProtocol, "tool '" + tool.name + "': NDI command " + kPhrqPassive +
-                                                      ": reply byte " + std::to_string(handle.error().offset) + ": " +
-                                                      handle.error().reason);
+    return DeviceFail(DeviceErrorKind::kProtocol,
+                      "tool '" + tool.name + "': NDI command " + kPhrqPassive + ": " + Refused(handle.error()));
   }
   if (handles_.count(*handle) != 0U) {
     return DeviceFail(DeviceErrorKind::kProtocol, "tool '" + tool.name + "': NDI command " + kPhrqPassive +

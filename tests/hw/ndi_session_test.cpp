@@ -329,7 +329,9 @@ TEST(NdiSessionTest, GivenAnErrorAtEachStep_WhenStarting_ThenTheCommandIsNamedAn
     EXPECT_EQ(session.error().kind, DeviceErrorKind::kDevice) << step;
     EXPECT_NE(session.error().reason.find("NDI command " + step.substr(0U, 5U)), std::string::npos)
         << session.error().reason;
-    EXPECT_NE(session.error().reason.find("no tool assigned"), std::string::npos) << session.error().reason;
+    EXPECT_NE(session.error().reason.find(": device replied ERROR0D (no tool assigned"), std::string::npos)
+        << session.error().reason;
+    EXPECT_EQ(session.error().reason.find("reply byte"), std::string::npos) << session.error().reason;
     // What was allocated is freed again; tracking never started, so no TSTOP.
     const std::vector<std::string> texts = device.Texts();
     EXPECT_EQ(std::count(texts.begin(), texts.end(), "TSTOP:"), 0) << step;
@@ -478,7 +480,7 @@ TEST(NdiSessionTest, GivenRepliesThatNeverEndOrRunOn_WhenStarting_ThenTimeoutOrP
   ASSERT_FALSE(slow.has_value());
   EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(200));
   EXPECT_EQ(slow.error().kind, DeviceErrorKind::kTimeout);
-  EXPECT_NE(slow.error().reason.find("NDI command INIT:: no whole reply within the timeout ("), std::string::npos)
+  EXPECT_NE(slow.error().reason.find("NDI command INIT:: reply incomplete after the timeout ("), std::string::npos)
       << slow.error().reason;
   EXPECT_EQ(slow.error().reason.find("(0 bytes received)"), std::string::npos) << slow.error().reason;
   EXPECT_EQ(trickling.lines.size(), 1U);
@@ -489,7 +491,8 @@ TEST(NdiSessionTest, GivenRepliesThatNeverEndOrRunOn_WhenStarting_ThenTimeoutOrP
   const DeviceResult<std::unique_ptr<NdiSession>> long_reply = NdiSession::Start(endless, nullptr, TwoTools());
   ASSERT_FALSE(long_reply.has_value());
   EXPECT_EQ(long_reply.error().kind, DeviceErrorKind::kProtocol);
-  EXPECT_NE(long_reply.error().reason.find("reply longer than 4096 bytes without a CR"), std::string::npos)
+  EXPECT_NE(long_reply.error().reason.find("NDI command INIT:: reply longer than 4096 bytes without an end"),
+            std::string::npos)
       << long_reply.error().reason;
   EXPECT_EQ(endless.lines.size(), 1U);
 
@@ -646,7 +649,8 @@ TEST(NdiSessionTest, GivenFreeingAStaleHandleFails_WhenStarting_ThenPhfIsNamedAn
   ASSERT_FALSE(session.has_value());
   EXPECT_EQ(session.error().kind, DeviceErrorKind::kDevice);
   EXPECT_EQ(session.error().reason.rfind("NDI command PHF:03: ", 0), 0U) << session.error().reason;
-  EXPECT_NE(session.error().reason.find("device replied ERROR08"), std::string::npos) << session.error().reason;
+  // The device's own error, without a byte offset (the whole reply is the error).
+  EXPECT_EQ(session.error().reason, "NDI command PHF:03: device replied ERROR08 (invalid port handle selected)");
   EXPECT_EQ(device.Texts(), (std::vector<std::string>{"INIT:", "PHSR:01", "PHF:03"}));
 }
 

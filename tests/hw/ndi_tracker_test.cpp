@@ -156,7 +156,7 @@ TEST(NdiTrackerTest, GivenBadRepliesSilenceOrAPulledCable_WhenReadingAFrame_Then
     const DeviceResult<TrackerFrame> sut = tracker.ReadFrame(kTimeout);
     ASSERT_FALSE(sut.has_value());
     EXPECT_EQ(sut.error().kind, DeviceErrorKind::kDevice);
-    EXPECT_NE(sut.error().reason.find("tracker replied ERROR0D"), std::string::npos) << sut.error().reason;
+    EXPECT_EQ(sut.error().reason, "tracker replied ERROR0D");  // the device's own error, without a byte offset
   }
   {
     ScriptedTransport link(8U);

@@ -39,7 +39,6 @@ class NdiTracker final : public Tracker {
   [[nodiscard]] DeviceIdentity Identity() const override { return {"NDI Combined API tracker", serial_}; }
 
  private:
-  DeviceResult<std::vector<std::uint8_t>> ReadReply(std::chrono::steady_clock::time_point deadline);
   ByteTransport& transport_;
   NdiReplyFormat format_;
   std::map<std::uint8_t, std::string> tools_;
