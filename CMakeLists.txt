@@ -206,7 +206,7 @@ target_link_libraries(sawcal_sim_igtl PUBLIC sawcal_sim sawcal_igtl PRIVATE Open
 # (tools/plot_experiments.py draws the figures).
 find_package(Threads REQUIRED)
 sawcal_tool_library(sawcal_experiment src/sim/experiment.cpp src/sim/efficiency.cpp src/sim/layout_experiment.cpp
-               src/sim/outlier_experiment.cpp)
+               src/sim/outlier_experiment.cpp src/sim/number_text.cpp)
 target_link_libraries(sawcal_experiment PUBLIC sawcal_sim sawcal_refine sawcal_pipeline PRIVATE Threads::Threads)
 
 # Command line (in-process entry point RunCli).

@@ -2,18 +2,16 @@
 
 #include <array>
 #include <cmath>
-#include <cstdio>
 
 #include "sawcal/calibration.hpp"
 #include "sawcal/joint.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/statistics.hpp"
 
+#include "number_text.hpp"
+
 namespace sawcal::sim {
 namespace {
-
-/// Characters of Format's text buffer.
-constexpr std::size_t kFormatBufferChars = 32U;
 
 /// Sums over the sessions one estimator succeeded on.
 struct Sums {
@@ -71,24 +69,13 @@ EfficiencyRow ToRow(const char* name, const Sums& s, bool joint) {
   return row;
 }
 
-/// v with `decimals` digits after the point, or (decimals < 0) in %.6g.
-std::string Format(int decimals, double v) {
-  std::array<char, kFormatBufferChars> buf{};
-  if (decimals < 0) {
-    (void)std::snprintf(buf.data(), buf.size(), "%.6g", v);
-  } else {
-    (void)std::snprintf(buf.data(), buf.size(), "%.*f", decimals, v);
-  }
-  return std::string(buf.data());
-}
-
 }  // namespace
 
 std::string CsvNumber(int decimals, double v) {
   // printf writes a NaN with its sign bit ("-nan" for 0/0 on x86), which no
   // reader of the CSV takes: an undefined figure is an empty field, as in
   // ExperimentCsv.
-  return std::isfinite(v) ? Format(decimals, v) : std::string();
+  return FiniteText(decimals, v);
 }
 
 JointInitial JointTruth(const WorldTruth& truth) {
@@ -176,11 +163,11 @@ std::string EfficiencyTable(const std::vector<EfficiencyRow>& rows) {
        "normal) |\n";
   t += "|---|---|---|---|---|---|---|\n";
   for (const EfficiencyRow& r : rows) {
-    t += "| " + r.estimator + " | " + std::to_string(r.sessions) + " | " + Format(4, r.point_rms_mm) + " | " +
-         Format(3, r.point_rms_mm / r.point_bound_mm) + " | " + Format(3, r.normal_rms_deg) + " | " +
-         Format(3, r.normal_rms_deg / r.normal_bound_deg) + " | " +
+    t += "| " + r.estimator + " | " + std::to_string(r.sessions) + " | " + NumberText(4, r.point_rms_mm) + " | " +
+         NumberText(3, r.point_rms_mm / r.point_bound_mm) + " | " + NumberText(3, r.normal_rms_deg) + " | " +
+         NumberText(3, r.normal_rms_deg / r.normal_bound_deg) + " | " +
          ((r.point_inside_95 < 0.0) ? std::string("-")
-                                    : Format(3, r.point_inside_95) + " / " + Format(3, r.normal_inside_95)) +
+                                    : NumberText(3, r.point_inside_95) + " / " + NumberText(3, r.normal_inside_95)) +
          " |\n";
   }
   return t;

@@ -12,6 +12,8 @@
 #include "sawcal/refine.hpp"
 #include "sawcal/saw_frame.hpp"
 
+#include "number_text.hpp"
+
 namespace sawcal::sim {
 namespace {
 
@@ -654,10 +656,6 @@ ExperimentResult RunExperiment(Experiment experiment, const ExperimentOptions& o
 
 namespace {
 
-/// Characters of the text buffers of Number and Fixed (a number and its padding).
-constexpr std::size_t kNumberBufferChars = 32U;
-constexpr std::size_t kFixedBufferChars = 48U;
-
 // The terminal tables' columns, characters: the solver name and the refined flag
 // (table1, table2), the swept value and a solver's cell (figures).
 constexpr std::size_t kSolverColumn = 13U;
@@ -685,25 +683,6 @@ constexpr int kBladePredictedWidth = 12;
 constexpr unsigned kFirstPrintableChar = 0x20U;
 constexpr std::size_t kEscapeBufferChars = 8U;
 
-std::string Number(double v) {
-  if (!std::isfinite(v)) {
-    return "";
-  }
-  std::array<char, kNumberBufferChars> buf{};
-  (void)std::snprintf(buf.data(), buf.size(), "%.6g", v);
-  return std::string(buf.data());
-}
-
-std::string Fixed(double v, int width, int precision) {
-  std::array<char, kFixedBufferChars> buf{};
-  if (!std::isfinite(v)) {
-    (void)std::snprintf(buf.data(), buf.size(), "%*s", width, "-");
-  } else {
-    (void)std::snprintf(buf.data(), buf.size(), "%*.*f", width, precision, v);
-  }
-  return std::string(buf.data());
-}
-
 std::string Padded(const std::string& s, std::size_t width) {
   return (s.size() >= width) ? s : s + std::string(width - s.size(), ' ');
 }
@@ -711,19 +690,20 @@ std::string Padded(const std::string& s, std::size_t width) {
 }  // namespace
 
 std::string NoiseDescription(const ExperimentNoise& noise, bool gain_swept) {
-  const std::string gain = gain_swept ? std::string("d swept") : ("d = " + Number(noise.gain));
+  const std::string gain = gain_swept ? std::string("d swept") : ("d = " + FiniteText(kSixSignificant, noise.gain));
   std::string out;
   if (noise.kind == NoiseKind::kPaper) {
-    out = "paper model, " + gain + ", dr unit " + Number(ToDegrees(noise.rotation_unit_rad)) + " deg, sigma_t " +
-          Number(noise.translation_sigma_mm) + " mm";
+    out = "paper model, " + gain + ", dr unit " + FiniteText(kSixSignificant, ToDegrees(noise.rotation_unit_rad)) +
+          " deg, sigma_t " + FiniteText(kSixSignificant, noise.translation_sigma_mm) + " mm";
   } else {
     const NoiseModel& m = noise.manifold;
-    out = "on-manifold, " + gain + ", at d = 0.05 tracker " + Number(m.tracker_sigma_mm) + " mm / " +
-          Number(ToDegrees(m.tracker_sigma_rad)) + " deg, robot " + Number(m.robot_sigma_mm) + " mm / " +
-          Number(ToDegrees(m.robot_sigma_rad)) + " deg per axis";
+    out = "on-manifold, " + gain + ", at d = 0.05 tracker " + FiniteText(kSixSignificant, m.tracker_sigma_mm) +
+          " mm / " + FiniteText(kSixSignificant, ToDegrees(m.tracker_sigma_rad)) + " deg, robot " +
+          FiniteText(kSixSignificant, m.robot_sigma_mm) + " mm / " +
+          FiniteText(kSixSignificant, ToDegrees(m.robot_sigma_rad)) + " deg per axis";
   }
   out += noise.robot ? ", on tracker and robot poses" : ", on tracker poses only";
-  return out + ", probe noise x " + Number(noise.tooth_scale);
+  return out + ", probe noise x " + FiniteText(kSixSignificant, noise.tooth_scale);
 }
 
 std::string StationDescription(Experiment experiment, const ExperimentOptions& options) {
@@ -734,7 +714,7 @@ std::string StationDescription(Experiment experiment, const ExperimentOptions& o
   out += (experiment == Experiment::kFig6b) ? (", stations per tooth point swept to " + tooth)
                                             : (", " + tooth + " stations per tooth point");
   if (options.world.tooth_tilt_max_rad < kPi) {
-    out += ", flange turns up to " + Number(ToDegrees(options.world.tooth_tilt_max_rad)) +
+    out += ", flange turns up to " + FiniteText(kSixSignificant, ToDegrees(options.world.tooth_tilt_max_rad)) +
            " deg between one tooth point's stations";
   }
   return out;
@@ -770,12 +750,17 @@ std::string ExperimentCsv(const ExperimentResult& result) {
   for (const Row& r : result.rows) {
     out += std::string(ExperimentName(result.experiment)) + "," + HandEyeSolverName(r.config.solver) + "," +
            (r.config.refined ? "yes" : "no") + "," + (r.hand_eye_only ? "-" : ToothMethodName(r.config.tspp)) + "," +
-           r.variable + "," + Number(r.value) + "," + std::to_string(r.trials) + "," + std::to_string(r.failures) +
-           "," + Number(r.eq17_mm.mean) + "," + Number(r.eq17_mm.sd) + "," + Number(r.tooth_error_mm.mean) + "," +
-           Number(r.tooth_error_mm.sd) + "," + Number(r.normal_error_deg.mean) + "," + Number(r.normal_error_deg.sd) +
-           "," + Number(r.hand_eye_rotation_deg.mean) + "," + Number(r.hand_eye_rotation_deg.sd) + "," +
-           Number(r.hand_eye_translation_mm.mean) + "," + Number(r.hand_eye_translation_mm.sd) + "," +
-           (r.config.joint ? "joint" : "stepwise") + "\n";
+           r.variable + "," + FiniteText(kSixSignificant, r.value) + "," + std::to_string(r.trials) + "," +
+           std::to_string(r.failures) + "," + FiniteText(kSixSignificant, r.eq17_mm.mean) + "," +
+           FiniteText(kSixSignificant, r.eq17_mm.sd) + "," + FiniteText(kSixSignificant, r.tooth_error_mm.mean) + "," +
+           FiniteText(kSixSignificant, r.tooth_error_mm.sd) + "," +
+           FiniteText(kSixSignificant, r.normal_error_deg.mean) + "," +
+           FiniteText(kSixSignificant, r.normal_error_deg.sd) + "," +
+           FiniteText(kSixSignificant, r.hand_eye_rotation_deg.mean) + "," +
+           FiniteText(kSixSignificant, r.hand_eye_rotation_deg.sd) + "," +
+           FiniteText(kSixSignificant, r.hand_eye_translation_mm.mean) + "," +
+           FiniteText(kSixSignificant, r.hand_eye_translation_mm.sd) + "," + (r.config.joint ? "joint" : "stepwise") +
+           "\n";
   }
   return out;
 }
@@ -790,17 +775,19 @@ std::string Table1Text(const ExperimentResult& result, const std::string& name, 
   for (const Row& r : result.rows) {
     out += Padded(HandEyeSolverName(r.config.solver), kSolverColumn) +
            Padded(r.config.refined ? "yes" : "no", kRefinedColumn) +
-           Fixed(r.hand_eye_rotation_deg.mean, kMeanWidth, 4) + " (" + Fixed(r.hand_eye_rotation_deg.sd, kSdWidth, 4) +
-           ")  " + Fixed(r.hand_eye_translation_mm.mean, kMeanWidth, 3) + " (" +
-           Fixed(r.hand_eye_translation_mm.sd, kSdWidth, 3) + ")  " + std::to_string(r.failures) + "\n";
+           FiniteText(4, r.hand_eye_rotation_deg.mean, "-", kMeanWidth) + " (" +
+           FiniteText(4, r.hand_eye_rotation_deg.sd, "-", kSdWidth) + ")  " +
+           FiniteText(3, r.hand_eye_translation_mm.mean, "-", kMeanWidth) + " (" +
+           FiniteText(3, r.hand_eye_translation_mm.sd, "-", kSdWidth) + ")  " + std::to_string(r.failures) + "\n";
   }
   return out;
 }
 
 /// table2's cell of one row: true tooth error [eq. 17 metric] {blade normal}.
 std::string Table2Cell(const Row& r) {
-  return Fixed(r.tooth_error_mm.mean, kToothCellWidth, 3) + " [" + Fixed(r.eq17_mm.mean, kToothCellWidth, 3) + "] {" +
-         Fixed(r.normal_error_deg.mean, kNormalCellWidth, 2) + "}  ";
+  return FiniteText(3, r.tooth_error_mm.mean, "-", kToothCellWidth) + " [" +
+         FiniteText(3, r.eq17_mm.mean, "-", kToothCellWidth) + "] {" +
+         FiniteText(2, r.normal_error_deg.mean, "-", kNormalCellWidth) + "}  ";
 }
 
 /// table2's line of one solver: the stepwise cells (closed form, refined;
@@ -856,11 +843,11 @@ std::string FigureBlock(const ExperimentResult& result, const std::string& name,
     }
   }
   for (const double v : values) {
-    std::string line = Padded(Number(v), kValueColumn);
+    std::string line = Padded(FiniteText(kSixSignificant, v), kValueColumn);
     for (const HandEyeSolver solver : kAllHandEyeSolvers) {
       for (const Row& r : result.rows) {
         if ((r.value == v) && (r.config.solver == solver) && (r.config.refined == refined) && (r.config.tspp == tspp)) {
-          line += Padded(Fixed(r.tooth_error_mm.mean, kMeanWidth, 3), kFigureCellColumn);
+          line += Padded(FiniteText(3, r.tooth_error_mm.mean, "-", kMeanWidth), kFigureCellColumn);
         }
       }
     }
@@ -952,10 +939,12 @@ std::string BladeCsv(const std::vector<BladeRow>& rows) {
       "experiment,scale,a_mm,b_mm,h_mm,point_sigma_mm,trials,failures,normal_error_mean_deg,normal_error_sd_deg,"
       "normal_error_rms_deg,predicted_rms_deg\n";
   for (const BladeRow& r : rows) {
-    out += "blade," + Number(r.scale) + "," + Number(r.a_mm) + "," + Number(r.b_mm) + "," + Number(r.h_mm) + "," +
-           Number(r.point_sigma_mm) + "," + std::to_string(r.trials) + "," + std::to_string(r.failures) + "," +
-           Number(r.normal_error_deg.mean) + "," + Number(r.normal_error_deg.sd) + "," + Number(r.rms_deg) + "," +
-           Number(r.predicted_rms_deg) + "\n";
+    out += "blade," + FiniteText(kSixSignificant, r.scale) + "," + FiniteText(kSixSignificant, r.a_mm) + "," +
+           FiniteText(kSixSignificant, r.b_mm) + "," + FiniteText(kSixSignificant, r.h_mm) + "," +
+           FiniteText(kSixSignificant, r.point_sigma_mm) + "," + std::to_string(r.trials) + "," +
+           std::to_string(r.failures) + "," + FiniteText(kSixSignificant, r.normal_error_deg.mean) + "," +
+           FiniteText(kSixSignificant, r.normal_error_deg.sd) + "," + FiniteText(kSixSignificant, r.rms_deg) + "," +
+           FiniteText(kSixSignificant, r.predicted_rms_deg) + "\n";
   }
   return out;
 }
@@ -964,10 +953,11 @@ std::string BladeTable(const std::vector<BladeRow>& rows) {
   std::string out = "blade: normal error vs tooth-point error and triangle size (p2-p3 = a + b, depth h)\n";
   out += "sigma mm   a+b mm   h mm     mean deg   sd deg     rms deg    predicted rms deg\n";
   for (const BladeRow& r : rows) {
-    out += Fixed(r.point_sigma_mm, kBladeSigmaWidth, 3) + Fixed(r.a_mm + r.b_mm, kBladeSizeWidth, 1) +
-           Fixed(r.h_mm, kBladeDepthWidth, 1) + Fixed(r.normal_error_deg.mean, kBladeMeanWidth, 3) +
-           Fixed(r.normal_error_deg.sd, kBladeSdWidth, 3) + Fixed(r.rms_deg, kBladeRmsWidth, 3) +
-           Fixed(r.predicted_rms_deg, kBladePredictedWidth, 3) + "\n";
+    out += FiniteText(3, r.point_sigma_mm, "-", kBladeSigmaWidth) +
+           FiniteText(1, r.a_mm + r.b_mm, "-", kBladeSizeWidth) + FiniteText(1, r.h_mm, "-", kBladeDepthWidth) +
+           FiniteText(3, r.normal_error_deg.mean, "-", kBladeMeanWidth) +
+           FiniteText(3, r.normal_error_deg.sd, "-", kBladeSdWidth) + FiniteText(3, r.rms_deg, "-", kBladeRmsWidth) +
+           FiniteText(3, r.predicted_rms_deg, "-", kBladePredictedWidth) + "\n";
   }
   return out;
 }

@@ -3,13 +3,14 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdio>
 
 #include "sawcal/calibration.hpp"
 #include "sawcal/joint.hpp"
 #include "sawcal/sim/efficiency.hpp"
 #include "sawcal/sim/session_generator.hpp"
 #include "sawcal/statistics.hpp"
+
+#include "number_text.hpp"
 
 namespace sawcal::sim {
 namespace {
@@ -29,15 +30,6 @@ constexpr std::array<Layout, 8> kLayouts = {{{"3 teeth", 0U, 0U, 0U},
                                              {"3 teeth + 10 touches", 0U, 10U, 1U},
                                              {"3 teeth + 20 touches", 0U, 20U, 1U},
                                              {"3 teeth + 40 touches", 0U, 40U, 1U}}};
-
-/// Characters of Format's text buffer.
-constexpr std::size_t kFormatBufferChars = 32U;
-
-std::string Format(int decimals, double v) {
-  std::array<char, kFormatBufferChars> buf{};
-  (void)std::snprintf(buf.data(), buf.size(), "%.*f", decimals, v);
-  return std::string(buf.data());
-}
 
 LayoutRow RunOne(const Layout& layout, double sigma, const LayoutOptions& options) {
   LayoutRow row;
@@ -134,10 +126,10 @@ std::string LayoutTable(const std::vector<LayoutRow>& rows) {
   t += "| layout | sigma | stations | normal RMS deg | x CRLB | TCP RMS mm | x CRLB | normal inside 95 % |\n";
   t += "|---|---|---|---|---|---|---|---|\n";
   for (const LayoutRow& r : rows) {
-    t += "| " + r.layout + " | " + Format(2, r.sigma) + " | " + std::to_string(r.stations) + " | " +
-         Format(3, r.normal_rms_deg) + " | " + Format(3, r.normal_rms_deg / r.normal_bound_deg) + " | " +
-         Format(3, r.tcp_rms_mm) + " | " + Format(3, r.tcp_rms_mm / r.tcp_bound_mm) + " | " +
-         Format(3, r.normal_inside_95) + " |\n";
+    t += "| " + r.layout + " | " + NumberText(2, r.sigma) + " | " + std::to_string(r.stations) + " | " +
+         NumberText(3, r.normal_rms_deg) + " | " + NumberText(3, r.normal_rms_deg / r.normal_bound_deg) + " | " +
+         NumberText(3, r.tcp_rms_mm) + " | " + NumberText(3, r.tcp_rms_mm / r.tcp_bound_mm) + " | " +
+         NumberText(3, r.normal_inside_95) + " |\n";
   }
   return t;
 }

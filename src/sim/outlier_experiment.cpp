@@ -3,8 +3,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdio>
 #include <utility>
+
+#include "number_text.hpp"
 
 namespace sawcal::sim {
 namespace {
@@ -12,8 +13,6 @@ namespace {
 /// A session counts as accepted when its largest rejected share stays within
 /// this: the acceptance limit rejected_fraction's default (acceptance.hpp).
 constexpr double kAcceptedRejectedFraction = 0.10;
-/// Characters of Fixed's text buffer.
-constexpr std::size_t kFixedBufferChars = 32U;
 /// The spoiling draws' seed from a session's seed s: 7919 s + 17 (7919 a prime).
 constexpr unsigned kSpoilSeedFactor = 7919U;
 constexpr unsigned kSpoilSeedOffset = 17U;
@@ -114,13 +113,6 @@ OutlierRow ToRow(const std::string& kind, double fraction, const Tally& t) {
   row.unscreened_failures = t.unscreened_failures;
   row.accepted = t.accepted;
   return row;
-}
-
-/// v with `decimals` digits after the point.
-std::string Fixed(int decimals, double v) {
-  std::array<char, kFixedBufferChars> buf{};
-  (void)std::snprintf(buf.data(), buf.size(), "%.*f", decimals, v);
-  return std::string(buf.data());
 }
 
 }  // namespace
@@ -275,11 +267,11 @@ std::string OutlierCsv(const std::vector<OutlierRow>& rows) {
       "kind,fraction,sessions,failures,planted,found,sound,false_rejections,tooth_error_ratio,"
       "tooth_error_ratio_unscreened,unscreened_failures,accepted\n";
   for (const OutlierRow& r : rows) {
-    csv += r.kind + "," + Fixed(3, r.fraction) + "," + std::to_string(r.sessions) + "," + std::to_string(r.failures) +
-           "," + std::to_string(r.planted) + "," + std::to_string(r.found) + "," + std::to_string(r.sound) + "," +
-           std::to_string(r.false_rejections) + "," + Fixed(4, r.tooth_error_ratio) + "," +
-           Fixed(4, r.tooth_error_ratio_unscreened) + "," + std::to_string(r.unscreened_failures) + "," +
-           std::to_string(r.accepted) + "\n";
+    csv += r.kind + "," + NumberText(3, r.fraction) + "," + std::to_string(r.sessions) + "," +
+           std::to_string(r.failures) + "," + std::to_string(r.planted) + "," + std::to_string(r.found) + "," +
+           std::to_string(r.sound) + "," + std::to_string(r.false_rejections) + "," +
+           NumberText(4, r.tooth_error_ratio) + "," + NumberText(4, r.tooth_error_ratio_unscreened) + "," +
+           std::to_string(r.unscreened_failures) + "," + std::to_string(r.accepted) + "\n";
   }
   return csv;
 }
@@ -294,11 +286,11 @@ std::string OutlierTable(const std::vector<OutlierRow>& rows) {
     const double found = (r.planted > 0U) ? static_cast<double>(r.found) / static_cast<double>(r.planted) : 0.0;
     const double false_share =
         (r.sound > 0U) ? static_cast<double>(r.false_rejections) / static_cast<double>(r.sound) : 0.0;
-    t += "| " + r.kind + " | " + Fixed(0, 100.0 * r.fraction) + " %" + " | " + std::to_string(r.sessions) + " (" +
+    t += "| " + r.kind + " | " + NumberText(0, 100.0 * r.fraction) + " %" + " | " + std::to_string(r.sessions) + " (" +
          std::to_string(r.failures) + ") | " + std::to_string(r.planted) + " | " +
-         ((r.planted > 0U) ? Fixed(1, 100.0 * found) + " %" : "-") + " | " + Fixed(2, 100.0 * false_share) + " %" +
-         " | " + Fixed(3, r.tooth_error_ratio) + " | " + Fixed(3, r.tooth_error_ratio_unscreened) + " (" +
-         std::to_string(r.unscreened_failures) + ") |\n";
+         ((r.planted > 0U) ? NumberText(1, 100.0 * found) + " %" : "-") + " | " + NumberText(2, 100.0 * false_share) +
+         " %" + " | " + NumberText(3, r.tooth_error_ratio) + " | " + NumberText(3, r.tooth_error_ratio_unscreened) +
+         " (" + std::to_string(r.unscreened_failures) + ") |\n";
   }
   return t;
 }
