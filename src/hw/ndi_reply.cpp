@@ -6,10 +6,6 @@
 namespace sawcal::hw::ndireply {
 namespace {
 
-tl::unexpected<DeviceError> DeviceFail(DeviceErrorKind kind, const std::string& reason) {
-  return tl::make_unexpected(DeviceError{kind, reason});
-}
-
 /// The byte at `at` of `reply`, unsigned.
 std::size_t ByteAt(const std::string& reply, std::size_t at) {
   return static_cast<std::size_t>(static_cast<std::uint8_t>(reply[at]));
@@ -31,6 +27,10 @@ bool Whole(const std::string& reply, bool bx_frames) {
 }
 
 }  // namespace
+
+tl::unexpected<DeviceError> DeviceFail(DeviceErrorKind kind, const std::string& reason) {
+  return tl::make_unexpected(DeviceError{kind, reason});
+}
 
 DeviceResult<std::string> ReadReply(ByteTransport& link, std::chrono::steady_clock::time_point deadline,
                                     const ReplyShape& shape) {

@@ -1,7 +1,8 @@
 // Internal to the hw layer: reading one reply of the NDI Combined API off a byte
 // link (the set-up's replies, ndi_session.cpp, and the tracking replies,
-// ndi_tracker.cpp), and the words a failure gives to a reply the parsers of
-// ndi_protocol.hpp refused. Compiled into sawcal_hw alone.
+// ndi_tracker.cpp), the words a failure gives to a reply the parsers of
+// ndi_protocol.hpp refused, and the failure these NDI sources return. Compiled
+// into sawcal_hw alone.
 #ifndef SAWCAL_SRC_HW_NDI_REPLY_HPP
 #define SAWCAL_SRC_HW_NDI_REPLY_HPP
 
@@ -30,6 +31,9 @@ struct ReplyShape {
   /// How a failure names the reply ("reply", "tracker reply").
   const char* what{"reply"};
 };
+
+/// A failure of `kind` with `reason`, as a DeviceResult returns it.
+[[nodiscard]] tl::unexpected<DeviceError> DeviceFail(DeviceErrorKind kind, const std::string& reason);
 
 /// Reads one whole reply from `link` by `deadline`, every read bounded by what
 /// `shape` still allows. kTimeout when the deadline passes first, kProtocol when

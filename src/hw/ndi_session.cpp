@@ -12,6 +12,8 @@
 namespace sawcal::hw {
 namespace {
 
+using ndireply::DeviceFail;
+
 // Protocol facts of the set-up (ndi_session.hpp names the sources).
 
 /// Longest set-up reply accepted: a PHSR reply of 255 handles is 2 + 255 × 5
@@ -41,10 +43,6 @@ struct BaudCode {
 };
 constexpr BaudCode kBaudCodes[] = {{9600U, '0'},   {14400U, '1'},  {19200U, '2'},   {38400U, '3'}, {57600U, '4'},
                                    {115200U, '5'}, {921600U, '6'}, {1228739U, '7'}, {230400U, 'A'}};
-
-tl::unexpected<DeviceError> DeviceFail(DeviceErrorKind kind, const std::string& reason) {
-  return tl::make_unexpected(DeviceError{kind, reason});
-}
 
 /// The command as a failure names it: its first characters (a PVWR line's handle and address).
 std::string CommandName(const std::string& command) {

@@ -7,12 +7,10 @@
 namespace sawcal::hw {
 namespace {
 
+using ndireply::DeviceFail;
+
 /// Longest reply accepted: far above any TX/BX reply with the handles a Polaris has.
 constexpr std::size_t kMaxReplyBytes = std::size_t{64U} * 1024U;
-
-tl::unexpected<DeviceError> DeviceFail(DeviceErrorKind kind, const std::string& reason) {
-  return tl::make_unexpected(DeviceError{kind, reason});
-}
 
 }  // namespace
 
