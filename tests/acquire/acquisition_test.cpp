@@ -169,6 +169,16 @@ std::optional<AcquisitionErrorKind> KindOf(const AcquisitionReport& report) {
   return report.error ? std::optional<AcquisitionErrorKind>(report.error->kind) : std::nullopt;
 }
 
+/// The session on file at `path` (none: an empty one); a file that does not parse fails the test.
+Session ResumeFrom(const std::string& path) {
+  if (!std::filesystem::exists(path)) {
+    return Session{};
+  }
+  const InputResult<Session> parsed = ParseSession(test::ReadFile(path));
+  EXPECT_TRUE(parsed.has_value()) << path;
+  return parsed ? *parsed : Session{};
+}
+
 /// One acquisition against a fresh simulated world, resuming from the file if any.
 Outcome RunAcquisition(const sim::SimWorldOptions& world_options, const std::string& path,
                        AcquisitionOptions options = AcquisitionOptions{}, std::size_t touch_stations = 4U) {
@@ -177,12 +187,7 @@ Outcome RunAcquisition(const sim::SimWorldOptions& world_options, const std::str
   sim::SimulatedWorld& w = **world;
   SessionFile file(path);
   options.tracker_latency = world_options.tracker_latency;
-  Session resume;
-  if (std::filesystem::exists(path)) {
-    const InputResult<Session> parsed = ParseSession(test::ReadFile(path));
-    EXPECT_TRUE(parsed.has_value());
-    resume = *parsed;
-  }
+  const Session resume = ResumeFrom(path);
   Outcome out;
   PlanOptions plan;
   plan.face_points = options.face_points;
@@ -1143,12 +1148,7 @@ TEST(AcquisitionTest, GivenARunStoppedInToothP1_WhenResumed_ThenOnlyEndedPhasesR
     Result<std::unique_ptr<sim::SimulatedWorld>> world = sim::SimulatedWorld::Create(WorldOptions(25U));
     ASSERT_TRUE(world.has_value());
     sim::SimulatedWorld& w = **world;
-    Session resume;
-    if (std::filesystem::exists(path)) {
-      const InputResult<Session> parsed = ParseSession(test::ReadFile(path));
-      ASSERT_TRUE(parsed.has_value());
-      resume = *parsed;
-    }
+    const Session resume = ResumeFrom(path);
     AcquisitionOptions options;
     options.tracker_latency = WorldOptions(25U).tracker_latency;
     ProgressOperator person(w.Person(), prompts);
