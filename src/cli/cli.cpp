@@ -1274,7 +1274,7 @@ class TerminalOperator final : public hw::Operator {
  public:
   TerminalOperator(std::istream& in, std::ostream& err) : in_(in), err_(err) {}
   void Show(const hw::Prompt& prompt) override {
-    // [impl->req~cli.acquire-devices~1]
+    // [impl->req~cli.acquire-devices~2]
     last_ = prompt;
     err_ << "sawcal: " << SafeMessageText(hw::PromptLine(prompt), kMaxEchoedBytes) << "\n";
     err_.flush();
@@ -1285,7 +1285,7 @@ class TerminalOperator final : public hw::Operator {
     err_.flush();
   }
   bool StopRequested() override {
-    // [impl->req~cli.acquire-devices~1]
+    // [impl->req~cli.acquire-devices~2]
     Take();
     for (std::size_t end = typed_.find('\n'); end != std::string::npos; end = typed_.find('\n')) {
       const std::string line = typed_.substr(0U, end);
@@ -1436,7 +1436,7 @@ int RunAcquireDevices(const CliArgs& a, acquire::AcquisitionOptions acquisition,
 /// `sawcal acquire --simulated`: the face-sample counts checked, the
 /// simulated world set up from the options, then RunAcquire.
 int RunAcquireCommand(const CliArgs& a, const Output& output, std::istream& in, std::ostream& out, std::ostream& err) {
-  // [impl->req~cli.acquire-devices~1]
+  // [impl->req~cli.acquire-devices~2]
   const bool devices = !a.tracker_uri.empty() || !a.arm_uri.empty();
   if (a.simulated == devices) {
     return output.UsageFailure(a.simulated ? "acquire: --simulated or devices (--tracker, --arm), not both"

@@ -71,7 +71,7 @@ tl::expected<void, std::string> Devices::OpenTracker(const DeviceSetup& setup) {
 }
 
 tl::expected<std::unique_ptr<Devices>, std::string> Devices::Open(const DeviceSetup& setup) {
-  // [impl->req~cli.acquire-devices~1]
+  // [impl->req~cli.acquire-devices~2]
   auto devices = std::make_unique<Devices>();
   const tl::expected<void, std::string> tracker = devices->OpenTracker(setup);
   if (!tracker) {

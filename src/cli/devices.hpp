@@ -53,7 +53,7 @@ class Devices {
 
   /// Opens the tracker, then the arm; the failure names the option and the URI
   /// ("--tracker ndi-tcp://vega:8765: …") and nothing stays open.
-  // [impl->req~cli.acquire-devices~1]
+  // [impl->req~cli.acquire-devices~2]
   [[nodiscard]] static tl::expected<std::unique_ptr<Devices>, std::string> Open(const DeviceSetup& setup);
 
  private:

@@ -125,11 +125,11 @@ std::unique_ptr<sim::DeviceWorld> Serve(std::uint64_t seed, sim::TrackerLink lin
   return test::CalibratesNearTruth(*session, truth);
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~hw.tcp-transport~1] [utest->req~hw.ndi-session~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~hw.tcp-transport~1] [utest->req~hw.ndi-session~1]
 // [utest->req~sim.device-world~1] [utest->req~igtl.arm~1] [utest->req~acquire.phase-progress~1]
 TEST(AcquireDevicesTest, GivenAnNdiTrackerOnTcpAndAnIgtlArm_WhenAcquiring_ThenTheSessionCalibratesNearTheTruth) {
   Trace(
-      "req~cli.acquire-devices~1,req~hw.tcp-transport~1,req~hw.ndi-session~1,req~sim.device-world~1,"
+      "req~cli.acquire-devices~2,req~hw.tcp-transport~1,req~hw.ndi-session~1,req~sim.device-world~1,"
       "req~igtl.arm~1,req~acquire.phase-progress~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(31U, sim::TrackerLink::kNdiTcp);
@@ -160,10 +160,10 @@ TEST(AcquireDevicesTest, GivenAnNdiTrackerOnTcpAndAnIgtlArm_WhenAcquiring_ThenTh
   EXPECT_EQ(session->recording->arm_model, "OpenIGTLink arm");
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~hw.serial-transport~1] [utest->req~hw.ndi-session~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~hw.serial-transport~1] [utest->req~hw.ndi-session~1]
 // [utest->req~sim.device-world~1]
 TEST(AcquireDevicesTest, GivenAnNdiTrackerOnASerialLine_WhenAcquiring_ThenTheSessionCalibratesNearTheTruth) {
-  Trace("req~cli.acquire-devices~1,req~hw.serial-transport~1,req~hw.ndi-session~1,req~sim.device-world~1");
+  Trace("req~cli.acquire-devices~2,req~hw.serial-transport~1,req~hw.ndi-session~1,req~sim.device-world~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(32U, sim::TrackerLink::kNdiPty);
   ASSERT_NE(world, nullptr);
@@ -174,9 +174,9 @@ TEST(AcquireDevicesTest, GivenAnNdiTrackerOnASerialLine_WhenAcquiring_ThenTheSes
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~igtl.tracker~1] [utest->req~sim.device-world~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~igtl.tracker~1] [utest->req~sim.device-world~1]
 TEST(AcquireDevicesTest, GivenAnIgtlTrackerAndArm_WhenAcquiring_ThenTheSessionCalibratesNearTheTruth) {
-  Trace("req~cli.acquire-devices~1,req~igtl.tracker~1,req~sim.device-world~1");
+  Trace("req~cli.acquire-devices~2,req~igtl.tracker~1,req~sim.device-world~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(33U, sim::TrackerLink::kIgtl);
   ASSERT_NE(world, nullptr);
@@ -186,9 +186,9 @@ TEST(AcquireDevicesTest, GivenAnIgtlTrackerAndArm_WhenAcquiring_ThenTheSessionCa
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~acquire.hand-guided~1] [utest->req~sim.device-world~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~acquire.hand-guided~1] [utest->req~sim.device-world~1]
 TEST(AcquireDevicesTest, GivenAHandGuidedArm_WhenAcquiringWithDevices_ThenNoTargetIsSentAndTheSessionCalibrates) {
-  Trace("req~cli.acquire-devices~1,req~acquire.hand-guided~1,req~sim.device-world~1");
+  Trace("req~cli.acquire-devices~2,req~acquire.hand-guided~1,req~sim.device-world~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(34U, sim::TrackerLink::kNdiTcp, true);
   ASSERT_NE(world, nullptr);
@@ -199,9 +199,9 @@ TEST(AcquireDevicesTest, GivenAHandGuidedArm_WhenAcquiringWithDevices_ThenNoTarg
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~acquire.phase-progress~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~acquire.phase-progress~1]
 TEST(AcquireDevicesTest, GivenQTypedOnTheTerminal_WhenAcquiring_ThenItStopsWithExit4AndAValidSessionThatResumes) {
-  Trace("req~cli.acquire-devices~1,req~acquire.phase-progress~1");
+  Trace("req~cli.acquire-devices~2,req~acquire.phase-progress~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(35U, sim::TrackerLink::kNdiTcp);
   ASSERT_NE(world, nullptr);
@@ -217,9 +217,9 @@ TEST(AcquireDevicesTest, GivenQTypedOnTheTerminal_WhenAcquiring_ThenItStopsWithE
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), world->Truth()));
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~sim.device-world~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~sim.device-world~1]
 TEST(AcquireDevicesTest, GivenTheArmLinkDroppedMidRun_WhenAcquiring_ThenExit4AndTheSessionOnFileIsValid) {
-  Trace("req~cli.acquire-devices~1,req~sim.device-world~1");
+  Trace("req~cli.acquire-devices~2,req~sim.device-world~1");
   const ScratchDir dir;
   sim::DeviceWorldOptions o;
   o.world.seed = 36U;
@@ -236,9 +236,9 @@ TEST(AcquireDevicesTest, GivenTheArmLinkDroppedMidRun_WhenAcquiring_ThenExit4And
   EXPECT_GE(session->hand_eye->size(), 1U);
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~acquire.recording~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~acquire.recording~1]
 TEST(AcquireDevicesTest, GivenASessionOfAnotherRecordingOrAMalformedOne_WhenAcquiring_ThenExit2AndTheFileUntouched) {
-  Trace("req~cli.acquire-devices~1,req~acquire.recording~1");
+  Trace("req~cli.acquire-devices~2,req~acquire.recording~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(37U, sim::TrackerLink::kNdiTcp);
   ASSERT_NE(world, nullptr);
@@ -269,9 +269,9 @@ TEST(AcquireDevicesTest, GivenASessionOfAnotherRecordingOrAMalformedOne_WhenAcqu
   EXPECT_EQ(test::ReadFile(broken), "{\"schema\": \"sawcal.session.v1\"");
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~sim.device-world~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~sim.device-world~1]
 TEST(AcquireDevicesTest, GivenAnArmBridgeThatSendsNoFlangePose_WhenAcquiring_ThenExit4NamingTheArmAndNoFile) {
-  Trace("req~cli.acquire-devices~1,req~sim.device-world~1");
+  Trace("req~cli.acquire-devices~2,req~sim.device-world~1");
   const ScratchDir dir;
   sim::DeviceWorldOptions o;
   o.world.seed = 38U;
@@ -288,9 +288,9 @@ TEST(AcquireDevicesTest, GivenAnArmBridgeThatSendsNoFlangePose_WhenAcquiring_The
   EXPECT_FALSE(test::FileExists(dir.Path("s.json")));
 }
 
-// [utest->req~sim.device-world~1] [utest->req~cli.acquire-devices~1]
+// [utest->req~sim.device-world~1] [utest->req~cli.acquire-devices~2]
 TEST(AcquireDevicesTest, GivenTheDeviceSimulatorProgram_WhenTheRealSawcalAcquiresFromIt_ThenTheSessionCalibrates) {
-  Trace("req~sim.device-world~1,req~cli.acquire-devices~1");
+  Trace("req~sim.device-world~1,req~cli.acquire-devices~2");
   const ScratchDir dir;
   // sawcal-devsim follows the acquisition's stderr (RunShell writes it to stderr.txt).
   const std::string devsim = std::string(SAWCAL_DEVSIM_EXECUTABLE) + " --seed 39 --max-seconds 300 --terminal " +
@@ -332,9 +332,9 @@ TEST(AcquireDevicesTest, GivenTheDeviceSimulatorProgram_WhenTheRealSawcalAcquire
   EXPECT_TRUE(CalibratesNearTruth(dir.Path("s.json"), (*same)->Truth()));
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~sim.device-world~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~sim.device-world~1]
 TEST(AcquireDevicesTest, GivenATrackerUpAndAnArmThatRefusesTheConnection_WhenAcquiring_ThenExit4NamingTheArmsUri) {
-  Trace("req~cli.acquire-devices~1,req~sim.device-world~1");
+  Trace("req~cli.acquire-devices~2,req~sim.device-world~1");
   const ScratchDir dir;
   const std::unique_ptr<sim::DeviceWorld> world = Serve(40U, sim::TrackerLink::kNdiTcp);
   ASSERT_NE(world, nullptr);
@@ -369,9 +369,9 @@ TEST(AcquireDevicesTest, GivenAWorldThatCannotBeDrawn_WhenServingIt_ThenRefusedW
   EXPECT_EQ(world.error().reason.rfind("world: ", 0U), 0U) << world.error().reason;
 }
 
-// [utest->req~cli.acquire-devices~1] [utest->req~cli.device-uri~1]
+// [utest->req~cli.acquire-devices~2] [utest->req~cli.device-uri~1]
 TEST(AcquireDevicesTest, GivenUnreachableDevicesOrBadOptions_WhenAcquiring_ThenExit4NamingTheUriOr64AndNoFile) {
-  Trace("req~cli.acquire-devices~1,req~cli.device-uri~1");
+  Trace("req~cli.acquire-devices~2,req~cli.device-uri~1");
   const ScratchDir dir;
   const std::string out = dir.Path("s.json");
   std::uint16_t closed = 0U;
