@@ -66,7 +66,7 @@ PollOutcome PollUntil(int fd, std::int16_t events, Deadline deadline) {
     if (ready == 0) {
       return PollOutcome{0, true, 0};
     }
-    // LCOV_EXCL_START poll() fails other than EINTR only on a bad descriptor or exhausted kernel memory, which no test can provoke (or a run of kMaxInterrupts interruptions)
+    // LCOV_EXCL_START an interrupted poll() (EINTR), and a run of kMaxInterrupts of them, need signals timed into the call, which no test sends; its other failures are tested (EINVAL with no descriptor allowed)
     if (errno != EINTR) {
       return PollOutcome{0, false, errno};
     }
@@ -93,11 +93,9 @@ DeviceResult<void> WriteAll(int fd, FdKind kind, const std::vector<std::uint8_t>
       return {};
     }
     const PollOutcome ready = PollUntil(fd, POLLOUT, deadline);
-    // LCOV_EXCL_START poll() fails other than EINTR only on a bad descriptor or exhausted kernel memory, which no test can provoke
     if (ready.error != 0) {
       return tl::make_unexpected(Failure(DeviceErrorKind::kDisconnected, what, "poll: " + ErrnoText(ready.error)));
     }
-    // LCOV_EXCL_STOP
     if (ready.timed_out) {
       break;
     }
@@ -126,11 +124,9 @@ DeviceResult<std::vector<std::uint8_t>> ReadSome(int fd, FdKind kind, std::size_
   }
   for (std::size_t round = 0U; round < kMaxStalls; ++round) {
     const PollOutcome ready = PollUntil(fd, POLLIN, deadline);
-    // LCOV_EXCL_START poll() fails other than EINTR only on a bad descriptor or exhausted kernel memory, which no test can provoke
     if (ready.error != 0) {
       return tl::make_unexpected(Failure(DeviceErrorKind::kDisconnected, what, "poll: " + ErrnoText(ready.error)));
     }
-    // LCOV_EXCL_STOP
     if (ready.timed_out) {
       break;
     }

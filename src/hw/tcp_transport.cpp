@@ -87,12 +87,10 @@ DeviceResult<void> AwaitConnect(int fd, fdio::Deadline deadline, Timeout timeout
 DeviceResult<int> ConnectOne(const addrinfo& address, fdio::Deadline deadline, Timeout timeout,
                              const std::string& what) {
   const int fd = ::socket(address.ai_family, address.ai_socktype | SOCK_NONBLOCK | SOCK_CLOEXEC, address.ai_protocol);
-  // LCOV_EXCL_START a socket call on loopback fails only when the process is out of descriptors or kernel memory, which no test can provoke
   if (fd < 0) {
     return tl::make_unexpected(
         fdio::Failure(DeviceErrorKind::kDisconnected, what, "socket: " + fdio::ErrnoText(errno)));
   }
-  // LCOV_EXCL_STOP
   DeviceResult<void> connected{};
   if (::connect(fd, address.ai_addr, address.ai_addrlen) != 0) {
     const int error = errno;

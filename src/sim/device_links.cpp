@@ -121,12 +121,10 @@ hw::DeviceResult<void> DeviceLink::AwaitClient(Deadline deadline) {
   for (decltype(left / kClientPollStep) round = 0; round < rounds; ++round) {
     // Poll without waiting: while no client has the slave open, POLLHUP is reported at once.
     const hw::fdio::PollOutcome seen = hw::fdio::PollUntil(fd_, POLLIN, Clock::now());
-    // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
     if (seen.error != 0) {
       return tl::make_unexpected(
           hw::fdio::Failure(DeviceErrorKind::kDisconnected, what_, "poll: " + hw::fdio::ErrnoText(seen.error)));
     }
-    // LCOV_EXCL_STOP
     const auto events = static_cast<unsigned>(seen.revents);
     const bool data = (events & static_cast<unsigned>(POLLIN)) != 0U;
     const bool hung_up = (events & static_cast<unsigned>(POLLHUP)) != 0U;
@@ -236,20 +234,18 @@ hw::DeviceResult<std::unique_ptr<TcpListener>> TcpListener::Listen() {
   // [impl->req~sim.device-links~1]
   const std::string what = std::string("TCP listener on ") + kLoopback;
   const int fd = ::socket(AF_INET, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
-  // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
   if (fd < 0) {
     return SystemFailure(what, "socket");
   }
-  // LCOV_EXCL_STOP
   const sockaddr address = LoopbackAnyPort();
-  // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
+  // LCOV_EXCL_START bind to loopback port 0, listen and getsockname on a fresh socket fail only when the system is out of ports or memory, which no test can provoke
   if (::bind(fd, &address, sizeof(sockaddr_in)) != 0) {
     const auto failed = SystemFailure(what, "bind");
     hw::fdio::CloseFd(fd);
     return failed;
   }
   // LCOV_EXCL_STOP
-  // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
+  // LCOV_EXCL_START bind to loopback port 0, listen and getsockname on a fresh socket fail only when the system is out of ports or memory, which no test can provoke
   if (::listen(fd, kListenBacklog) != 0) {
     const auto failed = SystemFailure(what, "listen");
     hw::fdio::CloseFd(fd);
@@ -257,7 +253,7 @@ hw::DeviceResult<std::unique_ptr<TcpListener>> TcpListener::Listen() {
   }
   // LCOV_EXCL_STOP
   const std::uint16_t port = BoundPort(fd);
-  // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
+  // LCOV_EXCL_START bind to loopback port 0, listen and getsockname on a fresh socket fail only when the system is out of ports or memory, which no test can provoke
   if (port == 0U) {
     const auto failed = SystemFailure(what, "getsockname");
     hw::fdio::CloseFd(fd);
@@ -274,12 +270,10 @@ hw::DeviceResult<std::unique_ptr<DeviceLink>> TcpListener::Accept(hw::Timeout ti
   const Deadline deadline = hw::fdio::DeadlineIn(timeout);
   for (int round = 0; round < kMaxAcceptRounds; ++round) {
     const hw::fdio::PollOutcome ready = hw::fdio::PollUntil(fd_, POLLIN, deadline);
-    // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
     if (ready.error != 0) {
       return tl::make_unexpected(
           hw::fdio::Failure(DeviceErrorKind::kDisconnected, what, "poll: " + hw::fdio::ErrnoText(ready.error)));
     }
-    // LCOV_EXCL_STOP
     if (ready.timed_out) {
       break;
     }
@@ -289,7 +283,7 @@ hw::DeviceResult<std::unique_ptr<DeviceLink>> TcpListener::Accept(hw::Timeout ti
       (void)::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &on, sizeof(on));
       return std::unique_ptr<DeviceLink>(new DeviceLink(fd, DeviceLink::Kind::kSocket, "device side of " + endpoint));
     }
-    // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
+    // LCOV_EXCL_START accept failing is provoked (EMFILE, tests/igtl), but not each errno it is told apart from: EINTR and ECONNABORTED need a signal or a client that resets at the moment of the accept
     if ((errno != EAGAIN) && (errno != EWOULDBLOCK) && (errno != EINTR) && (errno != ECONNABORTED)) {
       return SystemFailure(what, "accept");
     }
@@ -309,11 +303,9 @@ hw::DeviceResult<std::unique_ptr<PtyDevice>> PtyDevice::Open() {
   const std::string what = "pty device";
   int master = -1;
   int slave = -1;
-  // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
   if (::openpty(&master, &slave, nullptr, nullptr, nullptr) != 0) {
     return SystemFailure(what, "openpty");
   }
-  // LCOV_EXCL_STOP
   std::array<char, kPtyPathBytes> name{};
   const bool named = ::ptsname_r(master, name.data(), name.size()) == 0;
   const bool raw = named && MakeRaw(slave) && MakeRaw(master);
@@ -323,7 +315,7 @@ hw::DeviceResult<std::unique_ptr<PtyDevice>> PtyDevice::Open() {
   const auto failed = SystemFailure(what, named ? (raw ? "fcntl" : "tcsetattr (raw mode)") : "ptsname_r");
   // The device keeps no descriptor of the slave: so it sees when the client closes it.
   hw::fdio::CloseFd(slave);
-  // LCOV_EXCL_START socket, bind to loopback port 0, listen, getsockname, accept, poll and openpty fail only when the system is out of descriptors, ports or memory, which no test can provoke
+  // LCOV_EXCL_START ptsname_r, tcsetattr (raw mode) and fcntl on a pty just opened fail only on a bad descriptor, which no test can provoke
   if (!set) {
     hw::fdio::CloseFd(master);
     return failed;

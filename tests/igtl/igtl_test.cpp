@@ -31,6 +31,7 @@
 #include "sawcal/sim/locked_devices.hpp"
 #include "sawcal/sim/sim_arm.hpp"
 #include "sawcal/sim/sim_tracker.hpp"
+#include "support/descriptor_limit.hpp"
 #include "support/loopback_socket.hpp"
 #include "support/test_support.hpp"
 
@@ -39,6 +40,7 @@ namespace {
 
 using std::chrono::milliseconds;
 using std::chrono::steady_clock;
+using test::DescriptorLimit;
 using test::MakePose;
 using test::PosesNear;
 using test::RotationFromTenthsOfDegree;
@@ -1115,34 +1117,6 @@ TEST(IgtlStreamTest, GivenAMessageOfMoreThanAMebibyteAndOneBehindIt_WhenReading_
   EXPECT_EQ(second->message.timestamp, 2U);
   EXPECT_DOUBLE_EQ(second->message.base_T_x.translation().z(), 1500.0);
 }
-
-/// Lowers the soft limit of open descriptors while it lives: to 0 (then poll() of one descriptor fails
-/// too, EINVAL), or to the lowest free descriptor (then no new one can be opened, EMFILE); restores it.
-class DescriptorLimit {
- public:
-  explicit DescriptorLimit(bool none) {
-    ok_ = getrlimit(RLIMIT_NOFILE, &saved_) == 0;
-    rlimit lowered = saved_;
-    lowered.rlim_cur = 0U;
-    if (!none) {
-      const int probe = open("/dev/null", O_RDONLY | O_CLOEXEC);
-      ok_ = ok_ && (probe >= 0);
-      lowered.rlim_cur = (probe >= 0) ? static_cast<rlim_t>(probe) : 0U;
-      (void)close(probe);
-    }
-    ok_ = ok_ && (setrlimit(RLIMIT_NOFILE, &lowered) == 0);
-  }
-  ~DescriptorLimit() { (void)setrlimit(RLIMIT_NOFILE, &saved_); }
-  DescriptorLimit(const DescriptorLimit&) = delete;
-  DescriptorLimit& operator=(const DescriptorLimit&) = delete;
-  DescriptorLimit(DescriptorLimit&&) = delete;
-  DescriptorLimit& operator=(DescriptorLimit&&) = delete;
-  [[nodiscard]] bool Ok() const { return ok_; }
-
- private:
-  rlimit saved_{};
-  bool ok_{false};
-};
 
 // [utest->req~igtl.arm~1]
 TEST(IgtlStreamTest, GivenAPeerThatDoesNotRead_WhenSendingMoreThanTheBuffersHold_ThenTimeoutOrSentOnceItReads) {

@@ -16,6 +16,7 @@
 #include "sawcal/hw/serial_transport.hpp"
 #include "sawcal/hw/tcp_transport.hpp"
 #include "sawcal/sim/device_links.hpp"
+#include "support/descriptor_limit.hpp"
 #include "support/test_support.hpp"
 
 namespace sawcal::sim {
@@ -24,6 +25,7 @@ namespace {
 using hw::DeviceErrorKind;
 using hw::DeviceResult;
 using hw::Timeout;
+using test::DescriptorLimit;
 using test::Trace;
 using Bytes = std::vector<std::uint8_t>;
 using Clock = std::chrono::steady_clock;
@@ -377,6 +379,28 @@ TEST(DeviceLinksTest, GivenAPtyNobodyOpened_WhenTheDeviceReads_ThenTimeoutThenTh
   opener.join();
   ASSERT_TRUE(heard.has_value()) << heard.error().reason;
   EXPECT_EQ(*heard, ToBytes("APIREV \r"));
+}
+
+// [utest->req~sim.device-links~1]
+TEST(DeviceLinksTest, GivenNoDescriptorsLeft_WhenOpeningAPtyOrWaitingForItsClient_ThenFailuresNamingTheCall) {
+  Trace("req~sim.device-links~1");
+  auto device = PtyDevice::Open();
+  ASSERT_TRUE(device.has_value()) << device.error().reason;
+  DeviceResult<std::unique_ptr<PtyDevice>> another{};
+  DeviceResult<void> wait{};
+  {
+    const DescriptorLimit none(true);  // openpty: EMFILE; poll of one descriptor: EINVAL
+    ASSERT_TRUE(none.Ok());
+    another = PtyDevice::Open();
+    wait = (*device)->WaitForClient(Timeout{200});
+  }
+  ASSERT_FALSE(another.has_value());
+  EXPECT_NE(another.error().reason.find("pty device: openpty: "), std::string::npos) << another.error().reason;
+  ASSERT_FALSE(wait.has_value());
+  EXPECT_EQ(wait.error().kind, DeviceErrorKind::kDisconnected) << wait.error().reason;
+  EXPECT_NE(wait.error().reason.find("poll: "), std::string::npos) << wait.error().reason;
+  // With the limit restored a pty opens again.
+  EXPECT_TRUE(PtyDevice::Open().has_value());
 }
 
 // [utest->req~sim.device-links~1] [utest->req~hw.serial-transport~1]
